@@ -1,0 +1,1 @@
+"""The Taichi side: runtime, device state, kernels, step engines."""

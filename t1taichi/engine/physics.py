@@ -1,0 +1,360 @@
+"""Per-element physics of the vertex model with active junctions (SPEC §2, §3, §7).
+
+Every term is a small ``@ti.func`` over explicit fields of a
+:class:`~t1taichi.engine.state.DeviceState`; both step engines
+(:mod:`t1taichi.engine.steppers`) call the same functions in the same order, so they give
+bit-identical results on the CPU.  Sums over the elements around a vertex or a cell run in a
+fixed order (gather, no floating-point atomics).
+
+Notation: half-edge ``h`` of junction ``e = h >> 1`` runs from ``he_org[h]`` to
+``he_org[h ^ 1]`` with cell ``he_face[h]`` on its left (−1 for the outside).
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+from t1taichi.engine import rng
+from t1taichi.engine.state import (
+    ERR_ELEM,
+    ERR_INVERTED,
+    ERR_JUMP,
+    ERR_KIND,
+    ERR_MYOSIN,
+    ERR_NAN,
+    ERR_STEP,
+    HALT,
+    HALT_COLLAPSE,
+    HALT_ERROR,
+    HALT_SPLIT,
+    I_ACT_BOTH,
+    I_SEED,
+    I_SUBSTEPS,
+    P_ACT_HALF,
+    P_ALPHA,
+    P_DT,
+    P_FPULL,
+    P_K0,
+    P_KE,
+    P_LSPLIT,
+    P_LT1,
+    P_M0,
+    P_MAXMOVE,
+    P_MPOOL,
+    P_NOISE,
+    P_TAU_M,
+    P_TAU_V,
+    P_TSTAR,
+    P_ZETA,
+)
+
+
+@ti.func
+def flag_error(s: ti.template(), kind: ti.i32, step: ti.i64, elem: ti.i32):
+    """Record a guard failure: error bit, the step whose update is bad, lowest element."""
+    ti.atomic_or(s.ctrl[HALT], HALT_ERROR)
+    ti.atomic_or(s.ctrl[ERR_KIND], kind)
+    ti.atomic_min(s.ctrl[ERR_ELEM], elem)
+    ti.atomic_min(s.ctrl64[ERR_STEP], step)
+
+
+# --- cells ------------------------------------------------------------------------------------
+@ti.func
+def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
+    """Area (shoelace about the first vertex), perimeter and m_act of cell c."""
+    n = s.c_ns[c]
+    x0 = s.x[s.he_org[s.c_he[c, 0]]]
+    area = 0.0
+    per = 0.0
+    mact = 0.0
+    for j in range(n):
+        h = s.c_he[c, j]
+        a = s.x[s.he_org[h]] - x0
+        b = s.x[s.he_org[h ^ 1]] - x0
+        area += a[0] * b[1] - a[1] * b[0]
+        per += (b - a).norm()
+        mact += s.myo[h]
+    area *= 0.5
+    s.c_area[c] = area
+    s.c_perim[c] = per
+    s.c_mact[c] = mact
+    if not area > 0.0:  # also catches NaN
+        flag_error(s, ERR_INVERTED if area == area else ERR_NAN, step - 1, c)
+
+
+@ti.func
+def pressure_term(s: ti.template(), c: ti.i32):
+    """κ_C (A_C − A0_C), or 0 for the outside (c = −1)."""
+    p = 0.0
+    if c >= 0:
+        p = s.c_kappa[c] * (s.c_area[c] - s.c_A0[c])
+    return p
+
+
+@ti.func
+def perimeter_tension(s: ti.template(), c: ti.i32):
+    """Γ_C (P_C − P0_C), or 0 for the outside."""
+    t = 0.0
+    if c >= 0:
+        t = s.c_gamma[c] * (s.c_perim[c] - s.c_P0[c])
+    return t
+
+
+# --- junctions --------------------------------------------------------------------------------
+@ti.func
+def active_tension(s: ti.template(), c0: ti.i32, c1: ti.i32, m0_: ti.f64, m1_: ti.f64):
+    """Active tension of a junction between cells c0, c1 with myosin m0_, m1_ (SPEC §2).
+
+    Reference convention: ½[β_0 (m_0 − m0) + β_1 (m_1 − m0)], and 0 unless both sides have
+    β > 0.  Paper convention (eq. S12): β_0 (m_0 − m0) + β_1 (m_1 − m0), outside β = 0.
+    """
+    b0 = 0.0
+    b1 = 0.0
+    if c0 >= 0:
+        b0 = s.c_beta[c0]
+    if c1 >= 0:
+        b1 = s.c_beta[c1]
+    t = 0.0
+    if s.ipar[I_ACT_BOTH] == 0 or (b0 > 0.0 and b1 > 0.0):
+        m0 = s.par[P_M0]
+        t = s.par[P_ACT_HALF] * (b0 * (m0_ - m0) + b1 * (m1_ - m0))
+    return t
+
+
+@ti.func
+def unbinding(s: ti.template(), T):
+    """F(T) = α + exp(−k0 (T − T*))."""
+    return s.par[P_ALPHA] + ti.exp(-s.par[P_K0] * (T - s.par[P_TSTAR]))
+
+
+@ti.func
+def collapsible(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
+    """Whether junction e may collapse (SPEC §3.1): interior, both ends three-fold, not
+    touched by a topology change this step, neither adjacent cell a triangle."""
+    h = 2 * e
+    a = s.he_org[h]
+    b = s.he_org[h + 1]
+    c0 = s.he_face[h]
+    c1 = s.he_face[h + 1]
+    ok = 0
+    if c0 >= 0 and c1 >= 0:
+        if s.v_bnd[a] == 0 and s.v_bnd[b] == 0 and s.v_deg[a] == 3 and s.v_deg[b] == 3:
+            if s.c_ns[c0] > 3 and s.c_ns[c1] > 3:
+                if s.v_touched[a] != step and s.v_touched[b] != step:
+                    ok = 1
+    return ok
+
+
+@ti.func
+def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
+                     topology: ti.template()):
+    """Length and tension of junction e; flags a due collapse (SPEC §2, §3.1).
+
+    T_e = Σ_sides Γ_s (P_s − P0_s) + k_e (l_e − l0_e) + active term.
+    """
+    h = 2 * e
+    c0 = s.he_face[h]
+    c1 = s.he_face[h + 1]
+    l = (s.x[s.he_org[h + 1]] - s.x[s.he_org[h]]).norm()
+    T = perimeter_tension(s, c0) + perimeter_tension(s, c1) + s.par[P_KE] * (l - s.l0[e])
+    if ti.static(active):
+        T += active_tension(s, c0, c1, s.myo[h], s.myo[h + 1])
+    s.length[e] = l
+    s.tension[e] = T
+    if ti.static(topology):
+        if l < s.par[P_LT1]:
+            if collapsible(s, e, step):
+                ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+
+
+@ti.func
+def junction_force(s: ti.template(), h: ti.i32):
+    """Force of the junction of half-edge h on its origin vertex (SPEC §2):
+    ½ (κ_L δA_L − κ_R δA_R) (e_z × l_e) + T_e l̂_e."""
+    lv = s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]
+    e = h >> 1
+    dp = pressure_term(s, s.he_face[h]) - pressure_term(s, s.he_face[h ^ 1])
+    return 0.5 * dp * ti.Vector([-lv[1], lv[0]]) + (s.tension[e] / s.length[e]) * lv
+
+
+# --- vertices ---------------------------------------------------------------------------------
+@ti.func
+def vertex_force(s: ti.template(), v: ti.i32, pull: ti.template()):
+    """Total force on vertex v: gather over its outgoing half-edges plus external pull."""
+    f = ti.Vector([0.0, 0.0])
+    for j in ti.static(range(4)):
+        h = s.v_out[v, j]
+        if h >= 0:
+            f += junction_force(s, h)
+    if ti.static(pull):
+        f[0] += s.v_pull[v] * s.par[P_FPULL]
+    return f
+
+
+@ti.func
+def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template()):
+    """Store the force on v; flag NaN or a move longer than max_move·l_T1 (pre-commit)."""
+    f = vertex_force(s, v, pull)
+    s.force[v] = f
+    dx = (s.par[P_DT] / s.par[P_ZETA]) * f
+    d = dx.norm()
+    if not d == d:
+        flag_error(s, ERR_NAN, step, v)
+    elif d > s.par[P_MAXMOVE] * s.par[P_LT1]:
+        flag_error(s, ERR_JUMP, step, v)
+
+
+@ti.func
+def move_vertex(s: ti.template(), v: ti.i32):
+    """Forward Euler: x += dt F / ζ."""
+    s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
+
+
+# --- myosin and rest length -------------------------------------------------------------------
+@ti.func
+def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64):
+    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step."""
+    c0 = s.he_face[2 * e]
+    c1 = s.he_face[2 * e + 1]
+    lo = ti.min(c0, c1)
+    hi = ti.max(c0, c1)
+    r = s.ipar[I_SUBSTEPS]
+    z_lo = 0.0
+    z_hi = 0.0
+    for j in range(r):
+        a, b = rng.normal_pair(s.ipar[I_SEED], step * r + j, lo, hi)
+        z_lo += a
+        z_hi += b
+    scale = 1.0 / ti.sqrt(ti.cast(r, ti.f64))
+    n0 = z_lo * scale
+    n1 = z_hi * scale
+    if c0 > c1:
+        n0 = z_hi * scale
+        n1 = z_lo * scale
+    return n0, n1
+
+
+@ti.func
+def myosin_rate(s: ti.template(), h: ti.i32, T):
+    """τ_m dm/dt without noise: (M − m_act^C) − z_C m F(T) (SPEC §2)."""
+    c = s.he_face[h]
+    return (s.par[P_MPOOL] - s.c_mact[c]) - s.c_ns[c] * s.myo[h] * unbinding(s, T)
+
+
+@ti.func
+def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
+                    visco: ti.template(), exact: ti.template()):
+    """Myosin of both sides (tension and pools from before the step) and rest length (lengths
+    at the new positions) of junction e.
+
+    ``exact`` selects the exponential integrator: myosin as an exact Ornstein–Uhlenbeck step
+    with frozen tension and pool, l0 as an exact relaxation towards the new length.
+    """
+    dt = s.par[P_DT]
+    tau_m = s.par[P_TAU_M]
+    T = s.tension[e]
+    n0 = 0.0
+    n1 = 0.0
+    if ti.static(noise):
+        n0, n1 = noise_pair(s, e, step)
+    amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
+    for side in ti.static(range(2)):
+        h = 2 * e + side
+        c = s.he_face[h]
+        if c >= 0:
+            n = n0
+            if ti.static(side == 1):
+                n = n1
+            m = s.myo[h]
+            if ti.static(exact):
+                # τ_m dm = (a − λ m) dt + √f dW, a = M − m_act + m (own term excluded from
+                # the frozen pool), λ = 1 + z F(T): exact OU step.
+                lam = 1.0 + s.c_ns[c] * unbinding(s, T)
+                a = s.par[P_MPOOL] - s.c_mact[c] + m
+                decay = ti.exp(-lam * dt / tau_m)
+                m_inf = a / lam
+                m = m_inf + (m - m_inf) * decay
+                if ti.static(noise):
+                    var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * tau_m)
+                    m += ti.sqrt(var) * n
+            else:
+                m = m + (dt / tau_m) * myosin_rate(s, h, T)
+                if ti.static(noise):
+                    m += amp * n
+            s.myo[h] = m
+            if not (ti.abs(m) < 1e300):
+                flag_error(s, ERR_MYOSIN, step, e)
+    if ti.static(visco):
+        l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()
+        if ti.static(exact):
+            s.l0[e] = l + (s.l0[e] - l) * ti.exp(-dt / s.par[P_TAU_V])
+        else:
+            s.l0[e] += (dt / s.par[P_TAU_V]) * (l - s.l0[e])
+
+
+# --- four-fold vertices (SPEC §3.2) ----------------------------------------------------------
+@ti.func
+def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template()):
+    """Test both pairings of four-fold vertex record i and store the decision.
+
+    For pairing k, arms (k, k+1) of the vertex (CCW) go to new vertex A and arms (k+2, k+3)
+    to B; the new junction separates cells ``he_face[arm k+1]`` and ``he_face[arm k+3]``.
+    F = F_A − F_B (junction forces of each side's arms), t = tension of the virtual new
+    junction at zero length (perimeter terms of the cells it separates, Maxwell term with the
+    l0 it would get, active term with the myosin it would get); growth g = |F| − 2t.  The split
+    along F̂ is allowed only if F̂ points towards A's arms and away from B's.
+    """
+    s.ff_pair[i] = -1
+    s.ff_growth[i] = 0.0
+    v = s.ff_v[i]
+    if s.ff_born[i] != step:
+        best_g = 0.0
+        best_k = -1
+        best_dir = ti.Vector([0.0, 0.0])
+        for k in ti.static(range(2)):
+            fa = ti.Vector([0.0, 0.0])
+            fb = ti.Vector([0.0, 0.0])
+            ua = ti.Vector([0.0, 0.0])
+            ub = ti.Vector([0.0, 0.0])
+            for j in ti.static(range(4)):
+                h = s.v_out[v, (k + j) % 4]
+                fj = junction_force(s, h)
+                uj = (s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]) / s.length[h >> 1]
+                if ti.static(j < 2):
+                    fa += fj
+                    ua += uj
+                else:
+                    fb += fj
+                    ub += uj
+            F = fa - fb
+            cp = s.he_face[s.v_out[v, (k + 1) % 4]]
+            cq = s.he_face[s.v_out[v, (k + 3) % 4]]
+            backward = (cp == s.ff_cells[i, 0] and cq == s.ff_cells[i, 1]) or (
+                cp == s.ff_cells[i, 1] and cq == s.ff_cells[i, 0])
+            l0_new = s.par[P_LSPLIT]
+            m_p = s.par[P_M0]
+            m_q = s.par[P_M0]
+            if backward:
+                l0_new = s.ff_l0[i]
+                if cp == s.ff_cells[i, 0]:
+                    m_p = s.ff_myo[i, 0]
+                    m_q = s.ff_myo[i, 1]
+                else:
+                    m_p = s.ff_myo[i, 1]
+                    m_q = s.ff_myo[i, 0]
+            t = perimeter_tension(s, cp) + perimeter_tension(s, cq) - s.par[P_KE] * l0_new
+            if ti.static(active):
+                t += active_tension(s, cp, cq, m_p, m_q)
+            fn = F.norm()
+            g = fn - 2.0 * t
+            if g > best_g and fn > 0.0:
+                d = F / fn
+                if d.dot(ua) > 0.0 and d.dot(ub) < 0.0:
+                    best_g = g
+                    best_k = k
+                    best_dir = d
+        if best_k >= 0:
+            s.ff_pair[i] = best_k
+            s.ff_dir[i] = best_dir
+            s.ff_growth[i] = best_g
+            ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)

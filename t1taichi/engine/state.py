@@ -1,0 +1,130 @@
+"""Device state: Taichi fields grouped by role, with capacities and live counts.
+
+The state is a plain container (STYLE §2): it holds fields and copies between them and numpy;
+all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MESH.md):
+
+* vertex dynamics: ``x`` (positions, a), ``force`` (f*), ``x_bak`` (batch-start backup);
+* vertex topology: ``v_out`` (up to 4 outgoing half-edges, CCW), ``v_pull`` (−1/0/+1),
+  ``v_bnd`` (1 on the boundary), ``v_deg``, ``v_touched`` (last step a topology change
+  touched the vertex);
+* junction state: ``l0`` (a), ``myo`` (per half-edge), their backups, ``length``, ``tension``;
+* junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e);
+* cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
+  ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``;
+* four-fold vertices: ``ff_v``, stored ``ff_cells``, ``ff_myo``, ``ff_l0``, the step each was
+  made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
+* control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
+  step), ``par`` (real parameters), ``ipar`` (integer parameters).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from t1taichi.engine import runtime
+
+# ctrl indices
+N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_CTRL = range(8)
+# ctrl64 indices
+STEP, ERR_STEP, N_CTRL64 = range(3)
+# HALT bits
+HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT = 1, 2, 4
+# ERR_KIND bits
+ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN = 1, 2, 4, 8
+ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
+             ERR_MYOSIN: "myosin"}
+# par indices (real parameters)
+(P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
+ P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, N_PAR) = range(17)
+# ipar indices (integer parameters)
+I_SEED, I_SUBSTEPS, I_ACT_BOTH, N_IPAR = range(4)
+
+#: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
+MAX_DEGREE = 4
+
+
+@ti.data_oriented
+class DeviceState:
+    """Taichi fields of one simulation, allocated with fixed capacities.
+
+    Parameters
+    ----------
+    n_vertices, n_edges, n_cells : int
+        Capacities (T1 transitions conserve the counts, so the initial counts suffice).
+    max_sides : int
+        Capacity of a cell's side list.
+    ff_capacity : int
+        Capacity of the four-fold vertex list.
+    """
+
+    def __init__(self, n_vertices: int, n_edges: int, n_cells: int, max_sides: int,
+                 ff_capacity: int):
+        real = runtime.real()
+        self.vcap, self.ecap, self.ccap = int(n_vertices), int(n_edges), int(n_cells)
+        self.maxs, self.ffcap = int(max_sides), int(ff_capacity)
+        vec2 = ti.types.vector(2, real)
+        vc, ec, cc, fc = self.vcap, self.ecap, self.ccap, self.ffcap
+        # vertex dynamics
+        self.x = ti.Vector.field(2, real, vc)
+        self.x_bak = ti.Vector.field(2, real, vc)
+        self.force = ti.Vector.field(2, real, vc)
+        # vertex topology
+        self.v_out = ti.field(ti.i32, (vc, MAX_DEGREE))
+        self.v_pull = ti.field(ti.i32, vc)
+        self.v_bnd = ti.field(ti.i32, vc)
+        self.v_deg = ti.field(ti.i32, vc)
+        self.v_touched = ti.field(ti.i64, vc)
+        # junction state
+        self.l0 = ti.field(real, ec)
+        self.l0_bak = ti.field(real, ec)
+        self.myo = ti.field(real, 2 * ec)
+        self.myo_bak = ti.field(real, 2 * ec)
+        self.length = ti.field(real, ec)
+        self.tension = ti.field(real, ec)
+        # junction topology
+        self.he_org = ti.field(ti.i32, 2 * ec)
+        self.he_face = ti.field(ti.i32, 2 * ec)
+        # cells
+        self.c_he = ti.field(ti.i32, (cc, self.maxs))
+        self.c_ns = ti.field(ti.i32, cc)
+        self.c_kappa = ti.field(real, cc)
+        self.c_gamma = ti.field(real, cc)
+        self.c_A0 = ti.field(real, cc)
+        self.c_P0 = ti.field(real, cc)
+        self.c_beta = ti.field(real, cc)
+        self.c_area = ti.field(real, cc)
+        self.c_perim = ti.field(real, cc)
+        self.c_mact = ti.field(real, cc)
+        # four-fold vertices
+        self.ff_v = ti.field(ti.i32, fc)
+        self.ff_cells = ti.field(ti.i32, (fc, 2))
+        self.ff_myo = ti.field(real, (fc, 2))
+        self.ff_l0 = ti.field(real, fc)
+        self.ff_born = ti.field(ti.i64, fc)
+        self.ff_pair = ti.field(ti.i32, fc)
+        self.ff_dir = ti.Vector.field(2, real, fc)
+        self.ff_growth = ti.field(real, fc)
+        # control and parameters
+        self.ctrl = ti.field(ti.i32, N_CTRL)
+        self.ctrl64 = ti.field(ti.i64, N_CTRL64)
+        self.par = ti.field(real, N_PAR)
+        self.ipar = ti.field(ti.i32, N_IPAR)
+        self._vec2 = vec2
+
+    # --- counts ---------------------------------------------------------------------------
+    def counts(self) -> tuple[int, int, int, int]:
+        """Live ``(n_vertices, n_edges, n_cells, n_fourfold)``."""
+        c = self.ctrl.to_numpy()
+        return int(c[N_V]), int(c[N_E]), int(c[N_C]), int(c[N_FF])
+
+    def bytes_per_cell(self) -> float:
+        """Device memory of all fields divided by the cell capacity (bytes)."""
+        total = 0
+        for value in vars(self).values():
+            if isinstance(value, (ti.Field, ti.MatrixField)):
+                n = int(np.prod(value.shape)) * (value.n * value.m if hasattr(value, "n")
+                                                  and isinstance(value, ti.MatrixField)
+                                                  else 1)
+                total += n * (8 if value.dtype in (ti.f64, ti.i64) else 4)
+        return total / max(self.ccap, 1)

@@ -1,0 +1,141 @@
+"""The two step engines behind one interface (SPEC §7 order of one step).
+
+One step, in the reference code's order:
+
+1. cell geometry (areas, perimeters, myosin pools m_act) at the current positions — an
+   inverted cell found here means the previous step's update was bad;
+2. junction lengths and tensions; a due collapse halts before anything moves;
+3. four-fold vertex tests; an unstable one halts before anything moves;
+4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``);
+5. positions x += dt F / ζ;
+6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).
+
+:func:`run_serial` advances up to n steps in one kernel whose outer loop is serialised (no
+host round trip, no kernel launch per step: fastest for small tissues on a CPU).
+:func:`step_parallel` is one step as one fused kernel of parallel loops (large tissues, GPU);
+the host launches it repeatedly and reads the flags every batch.  Both call the same
+``@ti.func``s in the same order and give bit-identical results on the CPU.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import taichi as ti
+
+from t1taichi.engine import physics
+from t1taichi.engine.state import HALT, N_C, N_E, N_FF, N_V, STEP
+
+
+@dataclass(frozen=True)
+class Features:
+    """Compile-time switches: a scene pays only for what it uses (``ti.static``)."""
+
+    noise: bool = True
+    active: bool = True
+    visco: bool = True
+    pull: bool = True
+    topology: bool = True
+    exact: bool = False
+
+
+@ti.kernel
+def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
+    """Advance up to ``nsteps`` steps serially; stop early when a flag is raised.
+
+    Returns the number of steps completed; ``ctrl64[STEP]`` is advanced by that number.
+    """
+    done = 0
+    step0 = s.ctrl64[STEP]
+    ti.loop_config(serialize=True)
+    for it in range(nsteps):
+        step = step0 + it
+        for c in range(s.ctrl[N_C]):
+            physics.cell_geometry(s, c, step)
+        if s.ctrl[HALT] != 0:
+            break
+        for e in range(s.ctrl[N_E]):
+            physics.junction_tension(s, e, step, feat.active, feat.topology)
+        if ti.static(feat.topology):
+            for i in range(s.ctrl[N_FF]):
+                physics.fourfold_test(s, i, step, feat.active)
+        if s.ctrl[HALT] != 0:
+            break
+        for v in range(s.ctrl[N_V]):
+            physics.force_and_guard(s, v, step, feat.pull)
+        if s.ctrl[HALT] != 0:
+            break
+        for v in range(s.ctrl[N_V]):
+            physics.move_vertex(s, v)
+        for e in range(s.ctrl[N_E]):
+            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact)
+        done += 1
+        if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
+            break
+    s.ctrl64[STEP] = step0 + done
+    return done
+
+
+@ti.kernel
+def step_parallel(s: ti.template(), feat: ti.template()):
+    """One step as fused parallel loops; every loop body is skipped once a flag is up.
+
+    (Only a kernel's outermost loops run in parallel, so the halt test sits inside each loop
+    body rather than around the loops.)
+    """
+    step = s.ctrl64[STEP]
+    for c in range(s.ctrl[N_C]):
+        if s.ctrl[HALT] == 0:
+            physics.cell_geometry(s, c, step)
+    for e in range(s.ctrl[N_E]):
+        if s.ctrl[HALT] == 0:
+            physics.junction_tension(s, e, step, feat.active, feat.topology)
+    if ti.static(feat.topology):
+        for i in range(s.ctrl[N_FF]):
+            if s.ctrl[HALT] == 0:
+                physics.fourfold_test(s, i, step, feat.active)
+    for v in range(s.ctrl[N_V]):
+        if s.ctrl[HALT] == 0:
+            physics.force_and_guard(s, v, step, feat.pull)
+    for v in range(s.ctrl[N_V]):
+        if s.ctrl[HALT] == 0:
+            physics.move_vertex(s, v)
+    for e in range(s.ctrl[N_E]):
+        if s.ctrl[HALT] == 0:
+            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact)
+    if s.ctrl[HALT] == 0:
+        s.ctrl64[STEP] = step + 1
+
+
+@ti.kernel
+def refresh(s: ti.template(), feat: ti.template()):
+    """Geometry, tensions and forces at the current state, without moving anything."""
+    step = s.ctrl64[STEP]
+    for c in range(s.ctrl[N_C]):
+        physics.cell_geometry(s, c, step + 1)
+    for e in range(s.ctrl[N_E]):
+        physics.junction_tension(s, e, step, feat.active, False)
+    for v in range(s.ctrl[N_V]):
+        s.force[v] = physics.vertex_force(s, v, feat.pull)
+
+
+@ti.kernel
+def backup(s: ti.template()):
+    """Copy the dynamic state (x, l0, myosin) to the backup fields."""
+    for v in range(s.ctrl[N_V]):
+        s.x_bak[v] = s.x[v]
+    for e in range(s.ctrl[N_E]):
+        s.l0_bak[e] = s.l0[e]
+        s.myo_bak[2 * e] = s.myo[2 * e]
+        s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
+
+
+@ti.kernel
+def restore(s: ti.template()):
+    """Copy the backup fields back to the dynamic state."""
+    for v in range(s.ctrl[N_V]):
+        s.x[v] = s.x_bak[v]
+    for e in range(s.ctrl[N_E]):
+        s.l0[e] = s.l0_bak[e]
+        s.myo[2 * e] = s.myo_bak[2 * e]
+        s.myo[2 * e + 1] = s.myo_bak[2 * e + 1]

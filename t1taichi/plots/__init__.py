@@ -1,0 +1,1 @@
+"""Publication figures drawn with matplotlib (Agg, never a window)."""

@@ -1,0 +1,191 @@
+"""Offscreen Taichi GGUI backend (Vulkan; on a CPU-only machine Mesa's lavapipe).
+
+A ``ti.ui.Window(..., show_window=False)`` is drawn into and read back with
+``get_image_buffer_as_numpy()``.  Facts this module is built around (Taichi 1.7.4):
+
+* Each capture consumes the frame, so every capture is preceded by a full redraw.
+* The read-back is (width, height, 4) float32 with y up; :meth:`GGUIBackend.draw` turns it
+  into (height, width, 3) uint8 with row 0 at the top.
+* GGUI draws every element of the buffers it is given; padding a buffer with degenerate
+  triangles made drawing up to 6× slower, so buffers are sized to the live counts and
+  reallocated when a count changes.  They are host arrays handed to GGUI's core canvas, as
+  GGUI itself does, without Taichi fields (see :class:`_VertexBuffer`).
+* Colours are written unchanged (linear, no sRGB conversion), so they match matplotlib's.
+* ImGui text is not drawn offscreen: the panel (time, colour bars) is composited afterwards
+  by :class:`t1taichi.render.overlay.Panel`.
+* ``Canvas.lines`` widths are fractions of the window height; lines have no caps or joins.
+* Each capture logs "Dumping image buffer..." at Taichi's INFO level; the log level is raised
+  to WARN around the capture and put back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from t1taichi.render import style
+
+
+def get_field_info(array):
+    """GGUI's description of a host array (or of no array, for ``None``)."""
+    from taichi.ui.utils import get_field_info as info
+
+    return info(array)
+
+__all__ = ["GGUIBackend", "ensure_taichi"]
+
+
+def _taichi_initialised():
+    from taichi.lang import impl
+
+    return impl.get_runtime().prog is not None
+
+
+def ensure_taichi():
+    """Initialise Taichi for rendering unless it already is.
+
+    If the process has initialised Taichi (for a simulation, on any arch) it is left alone:
+    there is one ``ti.init`` per process.  Otherwise the engine's idempotent
+    ``t1taichi.engine.runtime.init(arch="cpu")`` is called when the engine provides it, else
+    ``ti.init(arch=ti.cpu, default_fp=ti.f64)`` (the project's default precision, so that a
+    simulation started later in the same process is not silently single precision).
+    """
+    if _taichi_initialised():
+        return
+    try:
+        from t1taichi.engine import runtime
+    except ImportError:
+        runtime = None
+    if runtime is not None and hasattr(runtime, "init"):
+        runtime.init(arch="cpu")
+        return
+    import taichi as ti
+
+    ti.init(arch=ti.cpu, default_fp=ti.f64)
+
+
+class _VertexBuffer:
+    """A GGUI vertex buffer of exactly ``n`` vertices, kept in host memory.
+
+    GGUI's ``Canvas.triangles``/``lines`` copy Taichi fields into a fresh host array of
+    12 float32 per vertex (position 3, normal 3, texture 2, RGBA 4) with a template kernel,
+    then hand that array's pointer to the core canvas, which uploads it.  The kernel is
+    recompiled for every new field object, so with counts that change between frames it
+    would recompile (and warn about f64 → f32) whenever a buffer is reallocated.  This class
+    fills the same array layout with numpy and hands it to the core canvas directly: no
+    kernel, no compile, and reallocation is just a new array.
+    """
+
+    STRIDE = 12
+
+    def __init__(self):
+        self.array = np.zeros((0, self.STRIDE), dtype=np.float32)
+
+    def fill(self, xy, rgb=None):
+        """Set positions (n, 2) in canvas coordinates and, optionally, colours (n, 3)."""
+        n = len(xy)
+        if self.array.shape[0] != n:
+            self.array = np.zeros((n, self.STRIDE), dtype=np.float32)
+        self.array[:, 0:2] = xy
+        if rgb is not None:
+            self.array[:, 8:11] = rgb
+            self.array[:, 11] = 1.0
+        return get_field_info(self.array)
+
+
+class _QuietCapture:
+    """Raise Taichi's log level to WARN for the duration of a capture, then restore it."""
+
+    _LEVELS = ("trace", "debug", "info")
+
+    def __enter__(self):
+        from taichi import _logging
+
+        self._restore = None
+        if _logging.is_logging_effective("info"):
+            self._restore = next(lv for lv in self._LEVELS if _logging.is_logging_effective(lv))
+            _logging.set_logging_level("warn")
+        return self
+
+    def __exit__(self, *exc):
+        if self._restore is not None:
+            from taichi import _logging
+
+            _logging.set_logging_level(self._restore)
+        return False
+
+
+class GGUIBackend:
+    """Draws scenes into an offscreen GGUI window.
+
+    Parameters
+    ----------
+    size : (int, int)
+        Width and height in pixels.
+
+    Raises
+    ------
+    RuntimeError
+        If the offscreen window cannot be made (no Vulkan).
+    """
+
+    name = "ggui"
+
+    def __init__(self, size):
+        import taichi as ti
+
+        ensure_taichi()
+        self.size = (int(size[0]), int(size[1]))
+        self._window = ti.ui.Window("t1taichi", self.size, show_window=False, vsync=False)
+        self._canvas = self._window.get_canvas().canvas  # the core canvas (see _VertexBuffer)
+        self._cells = _VertexBuffer()
+        self._lines = _VertexBuffer()
+        self._shafts = _VertexBuffer()
+        self._heads = _VertexBuffer()
+
+    def _ndc(self, xy):
+        """Pixels (y down) to canvas coordinates in [0, 1]² (y up)."""
+        w, h = self.size
+        out = np.empty(xy.shape, dtype=np.float32)
+        out[..., 0] = xy[..., 0] / w
+        out[..., 1] = 1.0 - xy[..., 1] / h
+        return out.reshape(-1, 2)
+
+    def draw(self, scene):
+        """Draw the tissue of a scene (no panel) and read it back.
+
+        Parameters
+        ----------
+        scene : t1taichi.render.scene.Scene
+
+        Returns
+        -------
+        (height, width, 3) uint8
+        """
+        h = self.size[1]
+        canvas = self._canvas
+        no_indices = get_field_info(None)
+        canvas.set_background_color(style.BACKGROUND)
+        tri, tri_rgb = scene.fan_triangles()
+        if len(tri):
+            canvas.triangles(self._cells.fill(self._ndc(tri), tri_rgb), no_indices, True,
+                             (0.0, 0.0, 0.0))
+        if len(scene.segments):
+            rgb = np.repeat(scene.segment_rgb, 2, axis=0)
+            canvas.lines(self._lines.fill(self._ndc(scene.segments), rgb), no_indices, True,
+                         (0.0, 0.0, 0.0), scene.line_width / h)
+        if len(scene.arrow_shafts):
+            canvas.lines(self._shafts.fill(self._ndc(scene.arrow_shafts)), no_indices, False,
+                         style.ARROW_COLOR, scene.arrow_width / h)
+            canvas.triangles(self._heads.fill(self._ndc(scene.arrow_heads)), no_indices, False,
+                             style.ARROW_COLOR)
+        with _QuietCapture():
+            buf = self._window.get_image_buffer_as_numpy()
+        # (W, H, 4) float32 in [0, 1], y up  ->  (H, W, 3) uint8, row 0 at the top
+        u8 = (buf[:, :, :3] * 255.0 + 0.5).astype(np.uint8)
+        return np.ascontiguousarray(u8.transpose(1, 0, 2)[::-1])
+
+    def close(self):
+        """Destroy the window."""
+        if self._window is not None:
+            self._window.destroy()
+            self._window = None

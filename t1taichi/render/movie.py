@@ -1,0 +1,313 @@
+"""Frames to pictures, PNG directories and MP4 movies; backend choice and the Vulkan probe.
+
+Examples
+--------
+>>> from t1taichi.render import FrameRenderer, render_frames
+>>> with FrameRenderer(size=(512, 512), color="tension") as r:   # doctest: +SKIP
+...     rgb = r.render(frame)                                     # (512, 512, 3) uint8
+>>> render_frames(frames, "run.mp4", fps=10)                      # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from t1taichi.errors import InputError
+from t1taichi.render import style
+from t1taichi.render.overlay import Panel
+from t1taichi.render.scene import Layout, build_scene, frame_bounds, union_bounds
+
+__all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
+           "render_frames"]
+
+COLORS = ("myosin", "tension")
+FILLS = ("type", "myosin")
+BACKENDS = ("auto", "ggui", "mpl")
+#: imageio-ffmpeg quality 6.5 is x264 CRF 17: thin junction lines stay crisp.
+_MP4_QUALITY = 6.5
+_PROBE_TIMEOUT_S = 120
+
+_probe_result = None
+
+
+class VulkanProbe(NamedTuple):
+    """Outcome of the offscreen-rendering probe.
+
+    Attributes
+    ----------
+    available : bool
+        Whether an offscreen GGUI window drew a test triangle correctly.
+    detail : str
+        ``"ok"``, or why not (the first line of the error).
+    """
+
+    available: bool
+    detail: str
+
+
+def probe_vulkan():
+    """Check once per process whether offscreen GGUI (Vulkan) rendering works.
+
+    The check runs ``t1taichi/render/_probe.py`` in a child Python process (a broken driver
+    can abort a process rather than raise), which draws one triangle offscreen on the CPU
+    arch and checks the colour read back.  It takes one to two seconds, once; the result is
+    cached for the life of the process.
+
+    Returns
+    -------
+    VulkanProbe
+    """
+    global _probe_result
+    if _probe_result is None:
+        script = Path(__file__).with_name("_probe.py")
+        try:
+            proc = subprocess.run([sys.executable, str(script)], capture_output=True,
+                                  text=True, timeout=_PROBE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            _probe_result = VulkanProbe(False, f"probe timed out after {_PROBE_TIMEOUT_S} s")
+        else:
+            lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+            last = lines[-1] if lines else ""
+            if proc.returncode == 0 and last == "ok":
+                _probe_result = VulkanProbe(True, "ok")
+            else:
+                detail = last or (proc.stderr.strip().splitlines() or ["no output"])[-1]
+                _probe_result = VulkanProbe(False, f"{detail} (exit status {proc.returncode})"
+                                            if not last else detail)
+    return _probe_result
+
+
+def vulkan_available():
+    """Whether offscreen GGUI rendering works in this process (see :func:`probe_vulkan`).
+
+    Returns
+    -------
+    bool
+    """
+    return probe_vulkan().available
+
+
+def _fallback_message(detail):
+    return (f"t1taichi: offscreen Vulkan is unavailable ({detail}); rendering with "
+            f"matplotlib instead (slower)")
+
+
+def _make_backend(backend, size):
+    """The drawing backend for a name in :data:`BACKENDS`."""
+    from t1taichi.render.mpl import MplBackend
+
+    if backend == "mpl":
+        return MplBackend(size)
+    if backend == "ggui":
+        from t1taichi.render.ggui import GGUIBackend
+
+        probe = probe_vulkan()
+        if not probe.available:
+            raise RuntimeError(f"offscreen GGUI rendering is unavailable: {probe.detail}; "
+                               "use backend='mpl' (or 'auto' to fall back)")
+        return GGUIBackend(size)
+    probe = probe_vulkan()
+    if probe.available:
+        from t1taichi.render.ggui import GGUIBackend
+
+        try:
+            return GGUIBackend(size)
+        except RuntimeError as err:
+            detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+    else:
+        detail = probe.detail
+    print(_fallback_message(detail), file=sys.stderr)
+    return MplBackend(size)
+
+
+def _check_size(size):
+    try:
+        w, h = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise InputError(f"size must be (width, height), not {size!r}") from None
+    if w < 32 or h < 32:
+        raise InputError(f"size must be at least 32 x 32 pixels, not {w} x {h}")
+    return w, h
+
+
+class FrameRenderer:
+    """Renders frames to RGB pictures.
+
+    Parameters
+    ----------
+    size : (int, int)
+        Width and height in pixels.
+    color : {"myosin", "tension"}
+        Junction colour: mean myosin over the sides facing a cell (scale 0 … 2), or the
+        tension (−0.2 … 0.8 f*); see :mod:`t1taichi.render.style`.
+    fill : {"type", "myosin"}
+        Cell fill: greys by type, or m_act^C (0 … 6).
+    bounds : (xmin, xmax, ymin, ymax) or None
+        View bounds in units of a, fixed for every frame; ``None`` fits each frame on its own
+        (vertices and arrow tips).
+    backend : {"auto", "ggui", "mpl"}
+        ``"ggui"`` needs offscreen Vulkan and raises ``RuntimeError`` without it; ``"auto"``
+        uses GGUI when :func:`vulkan_available`, else prints one line saying that Vulkan is
+        unavailable and uses matplotlib.
+
+    Attributes
+    ----------
+    backend : str
+        The backend in use, ``"ggui"`` or ``"mpl"``.
+
+    Examples
+    --------
+    >>> with FrameRenderer((800, 600), color="tension", backend="mpl") as r:  # doctest: +SKIP
+    ...     rgb = r.render(frame)
+    >>> rgb.shape                                                           # doctest: +SKIP
+    (600, 800, 3)
+    """
+
+    def __init__(self, size=(1024, 1024), color="myosin", fill="type", bounds=None,
+                 backend="auto"):
+        if color not in COLORS:
+            raise InputError(f"color must be one of {COLORS}, not {color!r}")
+        if fill not in FILLS:
+            raise InputError(f"fill must be one of {FILLS}, not {fill!r}")
+        if backend not in BACKENDS:
+            raise InputError(f"backend must be one of {BACKENDS}, not {backend!r}")
+        self.size = _check_size(size)
+        self.color = color
+        self.fill = fill
+        self.bounds = None if bounds is None else tuple(float(b) for b in bounds)
+        if self.bounds is not None and (len(self.bounds) != 4 or
+                                        not (self.bounds[1] > self.bounds[0] and
+                                             self.bounds[3] > self.bounds[2])):
+            raise InputError(f"bounds must be (xmin, xmax, ymin, ymax), not {bounds!r}")
+        scales = [style.SCALES[color]] + ([style.M_ACT] if fill == "myosin" else [])
+        self._panel = Panel(Layout(self.size, (0.0, 1.0, 0.0, 1.0)), scales,
+                            legend_types=fill == "type")
+        self._backend = _make_backend(backend, self.size)
+        self.backend = self._backend.name
+
+    def layout(self, frame):
+        """The layout used for a frame (fixed bounds, or the frame's own)."""
+        return Layout(self.size, self.bounds if self.bounds is not None
+                      else frame_bounds(frame))
+
+    def render(self, frame):
+        """Render one frame.
+
+        Parameters
+        ----------
+        frame : dict
+            A frame as returned by ``snapshot()`` or the HDF5 reader.
+
+        Returns
+        -------
+        (height, width, 3) uint8
+        """
+        scene = build_scene(frame, self.layout(frame), color=self.color, fill=self.fill)
+        image = self._backend.draw(scene)
+        return self._panel.compose(image, scene.time_text)
+
+    def close(self):
+        """Release the backend (the GGUI window and buffers)."""
+        if self._backend is not None:
+            self._backend.close()
+            self._backend = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _write_png(path, image):
+    from PIL import Image
+
+    Image.fromarray(image).save(path, compress_level=3)
+
+
+def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), fps=10,
+                  backend="auto", bounds=None, progress=True):
+    """Render frames to an MP4 movie or to a directory of PNG pictures.
+
+    Parameters
+    ----------
+    frames : iterable of dict
+        Frames as returned by ``snapshot()`` or the HDF5 reader.  With ``bounds=None`` they
+        are read twice (once for the bounds); a one-shot iterator is first collected into a
+        list.
+    out : str or path
+        A ``.mp4`` file (H.264, yuv420p, through imageio-ffmpeg; width and height must be
+        even), or a directory (made if missing) that receives ``frame_00000.png``, ….
+    color, fill, size, backend
+        As for :class:`FrameRenderer`.
+    fps : float
+        Frames per second of the movie.
+    bounds : (xmin, xmax, ymin, ymax) or None
+        Fixed view for the whole movie, units of a; ``None`` covers every frame's vertices
+        and arrow tips.
+    progress : bool
+        Show a tqdm progress bar with the simulated time.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Examples
+    --------
+    >>> render_frames(frames, "run.mp4", color="tension", fps=15)          # doctest: +SKIP
+    >>> render_frames(frames, "pngs/", fill="myosin", backend="mpl")       # doctest: +SKIP
+    """
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in (".mp4", ""):
+        raise InputError(f"out must be a .mp4 file or a directory, not {str(out)!r}")
+    w, h = _check_size(size)
+    movie = suffix == ".mp4"
+    if movie and (w % 2 or h % 2):
+        raise InputError(f"an MP4 (yuv420p) needs even width and height, not {w} x {h}")
+    if not fps > 0:
+        raise InputError(f"fps must be positive, not {fps!r}")
+    if isinstance(frames, Iterator):
+        frames = list(frames)
+    if bounds is None:
+        bounds = union_bounds(frames)
+    total = len(frames) if hasattr(frames, "__len__") else None
+
+    from tqdm.auto import tqdm
+
+    renderer = FrameRenderer((w, h), color=color, fill=fill, bounds=bounds, backend=backend)
+    writer = None
+    try:
+        if movie:
+            import imageio_ffmpeg
+
+            out.parent.mkdir(parents=True, exist_ok=True)
+            writer = imageio_ffmpeg.write_frames(str(out), (w, h), fps=float(fps),
+                                                 codec="libx264", pix_fmt_out="yuv420p",
+                                                 quality=_MP4_QUALITY, macro_block_size=1)
+            writer.send(None)
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+        with tqdm(total=total, unit="frame", desc=f"render ({renderer.backend})",
+                  disable=not progress) as bar:
+            for i, frame in enumerate(frames):
+                image = renderer.render(frame)
+                if movie:
+                    writer.send(np.ascontiguousarray(image))
+                else:
+                    _write_png(out / f"frame_{i:05d}.png", image)
+                bar.set_postfix_str(f"t*={float(frame.get('t', 0.0)):.2f}", refresh=False)
+                bar.update()
+    finally:
+        if writer is not None:
+            writer.close()
+        renderer.close()
+    return out

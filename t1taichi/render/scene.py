@@ -1,0 +1,367 @@
+"""From a frame dict to what is drawn: geometry in pixels and colours, shared by both backends.
+
+A *frame* is the dict that ``snapshot()`` and the HDF5 reader return (positions ``x``, the CSR
+cells ``cell_offsets``/``cell_vertices``, ``cell_type``, ``edge_vertices``, ``edge_cells``,
+``myosin``, ``tension``, ``f_ext``, ``vertex_pull``, ``t``, ``step``, ``phase``).  Both
+backends draw the same :class:`Scene`, so their pictures agree pixel for pixel up to
+rasterisation.
+
+Picture layout: the tissue is drawn in the *plot area*, the frame minus a panel on the right
+(:attr:`Layout.panel_width` pixels) that holds the simulated time and the colour bar(s).  The
+view bounds are fitted into the plot area with their aspect ratio kept and a margin of
+:data:`MARGIN` of the plot area on each side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from t1taichi.render import style
+
+__all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bounds",
+           "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world"]
+
+#: Margin around the view bounds, as a fraction of the plot area on each side.
+MARGIN = 0.03
+#: Panel width as a fraction of min(width, height).
+PANEL_FRACTION = 0.19
+
+
+def _cell_index(cell_offsets):
+    """For each CSR entry: its cell, and the CSR position of the next vertex in that cell."""
+    offsets = np.asarray(cell_offsets, dtype=np.int64)
+    counts = np.diff(offsets)
+    n = int(offsets[-1]) if offsets.size else 0
+    cell = np.repeat(np.arange(counts.size), counts)
+    nxt = np.arange(1, n + 1, dtype=np.int64)
+    ends = offsets[1:] - 1
+    nxt[ends[counts > 0]] = offsets[:-1][counts > 0]
+    return cell, nxt, counts
+
+
+def cell_areas_centroids(frame):
+    """Signed areas and area centroids of the cells.
+
+    Parameters
+    ----------
+    frame : dict
+        Needs ``x``, ``cell_offsets``, ``cell_vertices``.
+
+    Returns
+    -------
+    area : (n_cells,) float64
+        Shoelace area, positive for a counter-clockwise cell, units of a².
+    centroid : (n_cells, 2) float64
+        Area centroid, units of a; the vertex mean for a degenerate (zero-area) cell.
+    """
+    x = np.asarray(frame["x"], dtype=np.float64)
+    cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
+    cell, nxt, counts = _cell_index(frame["cell_offsets"])
+    n_cells = counts.size
+    p, q = x[cv], x[cv[nxt]]
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area2 = np.bincount(cell, cross, minlength=n_cells)
+    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross, minlength=n_cells)
+    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross, minlength=n_cells)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = np.stack([cx, cy], axis=1) / (3.0 * area2[:, None])
+    mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
+                     np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
+    mean /= np.maximum(counts, 1)[:, None]
+    bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area2) < 1e-12)
+    centroid[bad] = mean[bad]
+    return 0.5 * area2, centroid
+
+
+def cell_m_act(frame):
+    """Each cell's m_act^C: the sum of its side of the myosin over its junctions.
+
+    Parameters
+    ----------
+    frame : dict
+        Needs ``edge_cells`` (n_edges, 2), ``myosin`` (n_edges, 2) aligned with it, and
+        ``cell_type`` (for the cell count).
+
+    Returns
+    -------
+    (n_cells,) float64
+    """
+    ec = np.asarray(frame["edge_cells"], dtype=np.int64).ravel()
+    m = np.asarray(frame["myosin"], dtype=np.float64).ravel()
+    inside = ec >= 0
+    return np.bincount(ec[inside], m[inside], minlength=len(frame["cell_type"]))
+
+
+def junction_myosin_mean(frame):
+    """Mean myosin of each junction over the sides that face a cell.
+
+    A boundary junction (one side ``-1``) gets the myosin of its inside side alone.
+
+    Returns
+    -------
+    (n_edges,) float64
+    """
+    ec = np.asarray(frame["edge_cells"], dtype=np.int64)
+    m = np.asarray(frame["myosin"], dtype=np.float64)
+    inside = ec >= 0
+    n_sides = inside.sum(axis=1)
+    total = np.where(inside, m, 0.0).sum(axis=1)
+    return np.where(n_sides > 0, total / np.maximum(n_sides, 1), 0.0)
+
+
+def arrows_world(frame):
+    """Pulling arrows: base and tip of each, in units of a.
+
+    An arrow is drawn at every vertex with ``vertex_pull != 0`` (all vertices if the frame
+    has no ``vertex_pull``) and a nonzero ``f_ext``; its length is
+    :data:`style.ARROW_LENGTH_PER_FORCE` × |f_ext|, at least :data:`style.ARROW_MIN_LENGTH`.
+
+    Returns
+    -------
+    base, tip : (n_arrows, 2) float64
+    """
+    x = np.asarray(frame["x"], dtype=np.float64)
+    f = frame.get("f_ext")
+    if f is None:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    f = np.asarray(f, dtype=np.float64).reshape(-1, 2)
+    norm = np.hypot(f[:, 0], f[:, 1])
+    mask = norm > 0
+    pull = frame.get("vertex_pull")
+    if pull is not None:
+        mask &= np.asarray(pull).ravel() != 0
+    base = x[mask]
+    fn = norm[mask]
+    length = np.maximum(style.ARROW_LENGTH_PER_FORCE * fn, style.ARROW_MIN_LENGTH)
+    tip = base + f[mask] * (length / fn)[:, None]
+    return base, tip
+
+
+def frame_bounds(frame):
+    """Bounds of the vertices and arrow tips of one frame.
+
+    Returns
+    -------
+    (xmin, xmax, ymin, ymax) : tuple of float, units of a
+    """
+    x = np.asarray(frame["x"], dtype=np.float64).reshape(-1, 2)
+    _, tip = arrows_world(frame)
+    pts = np.concatenate([x, tip]) if len(tip) else x
+    if not len(pts):
+        return (-1.0, 1.0, -1.0, 1.0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+
+
+def union_bounds(frames):
+    """Bounds covering every frame (see :func:`frame_bounds`)."""
+    b = np.array([frame_bounds(f) for f in frames])
+    if not len(b):
+        raise ValueError("no frames")
+    return (float(b[:, 0].min()), float(b[:, 1].max()), float(b[:, 2].min()),
+            float(b[:, 3].max()))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where things go in a picture of ``size = (width, height)`` pixels.
+
+    Parameters
+    ----------
+    size : (int, int)
+        Width and height in pixels.
+    bounds : (xmin, xmax, ymin, ymax)
+        View bounds in units of a, fitted into the plot area.
+    """
+
+    size: tuple
+    bounds: tuple
+
+    @property
+    def width(self):
+        return int(self.size[0])
+
+    @property
+    def height(self):
+        return int(self.size[1])
+
+    @property
+    def unit(self):
+        """Pixels per 1/1024 of the smaller side: the size of fonts and bars scales with it."""
+        return min(self.width, self.height) / 1024.0
+
+    @property
+    def panel_width(self):
+        return int(round(PANEL_FRACTION * min(self.width, self.height)))
+
+    @property
+    def plot_width(self):
+        return self.width - self.panel_width
+
+    @property
+    def scale(self):
+        """Pixels per unit a."""
+        xmin, xmax, ymin, ymax = self.bounds
+        bw = max(xmax - xmin, 1e-9)
+        bh = max(ymax - ymin, 1e-9)
+        return min(self.plot_width * (1 - 2 * MARGIN) / bw, self.height * (1 - 2 * MARGIN) / bh)
+
+    def to_pixels(self, xy):
+        """World coordinates (units of a, y up) to pixels (x right, y down, origin top left).
+
+        Parameters
+        ----------
+        xy : (..., 2) array_like
+
+        Returns
+        -------
+        (..., 2) float64
+        """
+        xmin, xmax, ymin, ymax = self.bounds
+        s = self.scale
+        xy = np.asarray(xy, dtype=np.float64)
+        out = np.empty_like(xy)
+        out[..., 0] = 0.5 * self.plot_width + s * (xy[..., 0] - 0.5 * (xmin + xmax))
+        out[..., 1] = 0.5 * self.height - s * (xy[..., 1] - 0.5 * (ymin + ymax))
+        return out
+
+    @property
+    def line_width(self):
+        """Junction line width in pixels: a tenth of a, between 1 and 5 pixels."""
+        return float(np.clip(0.1 * self.scale, 1.0, 5.0))
+
+
+@dataclass
+class Scene:
+    """One frame ready to draw, in pixel coordinates (x right, y down).
+
+    Attributes
+    ----------
+    vertices : (n_vertices, 2) float64
+        Vertex positions.
+    cell_offsets : (n_cells + 1,) int64
+    cell_vertices : (n,) int64
+        The cells, CSR, each counter-clockwise in world coordinates.
+    centroids : (n_cells, 2) float64
+        Fan centres for triangulating the cells.
+    cell_rgb : (n_cells, 3) float64
+        Fill colours.
+    segments : (n_edges, 2, 2) float64
+        Junction end points.
+    segment_rgb : (n_edges, 3) float64
+        Junction colours.
+    line_width : float
+        Junction width in pixels.
+    arrow_shafts : (n_arrows, 2, 2) float64
+        Shaft end points (base, start of the head).
+    arrow_heads : (n_arrows, 3, 2) float64
+        Head triangles.
+    arrow_width : float
+        Shaft width in pixels.
+    time_text : list of str
+        Lines of the time label.
+    """
+
+    vertices: np.ndarray
+    cell_offsets: np.ndarray
+    cell_vertices: np.ndarray
+    centroids: np.ndarray
+    cell_rgb: np.ndarray
+    segments: np.ndarray
+    segment_rgb: np.ndarray
+    line_width: float
+    arrow_shafts: np.ndarray
+    arrow_heads: np.ndarray
+    arrow_width: float
+    time_text: list
+
+    def fan_triangles(self):
+        """The cells as fans of triangles around their centroids.
+
+        Returns
+        -------
+        xy : (3 n, 2) float64
+            Triangle corners, three per CSR entry (centroid, vertex, next vertex).
+        rgb : (3 n, 3) float64
+            Their colours (each triangle takes its cell's fill).
+        """
+        cell, nxt, _ = _cell_index(self.cell_offsets)
+        cv = self.cell_vertices
+        tri = np.stack([self.centroids[cell], self.vertices[cv], self.vertices[cv[nxt]]], axis=1)
+        rgb = np.repeat(self.cell_rgb[cell], 3, axis=0)
+        return tri.reshape(-1, 2), rgb
+
+
+PHASE_NAMES = {1: "pull", 2: "active"}
+
+
+def time_label(frame):
+    """Lines of the time label: ``t* = …`` and, where known, the step and phase."""
+    lines = [f"t* = {float(frame.get('t', 0.0)):.2f}"]
+    extra = []
+    if "step" in frame:
+        extra.append(f"step {int(frame['step'])}")
+    if "phase" in frame:
+        phase = int(frame["phase"])
+        extra.append(PHASE_NAMES.get(phase, f"phase {phase}"))
+    if extra:
+        lines.append(", ".join(extra))
+    return lines
+
+
+def build_scene(frame, layout, color="myosin", fill="type"):
+    """Colours and pixel geometry of one frame.
+
+    Parameters
+    ----------
+    frame : dict
+        A frame (see the module docstring).
+    layout : Layout
+    color : {"myosin", "tension"}
+        What colours the junctions: the mean myosin over the sides facing a cell
+        (:func:`junction_myosin_mean`), or the tension, on the scales of :mod:`style`.
+    fill : {"type", "myosin"}
+        Cells by type (greys), or by m_act^C (:func:`cell_m_act`).
+
+    Returns
+    -------
+    Scene
+    """
+    x = layout.to_pixels(np.asarray(frame["x"], dtype=np.float64).reshape(-1, 2))
+    offsets = np.asarray(frame["cell_offsets"], dtype=np.int64)
+    cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
+    _, centroid = cell_areas_centroids(frame)
+    if fill == "type":
+        cell_rgb = style.type_rgb(frame["cell_type"])
+    elif fill == "myosin":
+        cell_rgb = style.M_ACT.rgb(cell_m_act(frame))
+    else:
+        raise ValueError(f"fill must be 'type' or 'myosin', not {fill!r}")
+    if color == "myosin":
+        seg_rgb = style.MYOSIN.rgb(junction_myosin_mean(frame))
+    elif color == "tension":
+        seg_rgb = style.TENSION.rgb(np.asarray(frame["tension"], dtype=np.float64))
+    else:
+        raise ValueError(f"color must be 'myosin' or 'tension', not {color!r}")
+    ev = np.asarray(frame["edge_vertices"], dtype=np.int64).reshape(-1, 2)
+
+    base, tip = arrows_world(frame)
+    b, t = layout.to_pixels(base), layout.to_pixels(tip)
+    d = t - b
+    length = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(length, 1e-12)[:, None]
+    normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    head_len = np.minimum(0.4 * length, 0.35 * layout.scale)
+    head_len = np.maximum(head_len, np.minimum(4.0 * layout.unit, length))
+    neck = t - u * head_len[:, None]
+    half = 0.5 * head_len[:, None] * normal
+    heads = np.stack([t, neck + half, neck - half], axis=1)
+    shafts = np.stack([b, neck], axis=1)
+
+    return Scene(vertices=x, cell_offsets=offsets, cell_vertices=cv,
+                 centroids=layout.to_pixels(centroid), cell_rgb=cell_rgb,
+                 segments=x[ev], segment_rgb=seg_rgb, line_width=layout.line_width,
+                 arrow_shafts=shafts, arrow_heads=heads,
+                 arrow_width=max(1.0, 0.8 * layout.line_width), time_text=time_label(frame))

@@ -1,0 +1,530 @@
+"""The simulation: a tissue on the device, the run loop, the protocol, observers.
+
+Examples
+--------
+>>> from t1taichi.mesh import hexagonal_patch
+>>> from t1taichi import Simulation, ModelParams, RunOptions
+>>> sim = Simulation(hexagonal_patch(), ModelParams(beta=0.8, f_pull=0.15),
+...                  options=RunOptions(arch="cpu", seed=1))
+>>> sim.run(steps=100)
+>>> sim.step, round(sim.t, 6)
+(100, 1.0)
+>>> frame = sim.snapshot()
+>>> frame["x"].shape == (sim.tissue.n_vertices, 2)
+True
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Iterable
+
+import numpy as np
+
+from t1taichi import __version__
+from t1taichi.config import CELL_TYPES, ModelParams, Protocol, RunOptions
+from t1taichi.engine import runtime
+from t1taichi.errors import SimulationError
+from t1taichi.events import EventLog
+from t1taichi.mesh import Tissue
+
+__all__ = ["Simulation", "Observer"]
+
+#: Below this many cells the serial multi-step kernel is faster on a CPU (TAICHI_NOTES).
+SERIAL_MAX_CELLS = 20_000
+#: The parallel engine reads the halt flag after this many launched steps.
+PARALLEL_CHECK_EVERY = 32
+
+
+class Observer:
+    """Base of writers, renderers and loggers fired on the integer step.
+
+    Subclasses set ``every`` (fire after a step when ``sim.step % every == 0``) and implement
+    ``__call__(sim)``; ``start(sim)`` runs once before the first step of a ``run`` that
+    includes the observer, ``close()`` at the end of the simulation's life.
+    """
+
+    every: int = 1
+
+    def start(self, sim: Simulation) -> None:  # noqa: B027 - optional hook
+        """Called once when attached."""
+
+    def __call__(self, sim: Simulation) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources."""
+
+
+class Simulation:
+    """A tissue simulated on a Taichi device.
+
+    Parameters
+    ----------
+    tissue : Tissue
+        The initial mesh (copied; the simulation owns its host mirror ``sim.tissue``).
+    params : ModelParams
+        Model parameters (SPEC §2).
+    protocol : Protocol
+        The two-phase protocol used by :meth:`run_protocol` (SPEC §4).
+    options : RunOptions
+        Arch, precision, engine, seed, integrator, guards.
+    cell_params : dict of str to (C,) arrays, optional
+        Per-cell overrides of ``kappa``, ``gamma``, ``A0``, ``P0``, ``beta`` (β is the
+        activity used in phase 2).
+    observers : iterable of Observer
+        Fired after steps on their trigger.
+    scene : dict, optional
+        Description of the scene (name, source) written into output files.
+
+    Notes
+    -----
+    Order of operations within one step (the reference code's, SPEC §7):
+
+    0. topology: when the device flagged a junction shorter than l_T1 that may collapse, or
+       an unstable four-fold vertex, the host collapses / splits (T1 pass) and the step is
+       redone on the new topology;
+    1. cell areas, perimeters and myosin pools at the current positions;
+    2. junction lengths and tensions;
+    3. four-fold vertex tests;
+    4. vertex forces; stability guards;
+    5. positions x += dt F / ζ;
+    6. myosin with the tensions of 2 and the pools of 1; rest lengths with the lengths at the
+       new positions (phase 2 only);
+    7. ``step += 1``; observers whose trigger matches the new step fire.
+
+    Time is ``t = t_phase_start + (step − step_phase_start) · dt`` (never accumulated).
+    Phase 1 (pulling) runs with β = 0 and l0 frozen; phase 2 with activity and
+    viscoelasticity on.  A new simulation starts in phase 1.
+    """
+
+    def __init__(self, tissue: Tissue, params: ModelParams | None = None,
+                 protocol: Protocol | None = None, options: RunOptions | None = None, *,
+                 cell_params: dict | None = None, observers: Iterable[Observer] = (),
+                 scene: dict | None = None):
+        from t1taichi.topology import TopologyPass
+
+        self.params = params or ModelParams()
+        self.protocol = protocol or Protocol()
+        self.options = options or RunOptions()
+        self.scene = dict(scene or {})
+        self.tissue = tissue.copy()
+        self.tissue.validate()
+        self.rt = runtime.init(self.options.arch, self.options.precision, self.options.threads)
+        n_cells = self.tissue.n_cells
+        if self.options.engine == "auto":
+            serial = self.rt.arch == "cpu" and n_cells <= SERIAL_MAX_CELLS
+            self.engine = "serial" if serial else "parallel"
+        else:
+            self.engine = self.options.engine
+        self._cell_params = self._resolve_cell_params(cell_params)
+        self.events = EventLog()
+        self.observers: list[Observer] = []
+        self.step = 0
+        self.phase = 1
+        self._phase_step0 = 0
+        self._phase_t0 = 0.0
+        self._dt = self.protocol.pull_dt
+        self.wall_time = 0.0
+        self._last_fired: dict[int, int] = {}
+        self.topology = TopologyPass(self)
+        self._allocate(max_sides=max(12, int(self.tissue.cell_nsides().max()) + 4),
+                       ff_capacity=max(16, self.tissue.n_edges // 16))
+        for obs in observers:
+            self.add_observer(obs)
+
+    # --- set-up ---------------------------------------------------------------------------
+    def _resolve_cell_params(self, overrides):
+        ctype = self.tissue.cell_type
+        out = {}
+        for name in ("kappa", "gamma", "A0", "P0", "beta"):
+            table = np.array([self.params.per_type(t)[name] for t in CELL_TYPES])
+            out[name] = table[ctype].astype(np.float64)
+        for name, values in (overrides or {}).items():
+            if name not in out:
+                raise ValueError(f"cell_params has unknown key {name!r}: accepted "
+                                 f"{', '.join(out)}")
+            values = np.asarray(values, np.float64)
+            if values.shape != (self.tissue.n_cells,) or not np.all(np.isfinite(values)):
+                raise ValueError(f"cell_params[{name!r}] must be {self.tissue.n_cells} finite "
+                                 f"values, got shape {values.shape}")
+            out[name] = values.copy()
+        return out
+
+    def _allocate(self, max_sides: int, ff_capacity: int) -> None:
+        """(Re)create the device state with the given capacities and upload everything."""
+        from t1taichi.engine.state import DeviceState
+
+        t = self.tissue
+        self.state = DeviceState(t.n_vertices, t.n_edges, t.n_cells, max_sides, ff_capacity)
+        self._upload_all()
+
+    def _upload_all(self) -> None:
+        from t1taichi.engine import state as st
+
+        s, t, p = self.state, self.tissue, self.params
+        nv, ne, nc = t.n_vertices, t.n_edges, t.n_cells
+        s.x.from_numpy(_pad(t.x, s.vcap))
+        s.he_org.from_numpy(_pad(t.he_origin.astype(np.int32), 2 * s.ecap, -1))
+        s.he_face.from_numpy(_pad(t.he_face.astype(np.int32), 2 * s.ecap, -1))
+        s.l0.from_numpy(_pad(t.l0, s.ecap))
+        s.myo.from_numpy(_pad(t.myosin, 2 * s.ecap))
+        s.v_out.from_numpy(_pad(t.vertex_outgoing().astype(np.int32), s.vcap, -1))
+        s.v_pull.from_numpy(_pad(t.vertex_pull.astype(np.int32), s.vcap))
+        s.v_bnd.from_numpy(_pad(t.vertex_boundary().astype(np.int32), s.vcap))
+        s.v_deg.from_numpy(_pad(t.vertex_degree().astype(np.int32), s.vcap))
+        s.v_touched.from_numpy(np.full(s.vcap, -1, np.int64))
+        s.c_he.from_numpy(_pad(t.cell_hedges(s.maxs).astype(np.int32), s.ccap, -1))
+        s.c_ns.from_numpy(_pad(t.cell_nsides().astype(np.int32), s.ccap))
+        for name in ("kappa", "gamma", "A0", "P0", "beta"):
+            getattr(s, f"c_{name}").from_numpy(_pad(self._cell_params[name], s.ccap))
+        ctrl = np.zeros(st.N_CTRL, np.int32)
+        ctrl[[st.N_V, st.N_E, st.N_C]] = nv, ne, nc
+        s.ctrl.from_numpy(ctrl)
+        ctrl64 = np.zeros(st.N_CTRL64, np.int64)
+        ctrl64[st.STEP] = self.step
+        s.ctrl64.from_numpy(ctrl64)
+        par = np.zeros(st.N_PAR)
+        reference = p.convention == "reference"
+        par[st.P_DT] = self._dt
+        par[st.P_ZETA] = p.zeta
+        par[st.P_KE] = 2.0 * p.k if reference else p.k
+        par[st.P_M0] = p.m0
+        par[st.P_MPOOL] = p.M
+        par[st.P_TAU_M] = p.tau_m
+        par[st.P_TAU_V] = p.tau_v
+        par[st.P_TSTAR] = p.T_star
+        par[st.P_K0] = p.k0
+        par[st.P_ALPHA] = p.alpha
+        par[st.P_NOISE] = p.noise
+        par[st.P_FPULL] = p.f_pull
+        par[st.P_LT1] = p.l_T1
+        par[st.P_MAXMOVE] = self.options.max_move
+        par[st.P_ACT_HALF] = 0.5 if reference else 1.0
+        par[st.P_LSPLIT] = p.split_factor * p.l_T1
+        s.par.from_numpy(par)
+        ipar = np.zeros(st.N_IPAR, np.int32)
+        ipar[st.I_SEED] = self.options.seed
+        ipar[st.I_SUBSTEPS] = self.options.noise_substeps
+        ipar[st.I_ACT_BOTH] = 1 if reference else 0
+        s.ipar.from_numpy(ipar)
+        self.topology.upload_fourfold()
+
+    # --- properties -----------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """The time step of the current phase (t*)."""
+        return self._dt
+
+    @property
+    def t(self) -> float:
+        """Simulated time (t*), ``t_phase_start + (step − step_phase_start) · dt``."""
+        return self._phase_t0 + (self.step - self._phase_step0) * self._dt
+
+    @property
+    def features(self):
+        """The compile-time feature set of the current phase."""
+        from t1taichi.engine.steppers import Features
+
+        p = self.params
+        active = self.phase == 2 and bool(np.any(self._cell_params["beta"] > 0))
+        return Features(noise=p.noise > 0, active=active, visco=self.phase == 2,
+                        pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
+                        topology=self.topology.enabled,
+                        exact=self.options.integrator in ("exp", "heun"))
+
+    def set_phase(self, phase: int, dt: float | None = None) -> None:
+        """Switch to phase 1 (pull: β = 0, l0 frozen) or 2 (activity, viscoelasticity)."""
+        if phase not in (1, 2):
+            raise ValueError(f"phase = {phase!r} is not accepted: expected 1 or 2")
+        from t1taichi.engine.state import P_DT
+
+        self._phase_t0 = self.t
+        self._phase_step0 = self.step
+        self.phase = phase
+        self._dt = float(dt if dt is not None else
+                         (self.protocol.pull_dt if phase == 1 else self.protocol.dt))
+        self.state.par[P_DT] = self._dt
+
+    def add_observer(self, obs: Observer) -> None:
+        """Attach an observer (its ``start`` runs now)."""
+        every = int(getattr(obs, "every", 1))
+        if every < 1:
+            raise ValueError(f"observer {obs!r} has every = {every}: expected >= 1")
+        self.observers.append(obs)
+        obs.start(self)
+
+    # --- running --------------------------------------------------------------------------
+    def run(self, steps: int | None = None, t: float | None = None,
+            progress: bool | object = False) -> None:
+        """Advance by ``steps`` steps or by simulated time ``t`` in the current phase.
+
+        Raises
+        ------
+        SimulationError
+            When a stability guard fires; the state is then the last good one (also
+            handed to the observers).
+        """
+        if (steps is None) == (t is None):
+            raise ValueError("give exactly one of steps= or t=")
+        if steps is None:
+            steps = int(round(t / self._dt))
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps = {steps} is negative")
+        bar = _progress(progress, steps, self)
+        target = self.step + steps
+        start = time.perf_counter()
+        try:
+            while self.step < target:
+                n = min(target - self.step, self.options.batch_steps, self._steps_to_trigger())
+                self._advance(n)
+                self._fire_observers()
+                if bar is not None:
+                    bar.update_to(self)
+        finally:
+            self.wall_time += time.perf_counter() - start
+            if bar is not None:
+                bar.close()
+
+    def run_protocol(self, progress: bool = False) -> None:
+        """Phase 1 for ``t_pull`` then phase 2 for ``t_active`` (SPEC §4)."""
+        pr = self.protocol
+        if self.phase == 1:
+            left = pr.n_pull_steps() - (self.step - self._phase_step0)
+            if left > 0:
+                self.run(steps=left, progress=progress and _Label("pull"))
+            self.set_phase(2)
+        left = pr.n_active_steps(self.params) - (self.step - self._phase_step0)
+        if left > 0:
+            self.run(steps=left, progress=progress and _Label("active"))
+
+    def _steps_to_trigger(self) -> int:
+        n = 1 << 62
+        for obs in self.observers:
+            n = min(n, obs.every - self.step % obs.every)
+        return n
+
+    def _fire_observers(self) -> None:
+        for obs in self.observers:
+            if self.step % obs.every == 0 and self._last_fired.get(id(obs)) != self.step:
+                self._last_fired[id(obs)] = self.step
+                obs(self)
+
+    def _advance(self, n: int) -> None:
+        """Advance up to n steps, handling topology halts and guard errors."""
+        from t1taichi.engine import state as st
+        from t1taichi.engine import steppers
+
+        s = self.state
+        goal = self.step + n
+        while self.step < goal:
+            self._clear_flags()
+            steppers.backup(s)
+            start = self.step
+            feat = self.features
+            want = goal - self.step
+            if self.engine == "serial":
+                steppers.run_serial(s, feat, want)
+            else:
+                for i in range(want):
+                    steppers.step_parallel(s, feat)
+                    if (i + 1) % PARALLEL_CHECK_EVERY == 0 and s.ctrl[st.HALT] != 0:
+                        break
+            self.step = int(s.ctrl64[st.STEP])
+            halt = int(s.ctrl[st.HALT])
+            if halt & st.HALT_ERROR:
+                self._handle_error(start, feat)
+            if halt & (st.HALT_COLLAPSE | st.HALT_SPLIT):
+                self.topology.apply(halt)
+
+    def _clear_flags(self) -> None:
+        from t1taichi.engine import state as st
+
+        s = self.state
+        s.ctrl[st.HALT] = 0
+        s.ctrl[st.ERR_KIND] = 0
+        s.ctrl[st.ERR_ELEM] = 2**31 - 1
+        s.ctrl64[st.ERR_STEP] = 2**62
+
+    def _handle_error(self, batch_start: int, feat) -> None:
+        """Put back the last good state, hand it to the observers, raise SimulationError."""
+        from t1taichi.engine import state as st
+        from t1taichi.engine import steppers
+
+        s = self.state
+        kind = int(s.ctrl[st.ERR_KIND])
+        elem = int(s.ctrl[st.ERR_ELEM])
+        bad = int(s.ctrl64[st.ERR_STEP])
+        name = next(n for bit, n in st.ERR_NAMES.items() if kind & bit)
+        dt = self._dt
+        if name in ("nan", "jump") and bad == self.step:
+            good = self.step  # found before anything moved
+        elif bad >= batch_start:
+            steppers.restore(s)
+            self.step = batch_start
+            s.ctrl64[st.STEP] = batch_start
+            if bad > batch_start:
+                self._clear_flags()
+                steppers.run_serial(s, feat, bad - batch_start) if self.engine == "serial" \
+                    else [steppers.step_parallel(s, feat) for _ in range(bad - batch_start)]
+                self.step = int(s.ctrl64[st.STEP])
+            good = self.step
+        else:
+            good = self.step  # the state the batch started from is itself bad
+        suggested = dt / 4.0
+        if name == "jump":
+            f = s.force[elem]
+            move = dt / self.params.zeta * math.hypot(f[0], f[1])
+            limit = self.options.max_move * self.params.l_T1
+            suggested = 0.8 * dt * limit / move if move > 0 else dt / 4
+            what = (f"vertex {elem} would move {move:.3g} a in one step (limit "
+                    f"max_move·l_T1 = {limit:.3g} a)")
+        elif name == "nan":
+            what = f"the force on vertex {elem} is NaN" if bad == good else \
+                f"cell {elem} has a NaN area"
+        elif name == "inverted":
+            what = f"cell {elem} inverted (area <= 0)"
+        else:
+            lam = self._max_myosin_rate()
+            suggested = min(dt / 2, self.params.tau_m / lam) if lam > 0 else dt / 4
+            what = f"myosin of junction {elem} diverged"
+        self._clear_flags()
+        for obs in self.observers:
+            if self._last_fired.get(id(obs)) != self.step:
+                self._last_fired[id(obs)] = self.step
+                obs(self)
+        raise SimulationError(
+            f"step {bad} (t = {self._phase_t0 + (bad - self._phase_step0) * dt:.6g}): {what}; "
+            f"the last good state (step {good}) is kept; try dt <= {suggested:.3g} "
+            f"(now {dt:g})", step=bad, kind=name, element=elem, suggested_dt=suggested)
+
+    def _max_myosin_rate(self) -> float:
+        frame = self.snapshot()
+        p = self.params
+        z = np.diff(frame["cell_offsets"]).max()
+        F = p.alpha + np.exp(np.clip(-p.k0 * (frame["tension"] - p.T_star), None, 700))
+        return float(np.nanmax(1 + z * F))
+
+    # --- reading the state ----------------------------------------------------------------
+    def sync_host(self) -> None:
+        """Copy x, l0 and myosin from the device into the host mirror ``self.tissue``."""
+        s, t = self.state, self.tissue
+        t.x[:] = s.x.to_numpy()[: t.n_vertices]
+        t.l0[:] = s.l0.to_numpy()[: t.n_edges]
+        t.myosin[:] = s.myo.to_numpy()[: 2 * t.n_edges]
+
+    def _refresh(self) -> None:
+        from t1taichi.engine import steppers
+
+        steppers.refresh(self.state, self.features)
+        self._clear_flags()
+
+    def forces(self) -> np.ndarray:
+        """Total force on every vertex at the current state, (V, 2) in f*."""
+        self._refresh()
+        return self.state.force.to_numpy()[: self.tissue.n_vertices].astype(np.float64)
+
+    def tensions(self) -> np.ndarray:
+        """Junction tensions at the current state, (E,) in f*."""
+        self._refresh()
+        return self.state.tension.to_numpy()[: self.tissue.n_edges].astype(np.float64)
+
+    def energy(self) -> float:
+        """E = Σ_C [κ/2 (A − A0)² + Γ/2 (P − P0)²] + Σ_e [k_e/2 (l − l0)² + T_act,e l_e]
+        at the current state (f* a), with l0 and myosin held fixed; its negative gradient is
+        the force without the external pull (a numpy evaluation, independent of the
+        kernels)."""
+        from t1taichi.engine import reference
+
+        self.sync_host()
+        return reference.energy(self.tissue, self._cell_params, self.params,
+                                active=self.features.active)
+
+    def snapshot(self) -> dict:
+        """The full state as numpy arrays (the frame format of docs/FORMAT.md).
+
+        Keys: ``x (V,2)``, ``f_ext (V,2)``, ``vertex_pull (V,)``, ``cell_offsets (C+1,)``,
+        ``cell_vertices``, ``cell_type (C,)``, ``edge_vertices (E,2)``, ``edge_cells (E,2)``
+        (−1 for the outside), ``l0 (E,)``, ``myosin (E,2)`` aligned with ``edge_cells``,
+        ``tension (E,)``, four-fold records ``ff_vertex (K,)``, ``ff_cells (K,2)``,
+        ``ff_myosin (K,2)``, ``ff_l0 (K,)``, and ``t``, ``step``, ``phase``.
+        """
+        self._refresh()
+        self.sync_host()
+        t = self.tissue
+        offsets, verts = t.cell_csr()
+        f_ext = np.zeros((t.n_vertices, 2))
+        if self.features.pull:
+            f_ext[:, 0] = t.vertex_pull * self.params.f_pull
+        frame = {
+            "x": t.x.copy(),
+            "f_ext": f_ext,
+            "vertex_pull": t.vertex_pull.astype(np.int8),
+            "cell_offsets": offsets.astype(np.int64),
+            "cell_vertices": verts.astype(np.int32),
+            "cell_type": t.cell_type.astype(np.int8),
+            "edge_vertices": t.edge_vertices().astype(np.int32),
+            "edge_cells": t.edge_cells().astype(np.int32),
+            "l0": t.l0.copy(),
+            "myosin": t.myosin.reshape(-1, 2).copy(),
+            "tension": self.state.tension.to_numpy()[: t.n_edges].astype(np.float64),
+            "t": float(self.t),
+            "step": int(self.step),
+            "phase": int(self.phase),
+        }
+        frame.update(self.topology.snapshot_records())
+        return frame
+
+    def config_dict(self) -> dict:
+        """The resolved configuration (written into output files)."""
+        return {
+            "model": self.params.to_dict(),
+            "protocol": self.protocol.to_dict(),
+            "options": self.options.to_dict(),
+            "seed": self.options.seed,
+            "scene": self.scene,
+            "engine": self.engine,
+            "t1taichi_version": __version__,
+        }
+
+    def close(self) -> None:
+        """Close every observer."""
+        for obs in self.observers:
+            obs.close()
+
+
+def _pad(a: np.ndarray, n: int, fill=0) -> np.ndarray:
+    """``a`` padded along axis 0 to length n with ``fill``."""
+    a = np.asarray(a)
+    if len(a) == n:
+        return np.ascontiguousarray(a)
+    out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
+    out[: len(a)] = a
+    return out
+
+
+class _Label(str):
+    """A progress-bar label (truthy)."""
+
+
+def _progress(progress, steps, sim):
+    if not progress or steps == 0:
+        return None
+    from tqdm.auto import tqdm
+
+    label = progress if isinstance(progress, str) else "run"
+    bar = tqdm(total=round(steps * sim.dt, 6), unit="t*", desc=label, dynamic_ncols=True,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.1f} t* "
+                          "[{elapsed}<{remaining}, {postfix}]")
+    start_step, start_t, t0 = sim.step, sim.t, time.perf_counter()
+
+    def update_to(s):
+        bar.n = round(s.t - start_t, 6)
+        rate = (s.step - start_step) / max(time.perf_counter() - t0, 1e-9)
+        bar.set_postfix_str(f"{rate:,.0f} steps/s", refresh=False)
+        bar.refresh()
+
+    bar.update_to = update_to
+    return bar
