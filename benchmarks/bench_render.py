@@ -1,10 +1,12 @@
 """Rendering speed: milliseconds per 1024² frame, MP4 encoding included, GGUI vs matplotlib.
 
 Synthetic honeycomb frames of about 10³ and 10⁴ cells (types in bands, random myosin and
-tension, pulled vertices on the right edge, vertices jittered per frame so that every frame
-differs) are rendered by both backends in the same run into an H.264 MP4 through
-imageio-ffmpeg, exactly as ``render_frames`` does.  The first frame of each backend (window
+tension, pulled vertices on the right edge, every vertex moving smoothly between frames)
+are rendered by both backends in the same run into an H.264 MP4 through imageio-ffmpeg,
+exactly as ``render_frames`` does.  The first frame of each backend (window
 creation, font loading) is timed separately as start-up and excluded from the per-frame time.
+Each case is run ``--repeats`` times, the backends interleaved, and the best run is kept (the
+development machine is shared and noisy).
 
 Run ``python benchmarks/bench_render.py`` (``--frames N`` to change the count).  Prints a
 table and writes ``benchmarks/results/render.json``.  The target is at most 100 ms per frame
@@ -69,13 +71,18 @@ def honeycomb(nx, ny, seed=0):
                 tension=rng.uniform(-0.2, 0.8, n_edges), t=0.0, step=0, phase=1)
 
 
-def moving_frames(base, n, seed=1):
-    """``n`` frames: the base frame with jittered vertices and a growing time."""
-    rng = np.random.default_rng(seed)
+def moving_frames(base, n):
+    """``n`` frames: the base frame under a slowly growing smooth shear wave, time advancing.
+
+    Every vertex moves between frames (as in a simulation), smoothly (so that the encoder
+    sees a realistic movie, not noise).
+    """
+    x0 = base["x"]
     frames = []
     for k in range(n):
         f = dict(base)
-        f["x"] = base["x"] + rng.normal(0.0, 0.02, base["x"].shape)
+        amp = 0.3 * k / max(n - 1, 1)
+        f["x"] = x0 + amp * np.stack([np.sin(0.2 * x0[:, 1]), np.cos(0.15 * x0[:, 0])], axis=1)
         f["t"], f["step"] = 0.1 * k, 100 * k
         frames.append(f)
     return frames
@@ -83,20 +90,15 @@ def moving_frames(base, n, seed=1):
 
 def time_backend(backend, frames, size, tmp):
     """Start-up seconds and per-frame milliseconds (render + encode) for one backend."""
-    import imageio_ffmpeg
-
     from t1taichi.render import FrameRenderer
-    from t1taichi.render.movie import _MP4_QUALITY
+    from t1taichi.render.movie import open_mp4_writer
     from t1taichi.render.scene import union_bounds
 
     bounds = union_bounds(frames)
     path = os.path.join(tmp, f"{backend}.mp4")
     t0 = time.perf_counter()
     renderer = FrameRenderer(size, color="myosin", fill="type", bounds=bounds, backend=backend)
-    writer = imageio_ffmpeg.write_frames(path, size, fps=10.0, codec="libx264",
-                                         pix_fmt_out="yuv420p", quality=_MP4_QUALITY,
-                                         macro_block_size=1)
-    writer.send(None)
+    writer = open_mp4_writer(path, size, fps=10.0)
     writer.send(renderer.render(frames[0]))
     startup = time.perf_counter() - t0
     render_s = 0.0
@@ -119,6 +121,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=31, help="frames per case (first is "
                         "start-up)")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "render.json"))
     args = parser.parse_args(argv)
@@ -136,11 +139,18 @@ def main(argv=None):
         for label, (nx, ny) in cases.items():
             base = honeycomb(nx, ny)
             frames = moving_frames(base, args.frames)
+            best = {}
+            for _ in range(args.repeats):  # interleaved, so that both see the same load
+                for backend in backends:
+                    r = time_backend(backend, frames, size, tmp)
+                    if backend not in best or r["ms_per_frame"] < best[backend]["ms_per_frame"]:
+                        best[backend] = r
             for backend in backends:
-                r = time_backend(backend, frames, size, tmp)
-                r.update(case=label, cells=len(base["cell_type"]), backend=backend)
-                results.append(r)
-    print(f"\nms per {size[0]}x{size[1]} frame, MP4 (H.264) encoding included")
+                best[backend].update(case=label, cells=len(base["cell_type"]), backend=backend,
+                                     repeats=args.repeats)
+                results.append(best[backend])
+    print(f"\nms per {size[0]}x{size[1]} frame, MP4 (H.264) encoding included, best of "
+          f"{args.repeats}")
     print(f"{'cells':>7} {'backend':>8} {'ms/frame':>9} {'render ms':>10} {'start-up s':>11}")
     for r in results:
         print(f"{r['cells']:>7} {r['backend']:>8} {r['ms_per_frame']:>9.1f} "
@@ -150,7 +160,8 @@ def main(argv=None):
     meta = dict(machine=platform.machine(), processor=platform.processor(),
                 cpus=os.cpu_count(), python=platform.python_version(),
                 taichi=".".join(map(str, taichi.__version__)), numpy=np.__version__,
-                vulkan=probe.detail, size=list(size), target_ms_at_1e3=100.0)
+                vulkan=probe.detail, size=list(size), target_ms_at_1e3=100.0,
+                load_average_at_end=list(os.getloadavg()))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(dict(meta=meta, results=results), indent=2) + "\n")

@@ -428,7 +428,7 @@ class RunOptions(_Config):
     batch_steps: int = field(default=2000, metadata=_num(1, integer=True))
     integrator: str = field(default="euler", metadata=_choice("euler", "exp", "heun"))
     noise_substeps: int = field(default=1, metadata=_num(1, 2**16, integer=True))
-    max_move: float = field(default=0.5, metadata=_num(0.0, lo_open=True))
+    max_move: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
     topology: bool = True
     validate_topology: bool = False
     threads: int | None = field(default=None, metadata=_num(1, 1024, integer=True,

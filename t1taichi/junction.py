@@ -18,8 +18,8 @@ Closed forms (all broadcast over numpy arrays):
 
 * :func:`m_eq` — steady myosin at mechanical equilibrium T = T_ext, 1/F(T_ext);
 * :func:`contraction_force` — F_C = β (m_eq − m0) − T_ext, the largest barrier force B a a
-  contracting junction overcomes (for B = 0 the junction shrinks at dl/dt → −F_C/ζ when l0 is
-  frozen; see ``docs/JUNCTION.md``);
+  contracting junction overcomes (for B = 0, dl/dt = −F_C/ζ at the instant u = 0, m = m_eq;
+  the sustained speed is |u_eq|/τ_v ≈ F_C/(k τ_v), see ``docs/JUNCTION.md``);
 * :func:`critical_beta` — β_c = T_ext / (m_eq − m0), where F_C = 0;
 * :func:`barrier_length` — l_eq = a − F_C/B, the length of the only fixed point for B > 0.
 
@@ -578,9 +578,21 @@ def simulate_batch(params: JunctionParams | None, vary: Mapping[str, object],
         t_eval = np.linspace(0.0, float(t_end), 201)
     vary = dict(vary)
     check_keys(vary, [f.name for f in dataclasses.fields(JunctionParams)], "simulate_batch vary")
-    arrays = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in vary.values()]) \
-        if vary else [np.zeros(())]
+    arrays = []
+    for key, value in vary.items():
+        try:
+            arrays.append(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ConfigError(f"vary[{key!r}] = {value!r} has the wrong type: expected an "
+                              "array of numbers") from None
+    try:
+        arrays = np.broadcast_arrays(*arrays) if arrays else [np.zeros(())]
+    except ValueError:
+        raise ConfigError("the arrays in vary do not broadcast together: shapes "
+                          f"{', '.join(str(a.shape) for a in arrays)}") from None
     shape = arrays[0].shape
+    if arrays[0].size == 0:
+        raise ConfigError("vary gives an empty batch")
     flat = [a.ravel() for a in arrays]
     n = int(np.prod(shape, dtype=int))
     members = np.empty(n, dtype=object)

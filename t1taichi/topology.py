@@ -15,7 +15,6 @@ junction adds half its stored myosin to each of its two junctions at the vertex.
 topology change per vertex per step; boundary vertices never split; no degree > 4.
 """
 
-from __future__ import annotations
 
 import math
 from dataclasses import dataclass
@@ -33,8 +32,8 @@ class FourFold:
     """A four-fold vertex and what its collapsed junction left behind."""
 
     vertex: int
-    cells: tuple[int, int]       # the two cells the collapsed junction separated
-    myosin: tuple[float, float]  # their myosin on it, in the order of ``cells``
+    cells: tuple          # (int, int): the two cells the collapsed junction separated
+    myosin: tuple         # (float, float): their myosin on it, in the order of ``cells``
     l0: float
     born: int                    # the step of the collapse
     angle: float                 # orientation of the collapsed junction (rad, [0, π))

@@ -10,7 +10,6 @@ Notation: half-edge ``h`` of junction ``e = h >> 1`` runs from ``he_org[h]`` to
 ``he_org[h ^ 1]`` with cell ``he_face[h]`` on its left (−1 for the outside).
 """
 
-from __future__ import annotations
 
 import taichi as ti
 

@@ -32,7 +32,7 @@ def geometry(x, he_origin, he_face, myosin, n_cells) -> Geometry:
     lvec = b - a
     length = np.hypot(lvec[:, 0], lvec[:, 1])
     org = x[he_origin]
-    dst = x[he_origin ^ 1]
+    dst = x[he_origin[np.arange(len(he_origin)) ^ 1]]
     cross = org[:, 0] * dst[:, 1] - org[:, 1] * dst[:, 0]
     inner = he_face >= 0
     f = he_face[inner]

@@ -11,7 +11,6 @@ give two uniforms in (0, 1] and a Box–Muller pair.  The same functions exist i
 (:func:`normal_pair_np`) for the reference implementation and tests.
 """
 
-from __future__ import annotations
 
 import math
 
@@ -36,8 +35,8 @@ def fmix32(h: ti.u32) -> ti.u32:
 @ti.func
 def key_hash(seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32, c_hi: ti.i32) -> ti.u32:
     """Hash of (seed, fine step, cell pair) with ``c_lo < c_hi`` (−1 is the outside)."""
-    lo = ti.cast(fine_step & 0xFFFFFFFF, ti.u32)
-    hi = ti.cast((fine_step >> 32) & 0xFFFFFFFF, ti.u32)
+    lo = ti.cast(fine_step & ti.i64(0xFFFFFFFF), ti.u32)
+    hi = ti.cast((fine_step >> 32) & ti.i64(0xFFFFFFFF), ti.u32)
     h = fmix32(ti.cast(seed, ti.u32) * ti.u32(_GOLD) + lo)
     h = fmix32(h ^ (hi * ti.u32(_C2) + ti.u32(0x27D4EB2F)))
     h = fmix32(h ^ ti.cast(c_lo + 1, ti.u32) * ti.u32(_C1))

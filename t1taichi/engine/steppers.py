@@ -17,7 +17,6 @@ the host launches it repeatedly and reads the flags every batch.  Both call the 
 ``@ti.func``s in the same order and give bit-identical results on the CPU.
 """
 
-from __future__ import annotations
 
 from dataclasses import dataclass
 

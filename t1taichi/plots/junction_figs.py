@@ -40,6 +40,7 @@ from t1taichi.junction import (
 __all__ = [
     "FIG1C_B",
     "FIGS1C_B",
+    "FIGURES",
     "fig1b_contraction_force",
     "fig1c_barrier_traces",
     "figs1b_myosin_response",
@@ -155,7 +156,7 @@ def fig1c_barrier_traces(params: JunctionParams | None = None, B_values: Sequenc
     matplotlib.figure.Figure
     """
     p = _base(params)
-    t = np.linspace(0.0, t_end, 1001)
+    t = np.union1d(np.linspace(0.0, 10.0, 501), np.linspace(10.0, t_end, 1001))
     batch = simulate_batch(p, {"B": np.asarray(B_values, dtype=float)}, t_end, t_eval=t)
     fc = float(contraction_force(p.T_ext, p.beta, p))
     me = float(m_eq(p.T_ext, p))
@@ -186,11 +187,15 @@ def fig1c_barrier_traces(params: JunctionParams | None = None, B_values: Sequenc
         ax.set_ylim(-0.05, None)
         ax.set_xlabel(r"time $t$ ($t^*=\zeta/k$)")
         ax.set_ylabel(r"junction length $l$ ($a$)")
-        ax.legend(loc="lower left", ncol=2, handlelength=1.5, columnspacing=0.8,
-                  title=rf"$F_\mathrm{{C}}/a={fc:.4f}\,k$; $\times$: T1", title_fontsize=7)
-        inset.axhline(me, color="black", lw=0.8, ls="--")
-        inset.text(t_end * 0.97, me - 0.012, r"$m_\mathrm{eq}$", ha="right", va="top",
+        ax.legend(loc="lower right", bbox_to_anchor=(1.0, 0.17), ncol=2, handlelength=1.2,
+                  columnspacing=0.8, title=rf"$F_\mathrm{{C}}/a={fc:.4f}\,k$;  $\times$: T1 "
+                  r"($l=0$);  dashed: $l_\mathrm{eq}$", title_fontsize=6.5)
+        inset.axhline(me, color="black", lw=0.8, ls="--", zorder=5)
+        inset.text(t_end * 0.97, me - 0.03, r"$m_\mathrm{eq}$", ha="right", va="top",
                    fontsize=7)
+        inset.plot([0.0], [p.m_init], "o", color="0.4", ms=3, zorder=6, clip_on=False)
+        inset.annotate(r"$m(0)=m_0$", (0.0, p.m_init), xytext=(6, -2), textcoords="offset points",
+                       fontsize=6, va="center")
         inset.set_xlim(0, t_end)
         inset.set_xlabel(r"$t$ ($t^*$)", fontsize=7, labelpad=1)
         inset.set_ylabel(r"myosin $m$", fontsize=7, labelpad=1)
@@ -224,11 +229,15 @@ def figs1b_myosin_response(params: JunctionParams | None = None) -> Figure:
         ax.axhline(p.m0, color="0.4", lw=0.7, ls=":", label=r"$m_0$")
         ax.axvline(p.T_star, color="tab:red", lw=0.8, ls="-.", label=r"$T^*$")
         ax.plot([p.T_star], [float(m_eq(p.T_star, p))], "o", color="tab:red", ms=4)
+        me = float(m_eq(p.T_ext, p))
+        ax.plot([p.T_ext], [me], "s", color="black", mfc="white", ms=4.5,
+                label=rf"$m_\mathrm{{eq}}({p.T_ext:g}\,ka)={me:.4f}$")
         ax.set_xlim(T[0], T[-1])
         ax.set_ylim(0, 1.08 / p.alpha)
         ax.set_xlabel(r"tension $T$ ($ka$)")
         ax.set_ylabel(r"steady myosin $m_\mathrm{eq}$")
-        ax.legend(loc="center right")
+        ax.legend(loc="lower right", fontsize=7, frameon=True,
+                  facecolor="white", edgecolor="none", framealpha=1.0)
         ax.set_title(r"$F(T)=\alpha+e^{-k_0(T-T^*)}$; "
                      + _PARAM_NOTE.format(alpha=p.alpha, T_star=p.T_star, m0=p.m0),
                      fontsize=7)
@@ -250,17 +259,48 @@ def _arrow_along(ax, x, y, color, n_arrows=3):
                                 "mutation_scale": 9, "shrinkA": 0, "shrinkB": 0})
 
 
+def _phase_plane_layers(ax, p: JunctionParams, m: np.ndarray, runs, *, arrows: bool,
+                        labels: bool) -> None:
+    """Nullclines, trajectories and fixed points of Fig. S1C on one axes."""
+    fc = float(contraction_force(p.T_ext, p.beta, p))
+    p0 = p.replace(B=0.0)
+    pB = p.replace(B=max(fc, 1e-3))      # any B > 0: the section nullclines do not depend on B
+    lab = (lambda text: text) if labels else (lambda text: None)
+    ax.plot(u_nullcline(m, p0), m, color="black", lw=1.2, label=lab(r"$\dot u=0$, $B=0$"))
+    ax.plot(m_nullcline(m, p0), m, color="tab:green", lw=1.2,
+            label=lab(r"$\dot m=0$, $B=0$"))
+    ax.plot(u_nullcline(m, pB), m, color="black", lw=1.0, ls="--",
+            label=lab(r"$\dot u=0$, $B>0$, at $l=l_\mathrm{eq}$"))
+    ax.plot(m_nullcline(m, pB), m, color="tab:green", lw=1.0, ls="--",
+            label=lab(r"$\dot m=0$, $B>0$, at $l=l_\mathrm{eq}$"))
+    for B, color, r in runs:
+        ax.plot(r.u, r.m, color=color, lw=1.0, label=lab(rf"trajectory, $B={B:.2f}\,k$"))
+        if arrows:
+            _arrow_along(ax, r.u, r.m, color)
+        if r.collapsed:
+            ax.plot(r.u[-1], r.m[-1], "x", color=color, ms=5, mew=1.2, zorder=6)
+    for fp in fixed_points(p0) + fixed_points(pB):
+        marker = "o" if fp.name.startswith("G0") else "s"
+        ax.plot(fp.u, fp.m, marker, color="black", ms=5.5, zorder=7,
+                mfc="black" if fp.stable else "white")
+        if not labels:
+            offset = (-16, 5) if fp.name.startswith("G0") else (5, -10)
+            ax.annotate(fp.name, (fp.u, fp.m), xytext=offset, textcoords="offset points",
+                        fontsize=8, fontweight="bold")
+
+
 def figs1c_phase_plane(params: JunctionParams | None = None, B_values: Sequence[float] =
                        FIGS1C_B, *, t_end: float = 400.0) -> Figure:
     """Fig. S1C: trajectories in the (u = l − l0, m) plane, nullclines, fixed points G0 and GB.
 
     B = 0: (u, m) is a closed system; its u-nullcline (black) and m-nullcline (green) are solid
-    and cross at G0.  B > 0: the tension also depends on l through B (l − a), so the nullclines
-    are drawn (dashed) in the section l = l_eq, the plane through the only fixed point GB =
-    (0, m_eq); in that section B (l − a) = −F_C, so these nullclines are the same for every
-    B > 0.  The trajectories are projections of the full (l, l0, m) solutions onto (u, m),
-    started at (l, l0, m) = (a, a, m0); for B > 0 they cross the dashed nullclines wherever
-    l ≠ l_eq.  Collapsing trajectories end at the T1 (×).
+    and cross at G0 (circle).  B > 0: the tension also depends on l through B (l − a), so the
+    nullclines are drawn (dashed) in the section l = l_eq, the plane through the only fixed
+    point GB = (0, m_eq) (square); in that section B (l − a) = −F_C, so these nullclines are the
+    same for every B > 0.  The trajectories are projections of the full (l, l0, m) solutions
+    onto (u, m), started at (l, l0, m) = (a, a, m0) (grey dot); for B > 0 they cross the dashed
+    nullclines wherever l ≠ l_eq.  Collapsing trajectories end at the T1 (×).  Filled markers:
+    stable fixed points.  The right panel zooms on the fixed points.
 
     Parameters
     ----------
@@ -276,49 +316,46 @@ def figs1c_phase_plane(params: JunctionParams | None = None, B_values: Sequence[
     matplotlib.figure.Figure
     """
     p = _base(params)
-    fc = float(contraction_force(p.T_ext, p.beta, p))
+    cmap = matplotlib.colormaps["viridis"]
+    colors = [cmap(x) for x in np.linspace(0.0, 0.85, len(B_values))]
+    # Dense sampling of the fast initial transient (myosin first drops within ~1 t*).
+    t_out = np.union1d(np.linspace(0.0, 10.0, 2001), np.linspace(10.0, t_end, 4001))
+    runs = [(B, c, simulate(p.replace(B=float(B)), t_end, t_eval=t_out))
+            for B, c in zip(B_values, colors, strict=True)]
+    m_top = min(0.995, 0.995 / p.alpha)
     with matplotlib.rc_context(_STYLE):
-        fig = _new_figure(3.6, 3.0)
-        ax = fig.add_subplot()
-        m = np.linspace(0.42, min(0.98, 0.98 / p.alpha), 500)
-        pB = p.replace(B=max(fc, 1e-3))          # any B > 0: section nullclines do not depend on B
-        ax.plot(u_nullcline(m, p.replace(B=0.0)), m, color="black", lw=1.2,
-                label=r"$\dot u=0$, $B=0$")
-        ax.plot(m_nullcline(m, p.replace(B=0.0)), m, color="tab:green", lw=1.2,
-                label=r"$\dot m=0$, $B=0$")
-        ax.plot(u_nullcline(m, pB), m, color="black", lw=1.0, ls="--",
-                label=r"$\dot u=0$, $B>0$ ($l=l_\mathrm{eq}$)")
-        ax.plot(m_nullcline(m, pB), m, color="tab:green", lw=1.0, ls="--",
-                label=r"$\dot m=0$, $B>0$ ($l=l_\mathrm{eq}$)")
-        cmap = matplotlib.colormaps["viridis"]
-        colors = [cmap(x) for x in np.linspace(0.0, 0.85, len(B_values))]
-        for B, color in zip(B_values, colors, strict=True):
-            r = simulate(p.replace(B=float(B)), t_end,
-                         t_eval=np.linspace(0.0, t_end, 4001))
-            ax.plot(r.u, r.m, color=color, lw=1.0, alpha=0.9,
-                    label=rf"trajectory $B={B:.2f}\,k$")
-            _arrow_along(ax, r.u, r.m, color)
-            if r.collapsed:
-                ax.plot(r.u[-1], r.m[-1], "x", color=color, ms=5, mew=1.2)
-        g0 = fixed_points(p.replace(B=0.0))
-        for fp in g0:
-            ax.plot(fp.u, fp.m, "o", color="black", ms=6, zorder=5,
-                    mfc="black" if fp.stable else "white")
-            ax.annotate(fp.name.replace("G0", "G0"), (fp.u, fp.m), xytext=(-14, 4),
-                        textcoords="offset points", fontsize=8, fontweight="bold")
-        (gb,) = fixed_points(pB)
-        ax.plot(gb.u, gb.m, "s", color="black", ms=5.5, zorder=5,
-                mfc="black" if gb.stable else "white")
-        ax.annotate("GB", (gb.u, gb.m), xytext=(5, -10), textcoords="offset points",
-                    fontsize=8, fontweight="bold")
-        ax.plot(0.0, p.m_init, "o", color="0.3", ms=3.5)
-        ax.set_xlim(-0.45, 0.75)
-        ax.set_ylim(m[0], m[-1])
+        fig = _new_figure(6.4, 3.5)
+        ax, zoom = fig.subplots(1, 2, width_ratios=[1.25, 1.0])
+        _phase_plane_layers(ax, p, np.linspace(1e-4, m_top, 2000), runs, arrows=True,
+                            labels=True)
+        ax.plot(p.l_init - p.l0_init, p.m_init, "o", color="0.45", ms=4, zorder=6,
+                label=r"start $(l, l_0, m)=(a, a, m_0)$")
+        u_all = np.concatenate([r.u for _, _, r in runs])
+        ax.set_xlim(min(-0.5, u_all.min() - 0.05), max(1.0, u_all.max() + 0.1))
+        ax.set_ylim(0.0, m_top)
         ax.set_xlabel(r"Maxwell extension $u=l-l_0$ ($a$)")
         ax.set_ylabel(r"myosin $m$")
-        ax.legend(loc="upper right", fontsize=6.3, handlelength=1.8, labelspacing=0.25)
-        ax.set_title(rf"$T_\mathrm{{ext}}={p.T_ext:g}\,ka$, $\beta={p.beta:g}\,ka$, "
-                     rf"$\tau_\mathrm{{v}}=\tau_\mathrm{{m}}={p.tau_v:g}\,t^*$", fontsize=7.5)
+        ax.set_title("(i) full view", fontsize=8, loc="left")
+        fps = fixed_points(p.replace(B=0.0)) + [fixed_points(p.replace(B=1.0))[0]]
+        uf = np.array([fp.u for fp in fps])
+        mf = np.array([fp.m for fp in fps])
+        du = max(0.08, 0.3 * np.ptp(uf))
+        dm = max(0.02, 0.8 * np.ptp(mf))
+        _phase_plane_layers(zoom, p, np.linspace(mf.min() - dm, mf.max() + dm, 400), runs,
+                            arrows=False, labels=False)
+        zoom.set_xlim(uf.min() - du, uf.max() + du)
+        zoom.set_ylim(mf.min() - dm, mf.max() + dm)
+        zoom.set_xlabel(r"$u=l-l_0$ ($a$)")
+        zoom.set_title("(ii) near the fixed points", fontsize=8, loc="left")
+        (x0, x1), (y0, y1) = zoom.get_xlim(), zoom.get_ylim()
+        ax.indicate_inset([x0, y0, x1 - x0, y1 - y0], edgecolor="0.4", lw=0.6)
+        ax.annotate("(ii)", (x0, y1), xytext=(0, 2), textcoords="offset points", fontsize=7,
+                    color="0.3", va="bottom")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3,
+                   fontsize=6.8, handlelength=1.8, columnspacing=1.2)
+        fig.suptitle(rf"$T_\mathrm{{ext}}={p.T_ext:g}\,ka$, $\beta={p.beta:g}\,ka$, "
+                     rf"$\tau_\mathrm{{v}}={p.tau_v:g}\,t^*$, "
+                     rf"$\tau_\mathrm{{m}}={p.tau_m:g}\,t^*$", fontsize=8)
     return fig
 
 

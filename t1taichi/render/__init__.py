@@ -4,8 +4,13 @@ Importing this package does not import or initialise Taichi; a GGUI renderer ini
 on first use unless the process already has.  See ``docs/RENDERING.md``.
 """
 
-from t1taichi.render.movie import (FrameRenderer, VulkanProbe, probe_vulkan, render_frames,
-                                   vulkan_available)
+from t1taichi.render.movie import (
+    FrameRenderer,
+    VulkanProbe,
+    probe_vulkan,
+    render_frames,
+    vulkan_available,
+)
 
 __all__ = ["FrameRenderer", "VulkanProbe", "probe_vulkan", "render_frames",
            "vulkan_available"]

@@ -4,8 +4,9 @@ A ``ti.ui.Window(..., show_window=False)`` is drawn into and read back with
 ``get_image_buffer_as_numpy()``.  Facts this module is built around (Taichi 1.7.4):
 
 * Each capture consumes the frame, so every capture is preceded by a full redraw.
-* The read-back is (width, height, 4) float32 with y up; :meth:`GGUIBackend.draw` turns it
-  into (height, width, 3) uint8 with row 0 at the top.
+* The read-back is (res[0], res[1], 4) float32 with y up.  The window is made transposed,
+  ``res = (height, width)``, and drawn with x and y swapped, so that the read-back is
+  already in row-major picture order: this saves a 10 ms transpose per 1024² frame.
 * GGUI draws every element of the buffers it is given; padding a buffer with degenerate
   triangles made drawing up to 6× slower, so buffers are sized to the live counts and
   reallocated when a count changes.  They are host arrays handed to GGUI's core canvas, as
@@ -13,12 +14,18 @@ A ``ti.ui.Window(..., show_window=False)`` is drawn into and read back with
 * Colours are written unchanged (linear, no sRGB conversion), so they match matplotlib's.
 * ImGui text is not drawn offscreen: the panel (time, colour bars) is composited afterwards
   by :class:`t1taichi.render.overlay.Panel`.
-* ``Canvas.lines`` widths are fractions of the window height; lines have no caps or joins.
+* ``Canvas.lines`` widths are fractions of the window's res[1] (here the picture width);
+  lines have no caps or joins.
 * Each capture logs "Dumping image buffer..." at Taichi's INFO level; the log level is raised
   to WARN around the capture and put back.
 """
 
 from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import weakref
 
 import numpy as np
 
@@ -43,24 +50,18 @@ def _taichi_initialised():
 def ensure_taichi():
     """Initialise Taichi for rendering unless it already is.
 
-    If the process has initialised Taichi (for a simulation, on any arch) it is left alone:
-    there is one ``ti.init`` per process.  Otherwise the engine's idempotent
-    ``t1taichi.engine.runtime.init(arch="cpu")`` is called when the engine provides it, else
-    ``ti.init(arch=ti.cpu, default_fp=ti.f64)`` (the project's default precision, so that a
-    simulation started later in the same process is not silently single precision).
+    If the process has initialised Taichi (for a simulation, on any arch, or by a direct
+    ``ti.init``) it is left alone: there is one ``ti.init`` per process.  Otherwise the
+    engine's runtime is initialised on the CPU (``runtime.init(arch="cpu")``, f64): the
+    offscreen window needs a Taichi program but no kernel of this module runs on it.  So a
+    process that renders *before* it simulates gets the CPU runtime; one that simulates on
+    the GPU should initialise the runtime for the simulation first.
     """
     if _taichi_initialised():
         return
-    try:
-        from t1taichi.engine import runtime
-    except ImportError:
-        runtime = None
-    if runtime is not None and hasattr(runtime, "init"):
-        runtime.init(arch="cpu")
-        return
-    import taichi as ti
+    from t1taichi.engine import runtime
 
-    ti.init(arch=ti.cpu, default_fp=ti.f64)
+    runtime.init(arch="cpu")
 
 
 class _VertexBuffer:
@@ -114,6 +115,28 @@ class _QuietCapture:
         return False
 
 
+@contextlib.contextmanager
+def _scratch_cwd():
+    """Run a block in a throw-away working directory.
+
+    Destroying a GGUI window (explicitly or by garbage collection) makes ImGui save its
+    settings to ``imgui.ini`` in the current working directory, even offscreen; it would
+    litter the user's directory (or a repository) with that file.
+    """
+    old = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="t1taichi-ggui-") as tmp:
+        os.chdir(tmp)
+        try:
+            yield
+        finally:
+            os.chdir(old)
+
+
+def _destroy_window(window):
+    with _scratch_cwd():
+        window.destroy()
+
+
 class GGUIBackend:
     """Draws scenes into an offscreen GGUI window.
 
@@ -135,7 +158,12 @@ class GGUIBackend:
 
         ensure_taichi()
         self.size = (int(size[0]), int(size[1]))
-        self._window = ti.ui.Window("t1taichi", self.size, show_window=False, vsync=False)
+        # transposed window: its (res[0], res[1], 4) read-back is then (height, width, 4),
+        # already in row-major picture order (see _ndc)
+        w, h = self.size
+        self._window = ti.ui.Window("t1taichi", (h, w), show_window=False, vsync=False)
+        # destroyed by close(), else when collected or at exit, never writing imgui.ini
+        self._finalizer = weakref.finalize(self, _destroy_window, self._window)
         self._canvas = self._window.get_canvas().canvas  # the core canvas (see _VertexBuffer)
         self._cells = _VertexBuffer()
         self._lines = _VertexBuffer()
@@ -143,11 +171,16 @@ class GGUIBackend:
         self._heads = _VertexBuffer()
 
     def _ndc(self, xy):
-        """Pixels (y down) to canvas coordinates in [0, 1]² (y up)."""
+        """Picture pixels (x right, y down) to canvas coordinates of the transposed window.
+
+        The window is ``(height, width)``: canvas x runs down the picture rows and canvas y
+        (up) along the columns, so read-back index ``[i, j]`` is picture pixel (row i,
+        column j) and no flip or transpose is needed afterwards.
+        """
         w, h = self.size
         out = np.empty(xy.shape, dtype=np.float32)
-        out[..., 0] = xy[..., 0] / w
-        out[..., 1] = 1.0 - xy[..., 1] / h
+        out[..., 0] = xy[..., 1] / h
+        out[..., 1] = xy[..., 0] / w
         return out.reshape(-1, 2)
 
     def draw(self, scene):
@@ -161,7 +194,7 @@ class GGUIBackend:
         -------
         (height, width, 3) uint8
         """
-        h = self.size[1]
+        w = self.size[0]  # line widths are relative to the window's res[1], the width
         canvas = self._canvas
         no_indices = get_field_info(None)
         canvas.set_background_color(style.BACKGROUND)
@@ -172,20 +205,21 @@ class GGUIBackend:
         if len(scene.segments):
             rgb = np.repeat(scene.segment_rgb, 2, axis=0)
             canvas.lines(self._lines.fill(self._ndc(scene.segments), rgb), no_indices, True,
-                         (0.0, 0.0, 0.0), scene.line_width / h)
+                         (0.0, 0.0, 0.0), scene.line_width / w)
         if len(scene.arrow_shafts):
             canvas.lines(self._shafts.fill(self._ndc(scene.arrow_shafts)), no_indices, False,
-                         style.ARROW_COLOR, scene.arrow_width / h)
+                         style.ARROW_COLOR, scene.arrow_width / w)
             canvas.triangles(self._heads.fill(self._ndc(scene.arrow_heads)), no_indices, False,
                              style.ARROW_COLOR)
         with _QuietCapture():
             buf = self._window.get_image_buffer_as_numpy()
-        # (W, H, 4) float32 in [0, 1], y up  ->  (H, W, 3) uint8, row 0 at the top
-        u8 = (buf[:, :, :3] * 255.0 + 0.5).astype(np.uint8)
-        return np.ascontiguousarray(u8.transpose(1, 0, 2)[::-1])
+        # (height, width, 4) float32 in [0, 1]  ->  (height, width, 3) uint8; in place, as
+        # this conversion is a noticeable part of the frame time at 1024²
+        np.multiply(buf, 255.0, out=buf)
+        np.add(buf, 0.5, out=buf)
+        return buf[:, :, :3].astype(np.uint8)
 
     def close(self):
         """Destroy the window."""
-        if self._window is not None:
-            self._window.destroy()
-            self._window = None
+        self._finalizer()
+        self._window = None

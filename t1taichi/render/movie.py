@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
@@ -24,7 +25,7 @@ from t1taichi.render.overlay import Panel
 from t1taichi.render.scene import Layout, build_scene, frame_bounds, union_bounds
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
-           "render_frames"]
+           "render_frames", "open_mp4_writer"]
 
 COLORS = ("myosin", "tension")
 FILLS = ("type", "myosin")
@@ -67,8 +68,10 @@ def probe_vulkan():
     if _probe_result is None:
         script = Path(__file__).with_name("_probe.py")
         try:
-            proc = subprocess.run([sys.executable, str(script)], capture_output=True,
-                                  text=True, timeout=_PROBE_TIMEOUT_S)
+            # in a scratch directory: destroying the window writes imgui.ini into the cwd
+            with tempfile.TemporaryDirectory(prefix="t1taichi-probe-") as tmp:
+                proc = subprocess.run([sys.executable, str(script)], capture_output=True,
+                                      text=True, timeout=_PROBE_TIMEOUT_S, cwd=tmp)
         except subprocess.TimeoutExpired:
             _probe_result = VulkanProbe(False, f"probe timed out after {_PROBE_TIMEOUT_S} s")
         else:
@@ -226,6 +229,36 @@ class FrameRenderer:
         return False
 
 
+def open_mp4_writer(path, size, fps):
+    """A started imageio-ffmpeg generator that encodes RGB frames to an H.264 MP4.
+
+    x264 with CRF 17 (:data:`_MP4_QUALITY`) and the ``veryfast`` preset: at a fixed CRF the
+    preset changes the file size, not the picture, and ``veryfast`` encodes a 1024² frame
+    about 2.5× faster than the default ``medium`` at a similar size.  yuv420p (what players
+    expect) needs even dimensions; ``macro_block_size=1`` stops imageio-ffmpeg from resizing.
+
+    Parameters
+    ----------
+    path : path
+    size : (int, int)
+        Width and height, both even.
+    fps : float
+
+    Returns
+    -------
+    generator
+        ``send`` it (height, width, 3) uint8 C-contiguous frames, then ``close`` it.
+    """
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(str(path), tuple(size), fps=float(fps),
+                                         codec="libx264", pix_fmt_out="yuv420p",
+                                         quality=_MP4_QUALITY, macro_block_size=1,
+                                         output_params=["-preset", "veryfast"])
+    writer.send(None)
+    return writer
+
+
 def _write_png(path, image):
     from PIL import Image
 
@@ -287,13 +320,8 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
     writer = None
     try:
         if movie:
-            import imageio_ffmpeg
-
             out.parent.mkdir(parents=True, exist_ok=True)
-            writer = imageio_ffmpeg.write_frames(str(out), (w, h), fps=float(fps),
-                                                 codec="libx264", pix_fmt_out="yuv420p",
-                                                 quality=_MP4_QUALITY, macro_block_size=1)
-            writer.send(None)
+            writer = open_mp4_writer(out, (w, h), fps)
         else:
             out.mkdir(parents=True, exist_ok=True)
         with tqdm(total=total, unit="frame", desc=f"render ({renderer.backend})",

@@ -96,7 +96,7 @@ class Panel:
             draw.text((self.pad, y), "cells", fill=style.TEXT_COLOR, font=font)
             y += int(1.3 * self.font_px)
             sw = max(4, int(round(22 * u)))
-            for name, rgb in zip(style.TYPE_NAMES, style.TYPE_COLORS):
+            for name, rgb in zip(style.TYPE_NAMES, style.TYPE_COLORS, strict=True):
                 if y + sw > h - self.pad:
                     break
                 draw.rectangle([self.pad, y, self.pad + sw, y + sw],
@@ -126,7 +126,7 @@ class Panel:
         panel = Image.fromarray(self._static.copy())
         draw = ImageDraw.Draw(panel)
         y = self.text_top
-        for i, line in enumerate(text_lines):
+        for line in text_lines:
             draw.text((self.pad, y), line, fill=style.TEXT_COLOR, font=self._font)
             y += int(1.25 * self.font_px)
         image[:, self.x0:] = np.asarray(panel)

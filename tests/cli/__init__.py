@@ -1,0 +1,1 @@
+"""Tests of the t1taichi command line."""

@@ -1,0 +1,252 @@
+"""Rendering: pixel colours of hand-built honeycomb frames on both backends, movies, fallback."""
+
+import numpy as np
+import pytest
+
+from t1taichi.errors import InputError
+from t1taichi.render import FrameRenderer, movie, render_frames, style, vulkan_available
+from t1taichi.render.movie import VulkanProbe
+
+SIDE = float(np.sqrt(2.0 / (3.0 * np.sqrt(3.0))))  # unit-area hexagon
+SIZE = (520, 440)  # not square, so that a transposed picture fails the checks
+
+
+def honeycomb(nx, ny):
+    """A frame of nx × ny flat-topped hexagons, and the hexagon centres.
+
+    Cell c has type c % 3 and myosin v_c = (c % 7) / 6 on each of its sides, so its m_act is
+    6 v_c; a boundary junction has 0 on its outside side.
+    """
+    index, x, cells, centres = {}, [], [], []
+    for i in range(nx):
+        for j in range(ny):
+            cx, cy = 1.5 * SIDE * i, np.sqrt(3.0) * SIDE * (j + 0.5 * (i % 2))
+            centres.append((cx, cy))
+            ids = []
+            for k in range(6):
+                p = (cx + SIDE * np.cos(np.pi * k / 3), cy + SIDE * np.sin(np.pi * k / 3))
+                key = (round(p[0], 6), round(p[1], 6))
+                if key not in index:
+                    index[key] = len(x)
+                    x.append(p)
+                ids.append(index[key])
+            cells.append(ids)
+    edges = {}  # (lo, hi) -> [a, b, cell traversing a->b, other cell]
+    for c, ids in enumerate(cells):
+        for k in range(6):
+            a, b = ids[k], ids[(k + 1) % 6]
+            e = edges.setdefault((min(a, b), max(a, b)), [a, b, -1, -1])
+            e[2 if (a, b) == (e[0], e[1]) else 3] = c
+    ev = np.array([e[:2] for e in edges.values()], np.int32)
+    ec = np.array([e[2:] for e in edges.values()], np.int32)
+    n_cells, n_vertices = len(cells), len(x)
+    value = (np.arange(n_cells) % 7) / 6.0
+    myosin = np.where(ec >= 0, value[np.maximum(ec, 0)], 0.0)
+    frame = dict(x=np.array(x), f_ext=np.zeros((n_vertices, 2)),
+                 vertex_pull=np.zeros(n_vertices, np.int8),
+                 cell_offsets=np.arange(0, 6 * n_cells + 1, 6, dtype=np.int64),
+                 cell_vertices=np.array(cells, np.int32).ravel(),
+                 cell_type=(np.arange(n_cells) % 3).astype(np.int8),
+                 edge_vertices=ev, edge_cells=ec, l0=np.full(len(ev), SIDE), myosin=myosin,
+                 tension=np.linspace(-0.2, 0.8, len(ev)), t=1.25, step=125, phase=1)
+    return frame, np.array(centres)
+
+
+def pull_right_edge(frame, force=0.1):
+    x = frame["x"]
+    right = x[:, 0] > x[:, 0].max() - 1e-6
+    frame["vertex_pull"][right] = 1
+    frame["f_ext"][right] = (force, 0.0)
+    return right
+
+
+@pytest.fixture(params=["ggui", "mpl"])
+def backend(request):
+    if request.param == "ggui" and not vulkan_available():
+        pytest.skip(f"offscreen Vulkan unavailable: {movie.probe_vulkan().detail}")
+    return request.param
+
+
+def colours_at(image, pixels):
+    """Colours of an image at pixel coordinates (x right, y down)."""
+    ij = np.floor(pixels).astype(int)
+    return image[ij[:, 1], ij[:, 0]].astype(float) / 255.0
+
+
+def test_cells_filled_by_type(backend):
+    frame, centres = honeycomb(7, 6)
+    pull_right_edge(frame)
+    with FrameRenderer(SIZE, fill="type", backend=backend) as r:
+        image = r.render(frame)
+        px = r.layout(frame).to_pixels(centres)
+    assert r.backend == backend
+    assert image.shape == (SIZE[1], SIZE[0], 3) and image.dtype == np.uint8
+    expected = style.TYPE_COLORS[frame["cell_type"]]
+    np.testing.assert_allclose(colours_at(image, px), expected, atol=2.5 / 255)
+
+
+def test_cells_filled_by_m_act(backend):
+    frame, centres = honeycomb(7, 6)
+    m_act = 6.0 * (np.arange(len(centres)) % 7) / 6.0
+    with FrameRenderer(SIZE, fill="myosin", color="tension", backend=backend) as r:
+        image = r.render(frame)
+        px = r.layout(frame).to_pixels(centres)
+    np.testing.assert_allclose(colours_at(image, px), style.M_ACT.rgb(m_act), atol=2.5 / 255)
+
+
+def test_junctions_coloured_by_myosin_mean(backend):
+    frame, _ = honeycomb(7, 6)
+    ev, ec = frame["edge_vertices"], frame["edge_cells"]
+    inner = (ec >= 0).all(axis=1)
+    value = (np.arange(len(frame["cell_type"])) % 7) / 6.0
+    expected = 0.5 * (value[ec[inner, 0]] + value[ec[inner, 1]])
+    with FrameRenderer(SIZE, color="myosin", backend=backend) as r:
+        image = r.render(frame)
+        mid = r.layout(frame).to_pixels(frame["x"][ev[inner]].mean(axis=1))
+    got = colours_at(image, mid)
+    err = np.abs(got - style.MYOSIN.rgb(expected)).max(axis=1)
+    assert np.mean(err < 12 / 255) > 0.95, f"junction colours off: max error {err.max():.3f}"
+
+
+def test_arrows_and_panel_are_drawn(backend):
+    frame, _ = honeycomb(7, 6)
+    right = pull_right_edge(frame, force=0.2)
+    with FrameRenderer(SIZE, backend=backend) as r:
+        image = r.render(frame)
+        later = r.render(dict(frame, t=99.5))
+        layout = r.layout(frame)
+        base = layout.to_pixels(frame["x"][right])
+    # a point along each arrow shaft, a quarter of the way out, is black
+    shaft = base + np.array([0.25 * 0.2 * style.ARROW_LENGTH_PER_FORCE * layout.scale, 0.0])
+    assert (colours_at(image, shaft) < 0.15).all()
+    panel = image[:, layout.plot_width:]
+    assert (panel < 128).any()  # text and colour bar
+    # the time label changes with t; the rest of the picture does not
+    assert not np.array_equal(later[:60, layout.plot_width:], image[:60, layout.plot_width:])
+    np.testing.assert_array_equal(later[:, :layout.plot_width], image[:, :layout.plot_width])
+
+
+def test_buffers_follow_changing_counts(backend):
+    big, big_centres = honeycomb(7, 6)
+    small, small_centres = honeycomb(4, 3)
+    bounds = (-1.0, 10.0, -1.0, 10.0)
+    with FrameRenderer(SIZE, fill="myosin", bounds=bounds, backend=backend) as r:
+        r.render(big)
+        image = r.render(small)
+        px = r.layout(small).to_pixels(small_centres)
+        again = r.render(big)
+        px_big = r.layout(big).to_pixels(big_centres)
+    m_small = 6.0 * (np.arange(len(small_centres)) % 7) / 6.0
+    m_big = 6.0 * (np.arange(len(big_centres)) % 7) / 6.0
+    np.testing.assert_allclose(colours_at(image, px), style.M_ACT.rgb(m_small), atol=2.5 / 255)
+    np.testing.assert_allclose(colours_at(again, px_big), style.M_ACT.rgb(m_big), atol=2.5 / 255)
+    # nothing of the big frame is left over where the small one has no cells
+    outside = r.layout(big).to_pixels(big_centres[-1:])
+    np.testing.assert_allclose(colours_at(image, outside), [style.BACKGROUND], atol=1 / 255)
+
+
+def test_backends_agree():
+    if not vulkan_available():
+        pytest.skip(f"offscreen Vulkan unavailable: {movie.probe_vulkan().detail}")
+    frame, _ = honeycomb(7, 6)
+    pull_right_edge(frame)
+    images = []
+    for name in ("ggui", "mpl"):
+        with FrameRenderer(SIZE, color="tension", backend=name) as r:
+            images.append(r.render(frame).astype(int))
+    differs = np.abs(images[0] - images[1]).max(axis=2) > 40
+    assert differs.mean() < 0.03  # only along the antialiased edges of lines and arrows
+
+
+def test_scales_are_the_stated_colormaps():
+    import matplotlib
+
+    viridis, plasma, rdbu = (matplotlib.colormaps[n] for n in ("viridis", "plasma", "RdBu_r"))
+    np.testing.assert_allclose(style.M_ACT.rgb([0.0, 6.0, 9.0]),
+                               [viridis(0.0)[:3], viridis(1.0)[:3], viridis(1.0)[:3]])
+    np.testing.assert_allclose(style.MYOSIN.rgb([-1.0, 2.0]), [plasma(0.0)[:3], plasma(1.0)[:3]])
+    # tension: the diverging map's centre (white) sits at T = 0, not mid-range
+    np.testing.assert_allclose(style.TENSION.rgb([0.0]), [rdbu(0.5)[:3]], atol=0.01)
+    np.testing.assert_allclose(style.TENSION.rgb([-0.2, 0.8]), [rdbu(0.0)[:3], rdbu(1.0)[:3]])
+
+
+def moving_frames(n):
+    frame, _ = honeycomb(5, 4)
+    frames = []
+    for k in range(n):
+        f = dict(frame, t=0.5 * k, step=50 * k, x=frame["x"] + [0.1 * k, 0.0])
+        frames.append(f)
+    return frames
+
+
+def test_mp4_decodes_to_frames_of_the_size(tmp_path):
+    import imageio_ffmpeg
+
+    out = render_frames(moving_frames(4), tmp_path / "m.mp4", size=(160, 120), fps=5,
+                        progress=False)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    frames = [np.frombuffer(b, np.uint8).reshape(120, 160, 3) for b in reader]
+    assert tuple(meta["size"]) == (160, 120)
+    assert len(frames) == 4
+    # lossy, but a white background stays white and the tissue is grey
+    assert frames[0][2, 2].min() > 240
+    assert frames[0].mean() < 250
+
+
+def test_png_directory(tmp_path):
+    from PIL import Image
+
+    out = render_frames(moving_frames(3), tmp_path / "pngs", size=(100, 80), backend="mpl",
+                        progress=False)
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
+    assert np.asarray(Image.open(out / files[0])).shape == (80, 100, 3)
+
+
+def test_fixed_bounds_cover_every_frame(tmp_path):
+    from PIL import Image
+
+    frames = moving_frames(3)  # the tissue moves right by 0.1 a per frame
+    out = render_frames(frames, tmp_path / "p", size=(200, 160), backend="mpl", progress=False)
+    first, last = (np.asarray(Image.open(out / f"frame_0000{i}.png")) for i in (0, 2))
+    assert not np.array_equal(first, last)  # the same view: the tissue is seen to move
+    # the view is the union of all frames, so the first frame leaves room on the right
+    plot = first[:, :200 - round(0.19 * 160)]
+    cols = np.nonzero((plot < 250).any(axis=(0, 2)))[0]
+    assert cols[0] > 1 and cols[-1] < plot.shape[1] - 2
+
+
+def test_auto_falls_back_with_one_line(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(movie, "probe_vulkan", lambda: VulkanProbe(False, "forced by a test"))
+    with FrameRenderer((64, 64), backend="auto") as r:
+        assert r.backend == "mpl"
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "Vulkan is unavailable" in err[0] and "forced by a test" in err[0]
+    assert "matplotlib" in err[0]
+    render_frames(moving_frames(2), tmp_path / "pngs", size=(64, 64), progress=False)
+    captured = capsys.readouterr()
+    assert len((captured.out + captured.err).strip().splitlines()) == 1
+    with pytest.raises(RuntimeError, match="unavailable"):
+        FrameRenderer((64, 64), backend="ggui")
+
+
+def test_probe_is_cached():
+    assert movie.probe_vulkan() is movie.probe_vulkan()
+    assert isinstance(vulkan_available(), bool)
+
+
+@pytest.mark.parametrize("kwargs", [dict(color="stress"), dict(fill="type2"),
+                                    dict(backend="opengl"), dict(size=(10, 10)),
+                                    dict(bounds=(1.0, 0.0, 0.0, 1.0))])
+def test_bad_arguments(kwargs):
+    with pytest.raises(InputError):
+        FrameRenderer(**{"backend": "mpl", **kwargs})
+
+
+def test_movie_needs_even_size(tmp_path):
+    with pytest.raises(InputError, match="even"):
+        render_frames(moving_frames(1), tmp_path / "m.mp4", size=(101, 100), progress=False)
+    with pytest.raises(InputError, match="mp4"):
+        render_frames(moving_frames(1), tmp_path / "m.gif", progress=False)
