@@ -88,6 +88,17 @@ def moving_frames(base, n):
     return frames
 
 
+def _cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
 def time_backend(backend, frames, size, tmp):
     """Start-up seconds and per-frame milliseconds (render + encode) for one backend."""
     from t1taichi.render import FrameRenderer
@@ -157,7 +168,7 @@ def main(argv=None):
               f"{r['render_ms_per_frame']:>10.1f} {r['startup_s']:>11.2f}")
     import taichi
 
-    meta = dict(machine=platform.machine(), processor=platform.processor(),
+    meta = dict(machine=platform.machine(), processor=_cpu_model(),
                 cpus=os.cpu_count(), python=platform.python_version(),
                 taichi=".".join(map(str, taichi.__version__)), numpy=np.__version__,
                 vulkan=probe.detail, size=list(size), target_ms_at_1e3=100.0,

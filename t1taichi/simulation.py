@@ -477,6 +477,44 @@ class Simulation:
         frame.update(self.topology.snapshot_records())
         return frame
 
+    def restore(self, frame: dict, events=None) -> None:
+        """Continue from a recorded frame of this scene's protocol (``--resume``).
+
+        The state, topology, four-fold records, step, phase and event log are put back exactly,
+        so the run continues as if never stopped (bit for bit on the CPU).
+
+        Raises
+        ------
+        InputError
+            If the frame does not belong to this scene (cell types differ) or to this
+            protocol (its time does not match its step).
+        """
+        from t1taichi.errors import InputError
+
+        if not np.array_equal(frame["cell_type"], self.tissue.cell_type):
+            raise InputError("the frame to resume from has other cells than this scene "
+                             f"({len(frame['cell_type'])} cells vs {self.tissue.n_cells})")
+        self.tissue = Tissue.from_arrays(
+            frame["x"], frame["edge_vertices"], frame["edge_cells"], frame["cell_offsets"],
+            frame["cell_vertices"], frame["cell_type"], frame["vertex_pull"], frame["l0"],
+            frame["myosin"])
+        self.topology.load_records(frame)
+        self.step = int(frame["step"])
+        self.phase = int(frame["phase"])
+        pr = self.protocol
+        if self.phase == 1:
+            self._phase_step0, self._phase_t0, self._dt = 0, 0.0, pr.pull_dt
+        else:
+            n1 = pr.n_pull_steps()
+            self._phase_step0, self._phase_t0, self._dt = n1, 0.0 + n1 * pr.pull_dt, pr.dt
+        if abs(self.t - float(frame["t"])) > 1e-9 * max(1.0, abs(self.t)):
+            raise InputError(f"the frame to resume from (step {self.step}, t = {frame['t']}) "
+                             f"does not follow this scene's protocol (expected t = {self.t})")
+        self.events = EventLog(np.asarray(events) if events is not None else None)
+        self._allocate(max_sides=max(self.state.maxs, int(self.tissue.cell_nsides().max()) + 4),
+                       ff_capacity=max(self.state.ffcap, 2 * len(self.topology.records)))
+        self._last_fired = {id(obs): self.step for obs in self.observers}
+
     def config_dict(self) -> dict:
         """The resolved configuration (written into output files)."""
         return {

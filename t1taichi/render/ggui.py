@@ -18,6 +18,8 @@ A ``ti.ui.Window(..., show_window=False)`` is drawn into and read back with
   lines have no caps or joins.
 * Each capture logs "Dumping image buffer..." at Taichi's INFO level; the log level is raised
   to WARN around the capture and put back.
+* Destroying a window, even an offscreen one, makes ImGui write ``imgui.ini`` into the
+  current directory; windows are destroyed in a scratch directory (:func:`_scratch_cwd`).
 """
 
 from __future__ import annotations
@@ -31,14 +33,14 @@ import numpy as np
 
 from t1taichi.render import style
 
-
-def get_field_info(array):
-    """GGUI's description of a host array (or of no array, for ``None``)."""
-    from taichi.ui.utils import get_field_info as info
-
-    return info(array)
-
 __all__ = ["GGUIBackend", "ensure_taichi"]
+
+
+def _field_info(array):
+    """GGUI's description of a host array (or of no array, for ``None``)."""
+    from taichi.ui.utils import get_field_info
+
+    return get_field_info(array)
 
 
 def _taichi_initialised():
@@ -90,7 +92,7 @@ class _VertexBuffer:
         if rgb is not None:
             self.array[:, 8:11] = rgb
             self.array[:, 11] = 1.0
-        return get_field_info(self.array)
+        return _field_info(self.array)
 
 
 class _QuietCapture:
@@ -196,7 +198,7 @@ class GGUIBackend:
         """
         w = self.size[0]  # line widths are relative to the window's res[1], the width
         canvas = self._canvas
-        no_indices = get_field_info(None)
+        no_indices = _field_info(None)
         canvas.set_background_color(style.BACKGROUND)
         tri, tri_rgb = scene.fan_triangles()
         if len(tri):

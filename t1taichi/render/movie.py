@@ -98,7 +98,7 @@ def vulkan_available():
 
 def _fallback_message(detail):
     return (f"t1taichi: offscreen Vulkan is unavailable ({detail}); rendering with "
-            f"matplotlib instead (slower)")
+            f"matplotlib instead")
 
 
 def _make_backend(backend, size):

@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.errors import InputError
 from t1taichi.render import style
 
 __all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bounds",
-           "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world"]
+           "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world",
+           "time_label"]
 
 #: Margin around the view bounds, as a fraction of the plot area on each side.
 MARGIN = 0.03
@@ -159,7 +161,7 @@ def union_bounds(frames):
     """Bounds covering every frame (see :func:`frame_bounds`)."""
     b = np.array([frame_bounds(f) for f in frames])
     if not len(b):
-        raise ValueError("no frames")
+        raise InputError("no frames to render")
     return (float(b[:, 0].min()), float(b[:, 1].max()), float(b[:, 2].min()),
             float(b[:, 3].max()))
 
@@ -189,7 +191,7 @@ class Layout:
 
     @property
     def unit(self):
-        """Pixels per 1/1024 of the smaller side: the size of fonts and bars scales with it."""
+        """The smaller side over 1024: fonts, bars and arrow heads are sized in these units."""
         return min(self.width, self.height) / 1024.0
 
     @property
@@ -328,7 +330,19 @@ def build_scene(frame, layout, color="myosin", fill="type"):
     Returns
     -------
     Scene
+
+    Raises
+    ------
+    InputError
+        If the frame lacks an entry that the picture needs.
     """
+    needed = ["x", "cell_offsets", "cell_vertices", "edge_vertices"]
+    needed += {"type": ["cell_type"], "myosin": ["cell_type", "edge_cells", "myosin"]}.get(fill, [])
+    needed += {"myosin": ["edge_cells", "myosin"], "tension": ["tension"]}.get(color, [])
+    missing = sorted({k for k in needed if k not in frame})
+    if missing:
+        raise InputError(f"frame lacks {', '.join(missing)} needed to render "
+                         f"color={color!r}, fill={fill!r}")
     x = layout.to_pixels(np.asarray(frame["x"], dtype=np.float64).reshape(-1, 2))
     offsets = np.asarray(frame["cell_offsets"], dtype=np.int64)
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
@@ -353,10 +367,11 @@ def build_scene(frame, layout, color="myosin", fill="type"):
     length = np.hypot(d[:, 0], d[:, 1])
     u = d / np.maximum(length, 1e-12)[:, None]
     normal = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    head_len = np.minimum(0.4 * length, 0.35 * layout.scale)
+    # head: 30 % of the arrow, at most a quarter of a, at least 4/1024 of the picture
+    head_len = np.minimum(0.3 * length, 0.25 * layout.scale)
     head_len = np.maximum(head_len, np.minimum(4.0 * layout.unit, length))
     neck = t - u * head_len[:, None]
-    half = 0.5 * head_len[:, None] * normal
+    half = 0.4 * head_len[:, None] * normal
     heads = np.stack([t, neck + half, neck - half], axis=1)
     shafts = np.stack([b, neck], axis=1)
 

@@ -245,6 +245,16 @@ def test_bad_arguments(kwargs):
         FrameRenderer(**{"backend": "mpl", **kwargs})
 
 
+def test_frame_missing_an_entry():
+    frame, _ = honeycomb(2, 2)
+    del frame["tension"]
+    with FrameRenderer((64, 64), color="myosin", backend="mpl") as r:
+        r.render(frame)  # tension is not needed for a myosin picture
+    with FrameRenderer((64, 64), color="tension", backend="mpl") as r:
+        with pytest.raises(InputError, match="tension"):
+            r.render(frame)
+
+
 def test_movie_needs_even_size(tmp_path):
     with pytest.raises(InputError, match="even"):
         render_frames(moving_frames(1), tmp_path / "m.mp4", size=(101, 100), progress=False)

@@ -1,0 +1,102 @@
+"""``t1taichi run SCENE``: run a scene's protocol, record HDF5, optionally render a movie."""
+
+import json
+import time
+from pathlib import Path
+
+from t1taichi.errors import InputError
+
+_SHORTCUTS = {  # option -> dotted scene key
+    "beta": "model.beta", "f_pull": "model.f_pull", "tau_v": "model.tau_v",
+    "tau_m": "model.tau_m", "noise": "model.noise", "seed": "run.seed", "dt": "protocol.dt",
+    "t_pull": "protocol.t_pull", "t_active": "protocol.t_active", "arch": "run.arch",
+    "engine": "run.engine", "every": "record.every",
+}
+
+
+def add_parser(sub):
+    p = sub.add_parser("run", help="run a scene (built-in name or TOML file) to HDF5",
+                       description="Run the two-phase protocol of a scene (SPEC §4) and record "
+                       "its trajectory. Built-in scenes: hex, random.")
+    p.add_argument("scene", help="built-in scene name (hex, random) or a .toml scene file")
+    p.add_argument("-o", "--output", help="HDF5 trajectory to write (default: the scene's "
+                   "[record] path, else out/<scene>.h5)")
+    p.add_argument("--beta", type=float, help="activity of active cells (f*)")
+    p.add_argument("--f-pull", type=float, help="pulling force per boundary vertex (f*)")
+    p.add_argument("--tau-v", type=float, help="viscoelastic time (t*)")
+    p.add_argument("--tau-m", type=float, help="myosin time (t*)")
+    p.add_argument("--noise", type=float, help="myosin noise strength f (0: off)")
+    p.add_argument("--seed", type=int, help="noise seed")
+    p.add_argument("--dt", type=float, help="time step of the active phase (t*)")
+    p.add_argument("--t-pull", type=float, help="duration of the pulling phase (t*)")
+    p.add_argument("--t-active", type=float, help="duration of the active phase (t*)")
+    p.add_argument("--arch", choices=("auto", "cpu", "gpu"))
+    p.add_argument("--engine", choices=("auto", "serial", "parallel"))
+    p.add_argument("--every", type=int, help="steps between recorded frames")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override any scene value, e.g. --set model.alpha=0.2 (repeatable)")
+    p.add_argument("--movie", help="also render a movie (.mp4) or PNG frames (directory)")
+    p.add_argument("--resume", metavar="OUT.H5", help="continue an interrupted run from its "
+                   "last complete frame (same scene and options)")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _overrides(args) -> dict:
+    from t1taichi.scenes import parse_set
+
+    out = parse_set(args.set)
+    for name, key in _SHORTCUTS.items():
+        value = getattr(args, name)
+        if value is not None:
+            out[key] = value
+    return out
+
+
+def run(args) -> int:
+    from t1taichi.io import Recorder, open_trajectory
+    from t1taichi.scenes import load_scene
+    from t1taichi.summary import run_summary
+
+    scene = load_scene(args.scene, overrides=_overrides(args))
+    out = args.resume or args.output or scene.record.path or f"out/{scene.name}.h5"
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sim = scene.simulation()
+    compression = None if scene.record.compression == "none" else scene.record.compression
+    if args.resume:
+        if not out.exists():
+            raise InputError(f"--resume {out}: no such file")
+        with open_trajectory(out) as traj:
+            if len(traj) == 0:
+                raise InputError(f"--resume {out}: the file has no complete frame")
+            sim.restore(traj.last_frame(), events=traj.events)
+        rec = Recorder(out, every=scene.record.every, mode="a", compression=compression)
+    else:
+        rec = Recorder(out, every=scene.record.every, mode="w", compression=compression)
+    start = time.perf_counter()
+    with rec:
+        sim.add_observer(rec)
+        sim.run_protocol(progress=not args.quiet)
+    wall = time.perf_counter() - start
+    outputs = {"trajectory": str(out)}
+    movie = args.movie or scene.render.movie
+    if movie:
+        from t1taichi.render.movie import render_frames
+
+        r = scene.render
+        with open_trajectory(out) as traj:
+            render_frames(traj, movie, color=r.color, fill=r.fill, size=(r.size, r.size),
+                          fps=r.fps, backend=r.backend, progress=not args.quiet)
+        outputs["movie"] = str(movie)
+    summary = run_summary(sim, scene, wall_time=wall, outputs=outputs)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        t1 = summary["first_t1_time"]
+        print(f"{scene.name}: {summary['steps']} steps in {wall:.1f} s; "
+              f"{summary['n_t1']} T1 transitions"
+              + (f", first {t1:.1f} t* after activation" if t1 is not None else "")
+              + f"; wrote {', '.join(outputs.values())}")
+    return 0
