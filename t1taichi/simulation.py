@@ -206,7 +206,6 @@ class Simulation:
         s.par.from_numpy(par)
         ipar = np.zeros(st.N_IPAR, np.int32)
         ipar[st.I_SEED] = self.options.seed
-        ipar[st.I_SUBSTEPS] = self.options.noise_substeps
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
         s.ipar.from_numpy(ipar)
         self.topology.upload_fourfold()
@@ -232,7 +231,8 @@ class Simulation:
         return Features(noise=p.noise > 0, active=active, visco=self.phase == 2,
                         pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
                         topology=self.topology.enabled,
-                        exact=self.options.integrator in ("exp", "heun"))
+                        exact=self.options.integrator in ("exp", "heun"),
+                        substeps=self.options.noise_substeps)
 
     def set_phase(self, phase: int, dt: float | None = None) -> None:
         """Switch to phase 1 (pull: β = 0, l0 frozen) or 2 (activity, viscoelasticity)."""

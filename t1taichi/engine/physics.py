@@ -28,7 +28,6 @@ from t1taichi.engine.state import (
     HALT_SPLIT,
     I_ACT_BOTH,
     I_SEED,
-    I_SUBSTEPS,
     P_ACT_HALF,
     P_ALPHA,
     P_DT,
@@ -211,38 +210,41 @@ def move_vertex(s: ti.template(), v: ti.i32):
 
 # --- myosin and rest length -------------------------------------------------------------------
 @ti.func
-def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64):
-    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step."""
+def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
+    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
+    sum of ``substeps`` fine-grid increments, scaled to unit variance."""
     c0 = s.he_face[2 * e]
     c1 = s.he_face[2 * e + 1]
     lo = ti.min(c0, c1)
     hi = ti.max(c0, c1)
-    r = s.ipar[I_SUBSTEPS]
     z_lo = 0.0
     z_hi = 0.0
-    for j in range(r):
-        a, b = rng.normal_pair(s.ipar[I_SEED], step * r + j, lo, hi)
+    for j in ti.static(range(substeps)):
+        a, b = rng.normal_pair(s, s.ipar[I_SEED], step * substeps + j, lo, hi)
         z_lo += a
         z_hi += b
-    scale = 1.0 / ti.sqrt(ti.cast(r, ti.f64))
-    n0 = z_lo * scale
-    n1 = z_hi * scale
+    if ti.static(substeps > 1):
+        scale = 1.0 / ti.sqrt(ti.cast(substeps, ti.f64))
+        z_lo *= scale
+        z_hi *= scale
+    n0 = z_lo
+    n1 = z_hi
     if c0 > c1:
-        n0 = z_hi * scale
-        n1 = z_lo * scale
+        n0 = z_hi
+        n1 = z_lo
     return n0, n1
 
 
 @ti.func
-def myosin_rate(s: ti.template(), h: ti.i32, T):
-    """τ_m dm/dt without noise: (M − m_act^C) − z_C m F(T) (SPEC §2)."""
+def myosin_rate(s: ti.template(), h: ti.i32, F):
+    """τ_m dm/dt without noise: (M − m_act^C) − z_C m F(T), given F = F(T) (SPEC §2)."""
     c = s.he_face[h]
-    return (s.par[P_MPOOL] - s.c_mact[c]) - s.c_ns[c] * s.myo[h] * unbinding(s, T)
+    return (s.par[P_MPOOL] - s.c_mact[c]) - s.c_ns[c] * s.myo[h] * F
 
 
 @ti.func
 def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
-                    visco: ti.template(), exact: ti.template()):
+                    visco: ti.template(), exact: ti.template(), substeps: ti.template()):
     """Myosin of both sides (tension and pools from before the step) and rest length (lengths
     at the new positions) of junction e.
 
@@ -251,11 +253,11 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
     """
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
-    T = s.tension[e]
+    F = unbinding(s, s.tension[e])  # one exp per junction, shared by both sides
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise):
-        n0, n1 = noise_pair(s, e, step)
+        n0, n1 = noise_pair(s, e, step, substeps)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
     for side in ti.static(range(2)):
         h = 2 * e + side
@@ -268,7 +270,7 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
             if ti.static(exact):
                 # τ_m dm = (a − λ m) dt + √f dW, a = M − m_act + m (own term excluded from
                 # the frozen pool), λ = 1 + z F(T): exact OU step.
-                lam = 1.0 + s.c_ns[c] * unbinding(s, T)
+                lam = 1.0 + s.c_ns[c] * F
                 a = s.par[P_MPOOL] - s.c_mact[c] + m
                 decay = ti.exp(-lam * dt / tau_m)
                 m_inf = a / lam
@@ -277,7 +279,7 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
                     var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * tau_m)
                     m += ti.sqrt(var) * n
             else:
-                m = m + (dt / tau_m) * myosin_rate(s, h, T)
+                m = m + (dt / tau_m) * myosin_rate(s, h, F)
                 if ti.static(noise):
                     m += amp * n
             s.myo[h] = m

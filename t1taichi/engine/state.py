@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from t1taichi.engine import runtime
+from t1taichi.engine import rng, runtime
 
 # ctrl indices
 N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_CTRL = range(8)
@@ -38,7 +38,7 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, N_PAR) = range(17)
 # ipar indices (integer parameters)
-I_SEED, I_SUBSTEPS, I_ACT_BOTH, N_IPAR = range(4)
+I_SEED, I_ACT_BOTH, N_IPAR = range(3)
 
 #: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
 MAX_DEGREE = 4
@@ -63,7 +63,6 @@ class DeviceState:
         real = runtime.real()
         self.vcap, self.ecap, self.ccap = int(n_vertices), int(n_edges), int(n_cells)
         self.maxs, self.ffcap = int(max_sides), int(ff_capacity)
-        vec2 = ti.types.vector(2, real)
         vc, ec, cc, fc = self.vcap, self.ecap, self.ccap, self.ffcap
         # vertex dynamics
         self.x = ti.Vector.field(2, real, vc)
@@ -110,7 +109,14 @@ class DeviceState:
         self.ctrl64 = ti.field(ti.i64, N_CTRL64)
         self.par = ti.field(real, N_PAR)
         self.ipar = ti.field(ti.i32, N_IPAR)
-        self._vec2 = vec2
+        # ziggurat tables of the noise generator
+        self.zig_k = ti.field(ti.i64, 128)
+        self.zig_w = ti.field(ti.f64, 128)
+        self.zig_f = ti.field(ti.f64, 128)
+        k, w, f = rng.ziggurat_tables()
+        self.zig_k.from_numpy(k)
+        self.zig_w.from_numpy(w)
+        self.zig_f.from_numpy(f)
 
     # --- counts ---------------------------------------------------------------------------
     def counts(self) -> tuple[int, int, int, int]:

@@ -36,6 +36,7 @@ class Features:
     pull: bool = True
     topology: bool = True
     exact: bool = False
+    substeps: int = 1
 
 
 @ti.kernel
@@ -67,7 +68,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
         for v in range(s.ctrl[N_V]):
             physics.move_vertex(s, v)
         for e in range(s.ctrl[N_E]):
-            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact)
+            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
+                                    feat.substeps)
         done += 1
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
             break
@@ -101,7 +103,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
             physics.move_vertex(s, v)
     for e in range(s.ctrl[N_E]):
         if s.ctrl[HALT] == 0:
-            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact)
+            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
+                                    feat.substeps)
     if s.ctrl[HALT] == 0:
         s.ctrl64[STEP] = step + 1
 

@@ -54,6 +54,7 @@ import json
 import math
 import os
 import socket
+import time
 import weakref
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -280,6 +281,55 @@ def _hdf5_reason(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_TRUNCATION_LOOKS = 4
+
+
+def _refuse_truncated(path: Path) -> None:
+    """Raise :class:`InputError` if the file is shorter than its superblock says.
+
+    HDF5 makes this check itself, except for a file that a SWMR writer never closed; a reader
+    of such a file that is also truncated can spend minutes retrying reads of the missing
+    metadata.  The end-of-file address sits at a fixed place in superblocks of versions 2 and
+    3 (HDF5 file format specification, "Superblock"); older versions are left to HDF5.  A live
+    writer may extend the file just after its superblock says so, hence a few looks.
+    """
+    for attempt in range(_TRUNCATION_LOOKS):
+        size, stored = path.stat().st_size, _stored_eof(path)
+        if stored is None or stored <= size:
+            return
+        if attempt + 1 < _TRUNCATION_LOOKS:
+            time.sleep(0.05)
+    if stored < 0:
+        raise InputError(f"{path}: truncated: the file ends inside its HDF5 superblock")
+    raise InputError(f"{path}: truncated: the file has {size} bytes but its HDF5 superblock "
+                     f"records {stored} (was it cut off, or copied while being written?)")
+
+
+def _stored_eof(path: Path) -> int | None:
+    """End of file recorded in a version 2 or 3 superblock (-1: cut inside it), else None."""
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        offset = 0
+        while offset + 12 <= size:           # the superblock is at 0, 512, 1024, 2048, ...
+            fh.seek(offset)
+            head = fh.read(12)
+            if head[:8] == _SIGNATURE:
+                break
+            offset = 512 if offset == 0 else 2 * offset
+        else:
+            return None
+        version, width = head[8], head[9]
+        if version < 2 or width not in (2, 4, 8):
+            return None
+        fields = fh.read(3 * width)
+    if len(fields) < 3 * width:
+        return -1
+    base = int.from_bytes(fields[:width], "little")
+    eof = int.from_bytes(fields[2 * width:], "little")
+    return None if eof == (1 << 8 * width) - 1 else base + eof
+
+
 def _open_problem(err: BaseException) -> str:
     reason = _hdf5_reason(err)
     lowered = reason.lower()
@@ -368,6 +418,7 @@ class Trajectory:
             raise InputError(f"{path}: cannot be read ({_hdf5_reason(err)})") from None
         if not is_hdf5:
             raise InputError(f"{path}: not an HDF5 file (no HDF5 signature)")
+        _refuse_truncated(path)
         try:
             return h5py.File(path, "r", libver="latest", swmr=True)
         except OSError as err:
@@ -725,6 +776,10 @@ class Recorder:
                              "process; close it first")
         if not self.path.exists():
             return
+        try:
+            _refuse_truncated(self.path)
+        except (InputError, OSError):
+            return                          # not resumable; open_trajectory says why
         try:
             with h5py.File(self.path, "r"):
                 return                      # closed cleanly: nobody is writing it

@@ -1,0 +1,123 @@
+"""µs per step of the Taichi engines against the vectorised NumPy step, side by side.
+
+Run from the repository root::
+
+    python benchmarks/bench_step.py            # hex, 600, 10^4, 10^5 cells
+    python benchmarks/bench_step.py --quick    # hex and 600 cells only
+
+Writes ``benchmarks/results/step.json`` and prints a Markdown table (pasted into
+``docs/PERFORMANCE.md``).  Every scene runs with all features on (phase 2: activity,
+viscoelasticity, noise, pulling; T1 detection on, T1s possible).  Timings are the best of
+several repeats after a warm-up (compilation excluded); the NumPy baseline
+(:class:`t1taichi.engine.reference.NumpyStepper`) runs the same step in the same process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from t1taichi import ModelParams, RunOptions, Simulation  # noqa: E402
+from t1taichi.engine import reference  # noqa: E402
+from t1taichi.mesh import hexagonal_patch, random_patch  # noqa: E402
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(line.split(":", 1)[1].strip() for line in fh if "model name" in line)
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform()}
+
+
+def time_sim(sim, steps, repeats):
+    sim.run(steps=max(10, steps // 10))  # warm-up: compile, caches
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        best = min(best, time.perf_counter() - t0)
+    return best / steps * 1e6
+
+
+def time_numpy(tissue, sim, steps, repeats):
+    ref = reference.NumpyStepper(tissue, sim._cell_params, sim.params, dt=sim.dt, seed=1)
+    ref.step(2)
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        ref.step(steps)
+        best = min(best, time.perf_counter() - t0)
+    return best / steps * 1e6
+
+
+def scenes(quick):
+    yield "hex (158 cells)", hexagonal_patch(), 20_000, 3000
+    yield "random 600", random_patch(600, seed=0), 5000, 300
+    if not quick:
+        yield "random 10^4", random_patch(10_000, seed=0), 300, 30
+        yield "random 10^5", random_patch(100_000, seed=0), 30, 3
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "step.json"))
+    args = ap.parse_args(argv)
+    params = ModelParams(beta=0.8, f_pull=0.15)
+    rows = []
+    for name, tissue, steps, np_steps in scenes(args.quick):
+        row = {"scene": name, "cells": tissue.n_cells}
+        for engine in ("serial", "parallel"):
+            sim = Simulation(tissue, params, options=RunOptions(arch="cpu", seed=1,
+                                                                engine=engine))
+            sim.set_phase(2)
+            row[f"{engine}_us"] = time_sim(sim, steps, args.repeats)
+        row["numpy_us"] = time_numpy(tissue, sim, np_steps, max(1, args.repeats // 2))
+        best = min(row["serial_us"], row["parallel_us"])
+        row["speedup_vs_numpy"] = row["numpy_us"] / best
+        row["cell_steps_per_s"] = tissue.n_cells / best * 1e6
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    t0 = time.perf_counter()
+    startup = subprocess.run(
+        [sys.executable, "-c", "import time; t=time.perf_counter(); "
+         "from t1taichi import Simulation, ModelParams, RunOptions; "
+         "from t1taichi.mesh import hexagonal_patch; "
+         "s=Simulation(hexagonal_patch(), ModelParams(), options=RunOptions(arch='cpu')); "
+         "s.run(steps=1); print(time.perf_counter()-t)"],
+        capture_output=True, text=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    startup_s = float(startup.stdout.strip().splitlines()[-1]) if startup.returncode == 0 \
+        else None
+    result = {"machine": machine(), "rows": rows, "startup_s_warm_cache": startup_s,
+              "startup_wall_s": time.perf_counter() - t0}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=2))
+    print()
+    print("| scene | cells | serial µs/step | parallel µs/step | NumPy µs/step | "
+          "best vs NumPy | cell-steps/s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['scene']} | {r['cells']} | {r['serial_us']:.1f} | {r['parallel_us']:.1f} "
+              f"| {r['numpy_us']:.1f} | {r['speedup_vs_numpy']:.1f}× | "
+              f"{r['cell_steps_per_s']:.3g} |")
+    print(f"\nstartup (import + init + compile, warm cache, one step): {startup_s} s")
+
+
+if __name__ == "__main__":
+    main()
