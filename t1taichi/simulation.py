@@ -232,6 +232,7 @@ class Simulation:
                         pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
                         topology=self.topology.enabled,
                         exact=self.options.integrator in ("exp", "heun"),
+                        heun=self.options.integrator == "heun",
                         substeps=self.options.noise_substeps)
 
     def set_phase(self, phase: int, dt: float | None = None) -> None:

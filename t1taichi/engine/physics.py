@@ -145,7 +145,7 @@ def collapsible(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
 
 @ti.func
 def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
-                     topology: ti.template()):
+                     topology: ti.template(), keep: ti.template()):
     """Length and tension of junction e; flags a due collapse (SPEC §2, §3.1).
 
     T_e = Σ_sides Γ_s (P_s − P0_s) + k_e (l_e − l0_e) + active term.
@@ -159,6 +159,8 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
         T += active_tension(s, c0, c1, s.myo[h], s.myo[h + 1])
     s.length[e] = l
     s.tension[e] = T
+    if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
+        s.tension0[e] = T
     if ti.static(topology):
         if l < s.par[P_LT1]:
             if collapsible(s, e, step):
@@ -208,6 +210,19 @@ def move_vertex(s: ti.template(), v: ti.i32):
     s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
 
 
+@ti.func
+def predict_vertex(s: ti.template(), v: ti.i32):
+    """Predictor–corrector, first half: keep x_n, move to x* = x_n + dt F(x_n)/ζ."""
+    s.x_old[v] = s.x[v]
+    s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
+
+
+@ti.func
+def correct_vertex(s: ti.template(), v: ti.i32):
+    """Predictor–corrector (Heun), second half: x = x_n + dt/2 (F(x_n) + F(x*))/ζ."""
+    s.x[v] = s.x_old[v] + (0.5 * s.par[P_DT] / s.par[P_ZETA]) * (s.force[v] + s.force2[v])
+
+
 # --- myosin and rest length -------------------------------------------------------------------
 @ti.func
 def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
@@ -244,7 +259,8 @@ def myosin_rate(s: ti.template(), h: ti.i32, F):
 
 @ti.func
 def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
-                    visco: ti.template(), exact: ti.template(), substeps: ti.template()):
+                    visco: ti.template(), exact: ti.template(), substeps: ti.template(),
+                    heun: ti.template()):
     """Myosin of both sides (tension and pools from before the step) and rest length (lengths
     at the new positions) of junction e.
 
@@ -253,7 +269,10 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
     """
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
-    F = unbinding(s, s.tension[e])  # one exp per junction, shared by both sides
+    T = s.tension[e]
+    if ti.static(heun):
+        T = s.tension0[e]
+    F = unbinding(s, T)  # one exp per junction, shared by both sides
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise):

@@ -68,6 +68,8 @@ class DeviceState:
         self.x = ti.Vector.field(2, real, vc)
         self.x_bak = ti.Vector.field(2, real, vc)
         self.force = ti.Vector.field(2, real, vc)
+        self.x_old = ti.Vector.field(2, real, vc)    # predictor–corrector: x at step start
+        self.force2 = ti.Vector.field(2, real, vc)   # predictor–corrector: force at x*
         # vertex topology
         self.v_out = ti.field(ti.i32, (vc, MAX_DEGREE))
         self.v_pull = ti.field(ti.i32, vc)
@@ -81,6 +83,7 @@ class DeviceState:
         self.myo_bak = ti.field(real, 2 * ec)
         self.length = ti.field(real, ec)
         self.tension = ti.field(real, ec)
+        self.tension0 = ti.field(real, ec)  # predictor–corrector: tension at step start
         # junction topology
         self.he_org = ti.field(ti.i32, 2 * ec)
         self.he_face = ti.field(ti.i32, 2 * ec)

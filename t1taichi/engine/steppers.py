@@ -7,7 +7,8 @@ One step, in the reference code's order:
 2. junction lengths and tensions; a due collapse halts before anything moves;
 3. four-fold vertex tests; an unstable one halts before anything moves;
 4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``);
-5. positions x += dt F / ζ;
+5. positions x += dt F / ζ (with ``integrator="heun"``: predictor x* = x + dt F/ζ, forces
+   at x*, corrector x = x_n + dt/2 (F(x_n) + F(x*))/ζ);
 6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).
 
 :func:`run_serial` advances up to n steps in one kernel whose outer loop is serialised (no
@@ -36,6 +37,7 @@ class Features:
     pull: bool = True
     topology: bool = True
     exact: bool = False
+    heun: bool = False
     substeps: int = 1
 
 
@@ -55,7 +57,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
         if s.ctrl[HALT] != 0:
             break
         for e in range(s.ctrl[N_E]):
-            physics.junction_tension(s, e, step, feat.active, feat.topology)
+            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -65,11 +67,23 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
             physics.force_and_guard(s, v, step, feat.pull)
         if s.ctrl[HALT] != 0:
             break
-        for v in range(s.ctrl[N_V]):
-            physics.move_vertex(s, v)
+        if ti.static(feat.heun):
+            for v in range(s.ctrl[N_V]):
+                physics.predict_vertex(s, v)
+            for c in range(s.ctrl[N_C]):
+                physics.cell_geometry(s, c, step + 1)
+            for e in range(s.ctrl[N_E]):
+                physics.junction_tension(s, e, step, feat.active, False, False)
+            for v in range(s.ctrl[N_V]):
+                s.force2[v] = physics.vertex_force(s, v, feat.pull)
+            for v in range(s.ctrl[N_V]):
+                physics.correct_vertex(s, v)
+        else:
+            for v in range(s.ctrl[N_V]):
+                physics.move_vertex(s, v)
         for e in range(s.ctrl[N_E]):
             physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
-                                    feat.substeps)
+                                    feat.substeps, feat.heun)
         done += 1
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
             break
@@ -90,7 +104,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
             physics.cell_geometry(s, c, step)
     for e in range(s.ctrl[N_E]):
         if s.ctrl[HALT] == 0:
-            physics.junction_tension(s, e, step, feat.active, feat.topology)
+            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
             if s.ctrl[HALT] == 0:
@@ -98,13 +112,30 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     for v in range(s.ctrl[N_V]):
         if s.ctrl[HALT] == 0:
             physics.force_and_guard(s, v, step, feat.pull)
-    for v in range(s.ctrl[N_V]):
-        if s.ctrl[HALT] == 0:
-            physics.move_vertex(s, v)
+    if ti.static(feat.heun):
+        for v in range(s.ctrl[N_V]):
+            if s.ctrl[HALT] == 0:
+                physics.predict_vertex(s, v)
+        for c in range(s.ctrl[N_C]):
+            if s.ctrl[HALT] == 0:
+                physics.cell_geometry(s, c, step + 1)
+        for e in range(s.ctrl[N_E]):
+            if s.ctrl[HALT] == 0:
+                physics.junction_tension(s, e, step, feat.active, False, False)
+        for v in range(s.ctrl[N_V]):
+            if s.ctrl[HALT] == 0:
+                s.force2[v] = physics.vertex_force(s, v, feat.pull)
+        for v in range(s.ctrl[N_V]):
+            if s.ctrl[HALT] == 0:
+                physics.correct_vertex(s, v)
+    else:
+        for v in range(s.ctrl[N_V]):
+            if s.ctrl[HALT] == 0:
+                physics.move_vertex(s, v)
     for e in range(s.ctrl[N_E]):
         if s.ctrl[HALT] == 0:
             physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
-                                    feat.substeps)
+                                    feat.substeps, feat.heun)
     if s.ctrl[HALT] == 0:
         s.ctrl64[STEP] = step + 1
 
@@ -116,7 +147,7 @@ def refresh(s: ti.template(), feat: ti.template()):
     for c in range(s.ctrl[N_C]):
         physics.cell_geometry(s, c, step + 1)
     for e in range(s.ctrl[N_E]):
-        physics.junction_tension(s, e, step, feat.active, False)
+        physics.junction_tension(s, e, step, feat.active, False, False)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
 

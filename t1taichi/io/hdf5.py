@@ -283,21 +283,28 @@ def _hdf5_reason(err: BaseException) -> str:
 
 _SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _TRUNCATION_LOOKS = 4
+_SWMR_WRITE_FLAG = 0x04      # superblock v3 file consistency flag: open for SWMR writing
 
 
-def _refuse_truncated(path: Path) -> None:
-    """Raise :class:`InputError` if the file is shorter than its superblock says.
+def _check_superblock(path: Path) -> bool:
+    """Refuse a truncated file; return whether a SWMR writer has it open (or was killed).
 
-    HDF5 makes this check itself, except for a file that a SWMR writer never closed; a reader
-    of such a file that is also truncated can spend minutes retrying reads of the missing
-    metadata.  The end-of-file address sits at a fixed place in superblocks of versions 2 and
-    3 (HDF5 file format specification, "Superblock"); older versions are left to HDF5.  A live
-    writer may extend the file just after its superblock says so, hence a few looks.
+    HDF5 checks truncation itself, except for a file that a SWMR writer never closed; and a
+    SWMR reader of such a file, if it is also truncated, can spend many minutes retrying reads
+    of the missing metadata.  The end-of-file address and the file consistency flags sit at
+    fixed places in superblocks of versions 2 and 3 (HDF5 file format specification,
+    "Superblock"); older versions are left to HDF5.  A live writer may extend the file just
+    after its superblock says so, hence a few looks before calling the file truncated.
+
+    Raises
+    ------
+    InputError
+        The file is shorter than its superblock records.
     """
     for attempt in range(_TRUNCATION_LOOKS):
-        size, stored = path.stat().st_size, _stored_eof(path)
-        if stored is None or stored <= size:
-            return
+        size, (stored, flags) = path.stat().st_size, _superblock(path)
+        if stored is None or 0 <= stored <= size:
+            return bool(flags & _SWMR_WRITE_FLAG)
         if attempt + 1 < _TRUNCATION_LOOKS:
             time.sleep(0.05)
     if stored < 0:
@@ -306,8 +313,8 @@ def _refuse_truncated(path: Path) -> None:
                      f"records {stored} (was it cut off, or copied while being written?)")
 
 
-def _stored_eof(path: Path) -> int | None:
-    """End of file recorded in a version 2 or 3 superblock (-1: cut inside it), else None."""
+def _superblock(path: Path) -> tuple[int | None, int]:
+    """(end of file or None; -1: cut inside the superblock, consistency flags) of a file."""
     size = path.stat().st_size
     with path.open("rb") as fh:
         offset = 0
@@ -318,16 +325,16 @@ def _stored_eof(path: Path) -> int | None:
                 break
             offset = 512 if offset == 0 else 2 * offset
         else:
-            return None
-        version, width = head[8], head[9]
+            return None, 0
+        version, width, flags = head[8], head[9], head[11]
         if version < 2 or width not in (2, 4, 8):
-            return None
+            return None, 0
         fields = fh.read(3 * width)
     if len(fields) < 3 * width:
-        return -1
+        return -1, flags
     base = int.from_bytes(fields[:width], "little")
     eof = int.from_bytes(fields[2 * width:], "little")
-    return None if eof == (1 << 8 * width) - 1 else base + eof
+    return (None if eof == (1 << 8 * width) - 1 else base + eof), flags
 
 
 def _open_problem(err: BaseException) -> str:
@@ -418,9 +425,13 @@ class Trajectory:
             raise InputError(f"{path}: cannot be read ({_hdf5_reason(err)})") from None
         if not is_hdf5:
             raise InputError(f"{path}: not an HDF5 file (no HDF5 signature)")
-        _refuse_truncated(path)
         try:
-            return h5py.File(path, "r", libver="latest", swmr=True)
+            being_written = _check_superblock(path)
+            # SWMR reads retry failed metadata reads (a live writer may be mid-flush): only
+            # worth it for a file that a writer holds, or held when it was killed.
+            if being_written:
+                return h5py.File(path, "r", libver="latest", swmr=True)
+            return h5py.File(path, "r")
         except OSError as err:
             raise InputError(f"{path}: {_open_problem(err)}") from None
 
@@ -505,6 +516,8 @@ class Trajectory:
         int
             The number of complete frames now.
         """
+        if not self._file.swmr_mode:
+            return self._n                  # closed by its writer: nothing more will come
         try:
             self._n_frames_ds.refresh()
             for ds in (self._event_count_ds, self._events_ds, *self._scalar_ds.values(),
@@ -777,14 +790,10 @@ class Recorder:
         if not self.path.exists():
             return
         try:
-            _refuse_truncated(self.path)
+            if not _check_superblock(self.path):
+                return                      # closed cleanly: nobody is writing it
         except (InputError, OSError):
             return                          # not resumable; open_trajectory says why
-        try:
-            with h5py.File(self.path, "r"):
-                return                      # closed cleanly: nobody is writing it
-        except OSError:
-            pass
         try:
             with h5py.File(self.path, "r", libver="latest", swmr=True) as f:
                 host, pid = f.attrs.get("writer_host"), f.attrs.get("writer_pid")
