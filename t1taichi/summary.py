@@ -5,28 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
-from t1taichi.mesh import ACTIVE
+from t1taichi.mesh import central_pair
 
-__all__ = ["central_pair", "run_summary"]
-
-
-def central_pair(tissue) -> tuple[int, int] | None:
-    """The two cells sharing the central junction of a hexagonal inclusion, or None.
-
-    The inclusion has four active cells: the two that share the central junction each touch
-    the three others, the two at its ends only two (SPEC §4).
-    """
-    active = np.flatnonzero(tissue.cell_type == ACTIVE)
-    if len(active) != 4:
-        return None
-    ec = tissue.edge_cells()
-    both = np.isin(ec, active).all(axis=1)
-    pairs = ec[both]
-    counts = np.bincount(pairs.ravel(), minlength=tissue.n_cells)[active]
-    central = active[counts == 3]
-    if len(central) != 2:
-        return None
-    return int(central[0]), int(central[1])
+__all__ = ["run_summary"]
 
 
 def run_summary(sim, scene=None, wall_time=None, outputs=None) -> dict:

@@ -23,33 +23,34 @@ frame's row count plus some headroom), so a chunk never holds rows of two frames
 written once, in chunks of its own, and a committed chunk is never written again.  That matters
 for compressed data, because HDF5 moves a compressed chunk that is rewritten: with rows packed
 back to back, every frame would rewrite the previous frame's last chunk, and in SWMR mode
-(which never reuses freed file space) leak the old copy.  The unused tail of a frame's last
-chunk holds fill values, which compress away.  Reading frame i touches only its own chunks.
-Every dataset has a single unlimited (first) axis, which HDF5 indexes with an extensible array;
-a second unlimited axis would need a version-2 B-tree, which grows the file by kilobytes per
-flushed frame in SWMR mode.  The small per-frame datasets and the event log are appended in
-place: they are not compressed, so HDF5 keeps each of their chunks at one file address and
-rewrites committed bytes only with their own values.
+(which, as measured with HDF5 2.0, does not reuse freed file space) leak its old copy.  The
+unused tail of a frame's last chunk holds fill values, which compress away.  Reading frame i
+touches only its own chunks.  Every dataset has a single unlimited (first) axis, which HDF5
+indexes with an extensible array; a second unlimited axis would need a version-2 B-tree,
+which grew the file by about 4 KiB per flushed frame and dataset in SWMR mode.  The small
+per-frame datasets and the event log are appended in place: they are not compressed, so HDF5
+keeps each of their chunks at one file address and rewrites committed bytes only with their
+own values.
 
 Crash safety
 ------------
 The file is written in HDF5 SWMR mode (``libver="latest"``; every object exists before
 ``swmr_mode`` is switched on).  In SWMR mode the library orders its metadata writes so that the
-file on disk is always a valid HDF5 file, and it never reuses file space freed while writing.
-A frame is committed in two steps: (1) its arrays, scalars and new events are written and the
-file is flushed; (2) ``/n_frames`` is incremented and the file is flushed again.  A reader
-trusts only ``/n_frames``: a process killed between or during the two steps leaves extra rows
-beyond the last complete frame, which the reader ignores and a resumed run truncates.  A new file
-is built under a temporary name and renamed into place once SWMR mode is on and its first frame
-is committed, so the path never names a half-created file; resuming copies the complete frames
-into a new file the same way.  The guarantee covers the writing process being killed
-(SIGKILL included); it does not cover the operating system losing its page cache (power loss),
-which would need ``fsync``.
+file on disk is always a valid HDF5 file.  A frame is committed in two steps: (1) its arrays,
+scalars and new events are written and the file is flushed; (2) ``/n_frames`` is incremented
+and the file is flushed again.  A reader trusts only ``/n_frames``: a process killed between
+or during the two steps leaves extra rows beyond the last complete frame, which the reader
+ignores and a resumed run truncates.  A new file is built under a temporary name and renamed
+into place once SWMR mode is on and its first frame is committed, so the path never names a
+half-created file; resuming copies the complete frames into a new file the same way.  The
+guarantee covers the writing process being killed (SIGKILL included); it does not cover the
+operating system losing its page cache (power loss), which would need ``fsync``.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import glob
 import json
 import math
 import os
@@ -275,7 +276,7 @@ def _short(value, limit: int = 60) -> str:
 def _hdf5_reason(err: BaseException) -> str:
     """The innermost HDF5 reason of an h5py error, on one line."""
     text = " ".join(str(err).split())
-    start, end = text.rfind("("), text.rfind(")")
+    start, end = text.find("("), text.rfind(")")
     if 0 <= start < end:
         text = text[start + 1: end]
     return text or type(err).__name__
@@ -456,20 +457,20 @@ class Trajectory:
             raise InputError(f"{path}: trajectory schema version {version!r} is not supported "
                              f"(this t1taichi reads version {SCHEMA_VERSION})")
         try:
-            self.layout = _Layout.from_json(attrs["layout"])
+            self._layout = _Layout.from_json(attrs["layout"])
             self.config = json.loads(attrs.get("config", "{}"))
         except (KeyError, TypeError, ValueError) as err:
             raise InputError(f"{path}: corrupt trajectory: bad 'layout' or 'config' attribute "
                              f"({type(err).__name__}: {err})") from None
         self.attrs = attrs
-        self.keys = list(self.layout.order)
+        self.keys = list(self._layout.order)
         try:
             self._n_frames_ds = f["n_frames"]
             self._event_count_ds = f["event_count"]
             self._events_ds = f["events"]
-            self._scalar_ds = {k: f["frame"][k] for k in self.layout.scalars}
-            self._data_ds = {k: f["data"][k] for k in self.layout.arrays}
-            self._index_ds = {k: f["index"][k] for k in self.layout.arrays}
+            self._scalar_ds = {k: f["frame"][k] for k in self._layout.scalars}
+            self._data_ds = {k: f["data"][k] for k in self._layout.arrays}
+            self._index_ds = {k: f["index"][k] for k in self._layout.arrays}
         except KeyError as err:
             raise InputError(f"{path}: corrupt trajectory: missing dataset "
                              f"({_hdf5_reason(err)})") from None
@@ -718,6 +719,15 @@ class Recorder:
         sim : Simulation
             Provides ``snapshot()``, ``events`` (an ``EventLog``), ``step`` and
             ``config_dict()``.
+
+        Raises
+        ------
+        InputError
+            The file cannot be created or replaced, cannot be resumed (see the class), or is
+            being written by another live recorder.
+        ValueError
+            The snapshot holds an entry that cannot be stored (not numeric, or a key with
+            ``/``), or lacks the scalars ``t`` and ``step``.
         """
         if self._closed:
             raise RuntimeError("this Recorder is closed")
@@ -728,7 +738,8 @@ class Recorder:
         layout = _Layout.of_frame(snapshot)
         config = _plain(sim.config_dict())
         resume = self.mode == "a" and self.path.exists()
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        _remove_stale_tmp(self.path)
+        tmp = _tmp_path(self.path, socket.gethostname(), os.getpid())
         try:
             if resume:
                 self._file = self._resumed_copy(tmp, sim, snapshot, layout, config)
@@ -739,7 +750,10 @@ class Recorder:
             step = int(snapshot["step"])
             if self._last_step is None or step > self._last_step:
                 self._commit(snapshot, sim.events)
-            os.replace(tmp, self.path)
+            try:
+                os.replace(tmp, self.path)
+            except OSError as err:
+                raise InputError(f"{self.path}: cannot be replaced ({err.strerror})") from None
         except BaseException:
             if self._file is not None:
                 self._file.close()
@@ -749,7 +763,13 @@ class Recorder:
         _OPEN_RECORDERS[str(self.path.resolve())] = self
 
     def __call__(self, sim) -> None:
-        """Record ``sim.snapshot()`` and the events logged since the previous frame."""
+        """Record ``sim.snapshot()`` and the events logged since the previous frame.
+
+        Parameters
+        ----------
+        sim : Simulation
+            As for :meth:`start`; its step must be greater than the last recorded one.
+        """
         if self._file is None:
             raise RuntimeError("Recorder.start(sim) must be called before recording"
                                if not self._closed else "this Recorder is closed")
@@ -871,7 +891,7 @@ class Recorder:
         """Check that ``sim`` continues the file; copy its complete frames into ``tmp``."""
         with open_trajectory(self.path) as old:
             where = f"{self.path}: cannot resume"
-            diff = old.layout.difference(layout)
+            diff = old._layout.difference(layout)
             if diff:
                 raise InputError(f"{where}: the simulation's frames differ from the file's "
                                  f"({diff})")
@@ -964,6 +984,24 @@ class Recorder:
         self._file.flush()          # (2) ... before the counter that makes it visible
         self._n, self._last_step, self._n_events = i + 1, step, total
         self._rows = rows
+
+
+def _tmp_path(path: Path, host: str, pid: int) -> Path:
+    """Where a recorder builds the file before renaming it to ``path``."""
+    return path.with_name(f".{path.name}.{host}.{pid}.tmp")
+
+
+def _remove_stale_tmp(path: Path) -> None:
+    """Delete temporary files that recorders on this host left when they were killed."""
+    host, prefix = socket.gethostname(), f".{path.name}."
+    try:
+        candidates = list(path.parent.glob(f".{glob.escape(path.name)}.*.tmp"))
+    except OSError:
+        return
+    for tmp in candidates:
+        owner, _, pid = tmp.name[len(prefix): -len(".tmp")].rpartition(".")
+        if owner == host and pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            tmp.unlink(missing_ok=True)
 
 
 def _create(tmp: Path, path: Path) -> h5py.File:

@@ -1,0 +1,307 @@
+"""Tension, myosin and shape polarisation (paper §S1.4, eqs. S24–S25, Fig. 6D) and bootstrap
+confidence intervals of ensemble means.
+
+Per cell C with area A_C and junctions e (vector l_e, unit vector l̂_e):
+
+    σ_C = (1/A_C) Σ_{e∈C} T_e  l̂_e ⊗ l_e        (tension tensor, eq. S24; f*/a)
+    μ_C = (1/A_C) Σ_{e∈C} m_e^C l̂_e ⊗ l_e        (myosin tensor, eq. S25; 1/a)
+
+with T_e the junction's tension and m_e^C the myosin on C's side of it (the ``×`` of the printed
+equations is the outer product).  The tissue tensors are the averages of σ_C, μ_C over the
+region's cells.  Shape uses either the region's link texture M (:mod:`.texture`) or the mean
+of the cells' area-moment tensors S_C = (1/A_C) ∫_C (r − r_C) ⊗ (r − r_C) dA (a²).
+
+A tensor's polarisation is p = (λ_L − λ_S)/(λ_L + λ_S) from its larger and smaller eigenvalue,
+with the orientation of λ_L's eigenvector; its normalised components ``xx = S_xx/tr S`` and
+``yy = S_yy/tr S`` (which add up to 1) say how much of it lies along and across the pull.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from t1taichi.analysis.links import _csr, cell_areas, cell_centroids
+from t1taichi.analysis.texture import principal_axes
+
+__all__ = [
+    "BootstrapCI",
+    "Polarisation",
+    "bootstrap_ci",
+    "cell_myosin_tensors",
+    "cell_shape_tensors",
+    "cell_tension_tensors",
+    "polarisation",
+    "polarity_series",
+    "tissue_tensors",
+]
+
+
+def _edge_outer(frame):
+    x = np.asarray(frame["x"], dtype=np.float64)
+    ev = np.asarray(frame["edge_vertices"], dtype=np.int64)
+    l = x[ev[:, 1]] - x[ev[:, 0]]
+    n = np.linalg.norm(l, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(n[:, None, None] > 0, l[:, :, None] * l[:, None, :] / n[:, None, None], 0.0)
+    return w
+
+
+def _per_cell(frame, side_weights):
+    """Σ over each cell's junctions of weight · l̂⊗l, divided by the cell's area.
+
+    side_weights : (E, 2) weights of each junction on the side of edge_cells[:, 0], [:, 1].
+    """
+    ec = np.asarray(frame["edge_cells"], dtype=np.int64)
+    n_cells = len(frame["cell_offsets"]) - 1
+    w = _edge_outer(frame)
+    out = np.zeros((n_cells, 2, 2))
+    for s in (0, 1):
+        ok = ec[:, s] >= 0
+        np.add.at(out, ec[ok, s], side_weights[ok, s, None, None] * w[ok])
+    area = cell_areas(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return out / area[:, None, None]
+
+
+def cell_tension_tensors(frame) -> np.ndarray:
+    """σ_C = (1/A_C) Σ_{e∈C} T_e l̂_e⊗l_e of every cell (eq. S24).
+
+    Parameters
+    ----------
+    frame : dict
+        With ``x``, ``cell_offsets``, ``cell_vertices``, ``edge_vertices``, ``edge_cells``,
+        ``tension``.
+
+    Returns
+    -------
+    (n_cells, 2, 2) float64
+        Units f*/a.
+    """
+    t = np.asarray(frame["tension"], dtype=np.float64)
+    return _per_cell(frame, np.stack([t, t], axis=1))
+
+
+def cell_myosin_tensors(frame) -> np.ndarray:
+    """μ_C = (1/A_C) Σ_{e∈C} m_e^C l̂_e⊗l_e of every cell (eq. S25), m_e^C on C's side.
+
+    Returns
+    -------
+    (n_cells, 2, 2) float64
+        Units 1/a.
+    """
+    return _per_cell(frame, np.asarray(frame["myosin"], dtype=np.float64).reshape(-1, 2))
+
+
+def cell_shape_tensors(frame) -> np.ndarray:
+    """Area-moment tensors S_C = (1/A_C) ∫_C (r − r_C)⊗(r − r_C) dA of every cell.
+
+    Returns
+    -------
+    (n_cells, 2, 2) float64
+        Units a²; (5/24) a² I for a regular hexagon of side a.
+    """
+    x = np.asarray(frame["x"], dtype=np.float64)
+    offsets, verts, cell_of, nxt = _csr(frame["cell_offsets"], frame["cell_vertices"])
+    n_cells = len(offsets) - 1
+    r = cell_centroids(x, offsets, verts)
+    p, q = x[verts] - r[cell_of], x[verts[nxt]] - r[cell_of]
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    ixx = (p[:, 0] ** 2 + p[:, 0] * q[:, 0] + q[:, 0] ** 2) * cross / 12.0
+    iyy = (p[:, 1] ** 2 + p[:, 1] * q[:, 1] + q[:, 1] ** 2) * cross / 12.0
+    ixy = (p[:, 0] * q[:, 1] + 2 * p[:, 0] * p[:, 1] + 2 * q[:, 0] * q[:, 1]
+           + q[:, 0] * p[:, 1]) * cross / 24.0
+    area = 0.5 * np.bincount(cell_of, weights=cross, minlength=n_cells)
+    out = np.empty((n_cells, 2, 2))
+    out[:, 0, 0] = np.bincount(cell_of, weights=ixx, minlength=n_cells)
+    out[:, 1, 1] = np.bincount(cell_of, weights=iyy, minlength=n_cells)
+    out[:, 0, 1] = out[:, 1, 0] = np.bincount(cell_of, weights=ixy, minlength=n_cells)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return out / area[:, None, None]
+
+
+def tissue_tensors(frame, mask=None) -> dict:
+    """Region averages of the tension, myosin and shape tensors of one frame.
+
+    Parameters
+    ----------
+    frame : dict
+    mask : (n_cells,) bool, optional
+        The region's cells; all cells when omitted.
+
+    Returns
+    -------
+    dict
+        ``tension`` (f*/a), ``myosin`` (1/a), ``shape`` (a²): (2, 2) float64 each.
+    """
+    n_cells = len(frame["cell_offsets"]) - 1
+    mask = np.ones(n_cells, bool) if mask is None else np.asarray(mask, dtype=bool)
+    return {
+        "tension": cell_tension_tensors(frame)[mask].mean(axis=0),
+        "myosin": cell_myosin_tensors(frame)[mask].mean(axis=0),
+        "shape": cell_shape_tensors(frame)[mask].mean(axis=0),
+    }
+
+
+@dataclass(frozen=True)
+class Polarisation:
+    """Polarisation of symmetric 2×2 tensors (broadcast over leading axes).
+
+    Attributes
+    ----------
+    p : float or ndarray
+        (λ_L − λ_S)/(λ_L + λ_S); NaN where λ_L + λ_S = 0.
+    angle : float or ndarray
+        Orientation of λ_L's eigenvector, radians in [0, π).
+    xx, yy : float or ndarray
+        S_xx / tr S and S_yy / tr S.
+    """
+
+    p: np.ndarray
+    angle: np.ndarray
+    xx: np.ndarray
+    yy: np.ndarray
+
+
+def polarisation(S) -> Polarisation:
+    """Polarisation p = (λ_L − λ_S)/(λ_L + λ_S), its angle, and normalised xx, yy components.
+
+    Parameters
+    ----------
+    S : (..., 2, 2) float64
+        Symmetric tensors (e.g. a texture M, a shape, myosin or tension tensor).
+
+    Returns
+    -------
+    Polarisation
+
+    Examples
+    --------
+    >>> pol = polarisation(np.diag([3.0, 1.0]))
+    >>> float(pol.p), float(pol.angle), float(pol.xx)
+    (0.5, 0.0, 0.75)
+    """
+    S = np.asarray(S, dtype=np.float64)
+    values, angles = principal_axes(S)
+    tr = values[..., 0] + values[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.where(tr != 0, (values[..., 0] - values[..., 1]) / tr, np.nan)
+        xx = np.where(tr != 0, S[..., 0, 0] / tr, np.nan)
+        yy = np.where(tr != 0, S[..., 1, 1] / tr, np.nan)
+    return Polarisation(p[()], angles[..., 0][()], xx[()], yy[()])
+
+
+class PolarityAccumulator:
+    """Collects the tissue tensors of a region frame by frame."""
+
+    def __init__(self, mask):
+        self.mask = np.asarray(mask, dtype=bool)
+        self.t: list[float] = []
+        self.rows: list[dict] = []
+
+    def add(self, frame) -> None:
+        self.t.append(float(frame["t"]))
+        self.rows.append(tissue_tensors(frame, self.mask))
+
+    def result(self) -> dict:
+        out = {"t": np.asarray(self.t)}
+        for key in ("tension", "myosin", "shape"):
+            out[key] = np.stack([r[key] for r in self.rows]) if self.rows else np.zeros((0, 2, 2))
+        return out
+
+
+def polarity_series(frames: Iterable, region="auto") -> dict:
+    """Tension, myosin and shape tensors of a region over a sequence of frames.
+
+    Parameters
+    ----------
+    frames : iterable of dict
+    region : str, array-like or Region
+        Resolved on the first frame (:func:`t1taichi.analysis.regions.resolve_region`).
+
+    Returns
+    -------
+    dict
+        ``t`` (n,); ``tension``, ``myosin``, ``shape`` (n, 2, 2).  Apply :func:`polarisation`
+        to any of them.
+    """
+    from t1taichi.analysis.regions import Region, resolve_region
+
+    acc = None
+    for frame in frames:
+        if acc is None:
+            reg = region if isinstance(region, Region) else resolve_region(region,
+                                                                           frame["cell_type"])
+            acc = PolarityAccumulator(reg.mask)
+        acc.add(frame)
+    return acc.result() if acc is not None else PolarityAccumulator([]).result()
+
+
+@dataclass(frozen=True)
+class BootstrapCI:
+    """An ensemble statistic with a percentile-bootstrap confidence interval.
+
+    Attributes
+    ----------
+    value, low, high : float or ndarray
+        The statistic of the samples and the interval's bounds.
+    confidence : float
+    n_samples, n_resamples : int
+    """
+
+    value: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    confidence: float
+    n_samples: int
+    n_resamples: int
+
+
+def bootstrap_ci(samples, *, statistic: Callable = np.nanmean, n_resamples: int = 1000,
+                 confidence: float = 0.95, seed: int = 0) -> BootstrapCI:
+    """Percentile-bootstrap confidence interval of an ensemble statistic (paper §S1.4: 95 %,
+    10³ resamples).
+
+    Parameters
+    ----------
+    samples : (n, ...) float64
+        One row per ensemble member (a number or a whole time trace each).
+    statistic : callable
+        ``statistic(array, axis=0)``; NaN-ignoring mean by default (members without a value,
+        e.g. no central T1, are NaN).
+    n_resamples : int
+    confidence : float
+        In (0, 1).
+    seed : int
+        Seed of ``numpy.random.default_rng``: the same seed gives the same interval.
+
+    Returns
+    -------
+    BootstrapCI
+
+    Examples
+    --------
+    >>> ci = bootstrap_ci([1.0, 2.0, 3.0, 4.0], seed=1)
+    >>> float(ci.value), bool(ci.low < 2.5 < ci.high)
+    (2.5, True)
+    """
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim == 0 or len(x) < 1:
+        raise ValueError("bootstrap_ci needs at least one sample")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    rng = np.random.default_rng(seed)
+    n = len(x)
+    idx = rng.integers(0, n, size=(n_resamples, n))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # an all-NaN resample gives NaN
+        boot = np.stack([statistic(x[i], axis=0) for i in idx])
+        value = statistic(x, axis=0)
+        alpha = 0.5 * (1.0 - confidence)
+        low, high = np.nanquantile(boot, [alpha, 1.0 - alpha], axis=0)
+    return BootstrapCI(np.asarray(value)[()], np.asarray(low)[()], np.asarray(high)[()],
+                       float(confidence), int(n), int(n_resamples))
+

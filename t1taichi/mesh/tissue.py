@@ -1,0 +1,703 @@
+"""The host-side half-edge mesh of a finite open patch (docs/MESH.md).
+
+Junction ``e`` owns half-edges ``2e`` and ``2e+1`` (``twin(h) = h ^ 1``); every half-edge has
+the cell on its left in ``he_face`` (−1 for the outside pseudo-cell), cells run
+counter-clockwise through ``he_next``, and the outside loop is linked too (clockwise around
+the patch, the outside on its left).  Element counts stay compact: topology primitives remove
+by swapping with the last element, so arrays never hold dead slots.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Tissue", "MeshError", "PASSIVE", "BUFFER", "ACTIVE", "CELL_TYPE_NAMES",
+           "CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
+           "pairing_cells"]
+
+PASSIVE, BUFFER, ACTIVE = 0, 1, 2
+CELL_TYPE_NAMES = ("passive", "buffer", "active")
+
+
+class MeshError(ValueError):
+    """The mesh is invalid or a topology change is not allowed; the message names where."""
+
+
+def _csr(cells):
+    """(offsets (C+1,) int64, vertices (n,) int64) from a list of sequences or a CSR pair."""
+    if (isinstance(cells, tuple) and len(cells) == 2
+            and all(isinstance(c, np.ndarray) and c.ndim == 1 for c in cells)):
+        offsets, verts = np.asarray(cells[0], np.int64), np.asarray(cells[1], np.int64)
+        if len(offsets) and offsets[0] == 0 and offsets[-1] == len(verts):
+            return offsets, verts
+        raise MeshError("a CSR cell list needs offsets starting at 0 and ending at the number "
+                        "of indices")
+    lens = np.array([len(c) for c in cells], np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lens)])
+    verts = (np.concatenate([np.asarray(c, np.int64) for c in cells]) if len(cells)
+             else np.zeros(0, np.int64))
+    return offsets, verts
+
+
+class Tissue:
+    """A patch of polygonal cells as half-edge arrays (see the module docstring).
+
+    Attributes
+    ----------
+    x : (V, 2) float64
+        Vertex positions (a).
+    he_origin, he_face, he_next : (2E,) int32
+        Origin vertex, left cell (−1 outside) and next half-edge of each half-edge.
+    cell_he : (C,) int32
+        First half-edge of each cell (its CCW cycle starts there).
+    cell_type : (C,) int8
+        ``PASSIVE``, ``BUFFER`` or ``ACTIVE``.
+    vertex_pull : (V,) int8
+        −1 pulled left, +1 pulled right, 0 not pulled.
+    l0 : (E,) float64
+        Rest length per junction (a).
+    myosin : (2E,) float64
+        Myosin per half-edge, on the side of its cell (0 on outside half-edges).
+    dirty_vertices, dirty_edges, dirty_cells : set of int
+        Elements touched by topology primitives since ``clear_dirty()``.
+    """
+
+    def __init__(self, x, he_origin, he_face, he_next, cell_he, cell_type, vertex_pull, l0,
+                 myosin):
+        self.x = np.ascontiguousarray(x, np.float64)
+        self.he_origin = np.ascontiguousarray(he_origin, np.int32)
+        self.he_face = np.ascontiguousarray(he_face, np.int32)
+        self.he_next = np.ascontiguousarray(he_next, np.int32)
+        self.cell_he = np.ascontiguousarray(cell_he, np.int32)
+        self.cell_type = np.ascontiguousarray(cell_type, np.int8)
+        self.vertex_pull = np.ascontiguousarray(vertex_pull, np.int8)
+        self.l0 = np.ascontiguousarray(l0, np.float64)
+        self.myosin = np.ascontiguousarray(myosin, np.float64)
+        self.clear_dirty()
+
+    # --- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_polygons(cls, x, cells, cell_type=None, vertex_pull=None, m_init=0.5):
+        """Build a tissue from vertex positions and CCW cell polygons.
+
+        Parameters
+        ----------
+        x : (V, 2) array_like
+            Vertex positions (a).
+        cells : list of sequences of int, or (offsets, indices) CSR pair
+            Each cell's vertices, counter-clockwise.
+        cell_type : (C,) array_like of int, optional
+            Default: all passive.
+        vertex_pull : (V,) array_like of int, optional
+            Default: none pulled.
+        m_init : float
+            Initial myosin on every half-edge of a real cell.
+
+        Raises
+        ------
+        MeshError
+            Naming the cell or vertex that is wrong.
+
+        Examples
+        --------
+        >>> t = Tissue.from_polygons([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2, 3]])
+        >>> t.n_cells, t.n_edges, t.n_vertices
+        (1, 4, 4)
+        """
+        x = np.asarray(x, np.float64)
+        if x.ndim != 2 or x.shape[1] != 2 or not np.all(np.isfinite(x)):
+            raise MeshError(f"vertex positions must be a finite (V, 2) array, got shape "
+                            f"{x.shape}")
+        offsets, verts = _csr(cells)
+        nv, nc = len(x), len(offsets) - 1
+        ns = np.diff(offsets)
+        if nc == 0:
+            raise MeshError("a tissue needs at least one cell")
+        if np.any(ns < 3):
+            c = int(np.flatnonzero(ns < 3)[0])
+            raise MeshError(f"cell {c} has {ns[c]} vertices: a cell needs at least 3")
+        if verts.min() < 0 or verts.max() >= nv:
+            bad = int(np.flatnonzero((verts < 0) | (verts >= nv))[0])
+            c = int(np.searchsorted(offsets, bad, side="right") - 1)
+            raise MeshError(f"cell {c} refers to vertex {verts[bad]}, but there are {nv} "
+                            "vertices")
+        face = np.repeat(np.arange(nc), ns)
+        # duplicate vertices inside a cell
+        pair = face * nv + verts
+        srt = np.sort(pair)
+        dup = np.flatnonzero(srt[1:] == srt[:-1])
+        if len(dup):
+            c, v = divmod(int(srt[dup[0]]), nv)
+            raise MeshError(f"cell {c} lists vertex {v} twice")
+        nxt = np.arange(len(verts)) + 1
+        last = offsets[1:] - 1
+        nxt[last] = offsets[:-1]
+        a, b = verts, verts[nxt]
+        key = np.minimum(a, b) * nv + np.maximum(a, b)
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
+        counts = np.diff(np.concatenate([starts, [len(ks)]]))
+        if np.any(counts > 2):
+            g = int(np.flatnonzero(counts > 2)[0])
+            idx = order[starts[g]: starts[g] + counts[g]]
+            u, w = divmod(int(ks[starts[g]]), nv)
+            raise MeshError(f"the edge between vertices {u} and {w} is shared by "
+                            f"{counts[g]} cells ({', '.join(str(int(face[i])) for i in idx)})")
+        ne = len(starts)
+        first = order[starts]
+        second = np.full(ne, -1, np.int64)
+        two = counts == 2
+        second[two] = order[starts[two] + 1]
+        same = two & (a[first] == a[np.where(two, second, first)])
+        if np.any(same):
+            g = int(np.flatnonzero(same)[0])
+            raise MeshError(f"cells {face[first[g]]} and {face[second[g]]} run through the edge "
+                            f"{a[first[g]]}-{b[first[g]]} in the same direction: one of them "
+                            "is not counter-clockwise")
+        he_origin = np.empty(2 * ne, np.int64)
+        he_face = np.full(2 * ne, -1, np.int64)
+        he_origin[0::2] = a[first]
+        he_origin[1::2] = b[first]
+        he_face[0::2] = face[first]
+        he_face[1::2][two] = face[second[two]]
+        t = cls._link(x, he_origin, he_face, offsets, verts, cell_type, vertex_pull, m_init)
+        t.validate()
+        return t
+
+    @classmethod
+    def from_arrays(cls, x, edge_vertices, edge_cells, cell_offsets, cell_vertices, cell_type,
+                    vertex_pull, l0, myosin_per_edge):
+        """Rebuild exactly the tissue these arrays were taken from (same numbering, same cycle
+        starts, same next pointers): the inverse of ``edge_vertices()``, ``edge_cells()``,
+        ``cell_csr()`` (used to resume a run bit for bit)."""
+        ev = np.asarray(edge_vertices, np.int64)
+        ec = np.asarray(edge_cells, np.int64)
+        t = cls._link(np.asarray(x, np.float64), ev.ravel(), ec.ravel(),
+                      np.asarray(cell_offsets, np.int64), np.asarray(cell_vertices, np.int64),
+                      cell_type, vertex_pull, 0.0)
+        t.l0 = np.array(l0, np.float64)
+        t.myosin = np.array(myosin_per_edge, np.float64).reshape(-1)
+        t.validate()
+        return t
+
+    @classmethod
+    def _link(cls, x, he_origin, he_face, offsets, verts, cell_type, vertex_pull, m_init):
+        """Next pointers (cells from the CSR cycles, the outside loop from the topology)."""
+        nv, nc, nh = len(x), len(offsets) - 1, len(he_origin)
+        dest = he_origin[np.arange(nh) ^ 1]
+        key = he_origin * nv + dest
+        korder = np.argsort(key)
+        ksorted = key[korder]
+        ns = np.diff(offsets)
+        nxt_i = np.arange(len(verts)) + 1
+        nxt_i[offsets[1:] - 1] = offsets[:-1]
+        ckey = verts * nv + verts[nxt_i]
+        pos = np.searchsorted(ksorted, ckey)
+        pos = np.minimum(pos, nh - 1)
+        hid = korder[pos]
+        face = np.repeat(np.arange(nc), ns)
+        bad = (ksorted[pos] != ckey) | (he_face[hid] != face)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            raise MeshError(f"cell {face[i]}: no half-edge {verts[i]}->{verts[nxt_i[i]]} with "
+                            "that cell on its left")
+        he_next = np.full(nh, -1, np.int64)
+        he_next[hid] = hid[nxt_i]
+        outside = np.flatnonzero(he_face < 0)
+        if len(outside):
+            starts_at = np.full(nv, -1, np.int64)
+            o = he_origin[outside]
+            cnt = np.bincount(o, minlength=nv)
+            if np.any(cnt > 1):
+                v = int(np.flatnonzero(cnt > 1)[0])
+                raise MeshError(f"vertex {v}: the boundary passes through it {cnt[v]} times "
+                                "(non-manifold patch)")
+            starts_at[o] = outside
+            he_next[outside] = starts_at[dest[outside]]
+        cell_he = hid[offsets[:-1]]
+        ctype = np.zeros(nc, np.int8) if cell_type is None else np.asarray(cell_type, np.int8)
+        if ctype.shape != (nc,):
+            raise MeshError(f"cell_type has shape {ctype.shape}, expected ({nc},)")
+        pull = np.zeros(nv, np.int8) if vertex_pull is None else np.asarray(vertex_pull,
+                                                                             np.int8)
+        if pull.shape != (nv,):
+            raise MeshError(f"vertex_pull has shape {pull.shape}, expected ({nv},)")
+        lv = x[dest[0::2]] - x[he_origin[0::2]]
+        l0 = np.hypot(lv[:, 0], lv[:, 1])
+        myosin = np.where(he_face >= 0, float(m_init), 0.0)
+        return cls(x, he_origin, he_face, he_next, cell_he, ctype, pull, l0, myosin)
+
+    def copy(self) -> Tissue:
+        """A deep copy."""
+        return Tissue(self.x.copy(), self.he_origin.copy(), self.he_face.copy(),
+                      self.he_next.copy(), self.cell_he.copy(), self.cell_type.copy(),
+                      self.vertex_pull.copy(), self.l0.copy(), self.myosin.copy())
+
+    def clear_dirty(self) -> None:
+        """Forget which elements topology primitives touched."""
+        self.dirty_vertices: set[int] = set()
+        self.dirty_edges: set[int] = set()
+        self.dirty_cells: set[int] = set()
+
+    # --- sizes and derived arrays ---------------------------------------------------------
+    @property
+    def n_vertices(self) -> int:
+        return len(self.x)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.he_origin) // 2
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cell_he)
+
+    def he_dest(self) -> np.ndarray:
+        """Destination vertex of each half-edge, (2E,)."""
+        return self.he_origin[np.arange(len(self.he_origin)) ^ 1]
+
+    def he_prev(self) -> np.ndarray:
+        """Previous half-edge in each face cycle, (2E,)."""
+        prev = np.empty_like(self.he_next)
+        prev[self.he_next] = np.arange(len(self.he_next), dtype=prev.dtype)
+        return prev
+
+    def edge_vertices(self) -> np.ndarray:
+        """(E, 2) int32: origins of half-edges 2e and 2e+1."""
+        return self.he_origin.reshape(-1, 2).copy()
+
+    def edge_cells(self) -> np.ndarray:
+        """(E, 2) int32: left cells of half-edges 2e and 2e+1 (−1 outside)."""
+        return self.he_face.reshape(-1, 2).copy()
+
+    def cell_nsides(self) -> np.ndarray:
+        """(C,) number of junctions of each cell."""
+        f = self.he_face
+        return np.bincount(f[f >= 0], minlength=self.n_cells)
+
+    def vertex_degree(self) -> np.ndarray:
+        """(V,) number of junctions at each vertex."""
+        return np.bincount(self.he_origin, minlength=self.n_vertices)
+
+    def vertex_boundary(self) -> np.ndarray:
+        """(V,) bool: the vertex touches the outside."""
+        b = np.zeros(self.n_vertices, bool)
+        b[self.he_origin[self.he_face < 0]] = True
+        return b
+
+    def edge_boundary(self) -> np.ndarray:
+        """(E,) bool: the junction separates a cell from the outside."""
+        return (self.he_face.reshape(-1, 2) < 0).any(axis=1)
+
+    def edge_lengths(self) -> np.ndarray:
+        """(E,) junction lengths (a)."""
+        d = self.x[self.he_origin[1::2]] - self.x[self.he_origin[0::2]]
+        return np.hypot(d[:, 0], d[:, 1])
+
+    def cell_hedges(self, max_sides: int | None = None) -> np.ndarray:
+        """(C, max_sides) int32 half-edges of each cell, CCW from ``cell_he``, −1 padded."""
+        ns = self.cell_nsides()
+        width = int(ns.max()) if max_sides is None else int(max_sides)
+        if ns.max() > width:
+            raise MeshError(f"cell {int(np.argmax(ns))} has {ns.max()} sides, more than "
+                            f"max_sides = {width}")
+        out = np.full((self.n_cells, width), -1, np.int32)
+        cur = self.cell_he.astype(np.int64)
+        for j in range(int(ns.max())):
+            live = j < ns
+            out[live, j] = cur[live]
+            cur = self.he_next[cur]
+        return out
+
+    def cell_csr(self):
+        """(offsets (C+1,) int64, vertices int32): each cell's vertices CCW from ``cell_he``."""
+        ns = self.cell_nsides()
+        hes = self.cell_hedges()
+        mask = np.arange(hes.shape[1])[None, :] < ns[:, None]
+        offsets = np.concatenate([[0], np.cumsum(ns)]).astype(np.int64)
+        return offsets, self.he_origin[hes[mask]].astype(np.int32)
+
+    def cell_areas(self) -> np.ndarray:
+        """(C,) signed areas (a²), positive for CCW cells."""
+        o = self.x[self.he_origin]
+        d = self.x[self.he_dest()]
+        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
+        inner = self.he_face >= 0
+        return 0.5 * np.bincount(self.he_face[inner], cross[inner], minlength=self.n_cells)
+
+    def cell_perimeters(self) -> np.ndarray:
+        """(C,) perimeters (a)."""
+        inner = self.he_face >= 0
+        return np.bincount(self.he_face[inner], np.repeat(self.edge_lengths(), 2)[inner],
+                           minlength=self.n_cells)
+
+    def cell_centroids(self) -> np.ndarray:
+        """(C, 2) polygon centroids (a)."""
+        o = self.x[self.he_origin]
+        d = self.x[self.he_dest()]
+        inner = self.he_face >= 0
+        f = self.he_face[inner]
+        o, d = o[inner], d[inner]
+        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
+        a6 = 3.0 * np.bincount(f, cross, minlength=self.n_cells)
+        cx = np.bincount(f, (o[:, 0] + d[:, 0]) * cross, minlength=self.n_cells)
+        cy = np.bincount(f, (o[:, 1] + d[:, 1]) * cross, minlength=self.n_cells)
+        return np.stack([cx / a6, cy / a6], axis=1)
+
+    def euler_characteristic(self) -> int:
+        """V − E + C (1 for a disc-shaped patch)."""
+        return self.n_vertices - self.n_edges + self.n_cells
+
+    def vertex_outgoing(self) -> np.ndarray:
+        """(V, 4) int32 outgoing half-edges of each vertex in CCW order, starting from the
+        smallest index, −1 padded (a function of the half-edge arrays only)."""
+        return self._outgoing(np.arange(self.n_vertices))
+
+    def vertex_outgoing_rows(self, vertices) -> np.ndarray:
+        """Rows of :meth:`vertex_outgoing` for some vertices, (n, 4) int32."""
+        return self._outgoing(np.asarray(vertices, np.int64))
+
+    def _outgoing(self, vertices) -> np.ndarray:
+        nh = len(self.he_origin)
+        first = np.full(self.n_vertices, nh, np.int64)
+        np.minimum.at(first, self.he_origin, np.arange(nh))
+        deg = self.vertex_degree()
+        if deg.max(initial=0) > 4:
+            v = int(np.argmax(deg))
+            raise MeshError(f"vertex {v} has degree {deg[v]} > 4")
+        prev = self.he_prev()
+        out = np.full((len(vertices), 4), -1, np.int32)
+        cur = first[vertices]
+        d = deg[vertices]
+        for j in range(4):
+            live = j < d
+            out[live, j] = cur[live]
+            cur = np.where(live, prev[np.minimum(cur, nh - 1)] ^ 1, cur)
+        return out
+
+    # --- checks ---------------------------------------------------------------------------
+    def validate(self) -> None:
+        """Check every invariant; raise :class:`MeshError` naming the offender.
+
+        Checked: array shapes; twin symmetry (a junction's half-edges run opposite ways
+        between two distinct vertices, at most one side outside); next pointers form a
+        permutation whose cycles have a single face each; each cell is one cycle starting at
+        ``cell_he``, has at least 3 sides and positive (CCW) area; the outside is exactly one
+        cycle; each vertex is used, has degree 2–4 (2 only on the boundary) and sees each face
+        at most once; Euler characteristic 1; myosin 0 on outside half-edges; finite data.
+        """
+        nv, nh, nc = self.n_vertices, len(self.he_origin), self.n_cells
+        if nh % 2:
+            raise MeshError(f"{nh} half-edges: half-edges come in pairs")
+        for name, arr, n in (("he_face", self.he_face, nh), ("he_next", self.he_next, nh),
+                             ("l0", self.l0, nh // 2), ("myosin", self.myosin, nh),
+                             ("cell_type", self.cell_type, nc),
+                             ("vertex_pull", self.vertex_pull, nv)):
+            if arr.shape != (n,):
+                raise MeshError(f"{name} has shape {arr.shape}, expected ({n},)")
+        if self.x.shape != (nv, 2) or not np.all(np.isfinite(self.x)):
+            bad = np.flatnonzero(~np.isfinite(self.x).all(axis=1))
+            raise MeshError(f"vertex {int(bad[0]) if len(bad) else '?'} has a non-finite "
+                            "position")
+        if self.he_origin.min() < 0 or self.he_origin.max() >= nv:
+            h = int(np.flatnonzero((self.he_origin < 0) | (self.he_origin >= nv))[0])
+            raise MeshError(f"half-edge {h} starts at vertex {self.he_origin[h]}, which does "
+                            "not exist")
+        dest = self.he_dest()
+        loop = np.flatnonzero(self.he_origin == dest)
+        if len(loop):
+            raise MeshError(f"junction {loop[0] // 2} starts and ends at vertex "
+                            f"{self.he_origin[loop[0]]}")
+        both_out = (self.he_face.reshape(-1, 2) < 0).all(axis=1)
+        if np.any(both_out):
+            raise MeshError(f"junction {int(np.flatnonzero(both_out)[0])} has the outside on "
+                            "both sides")
+        if self.he_face.max() >= nc or self.he_face.min() < -1:
+            h = int(np.flatnonzero((self.he_face >= nc) | (self.he_face < -1))[0])
+            raise MeshError(f"half-edge {h} has face {self.he_face[h]}, which does not exist")
+        nxt = self.he_next
+        if nxt.min() < 0 or nxt.max() >= nh or len(np.unique(nxt)) != nh:
+            raise MeshError("he_next is not a permutation of the half-edges")
+        bad = np.flatnonzero(self.he_origin[nxt] != dest)
+        if len(bad):
+            h = int(bad[0])
+            raise MeshError(f"half-edge {h} ends at vertex {dest[h]} but its next starts at "
+                            f"{self.he_origin[nxt[h]]}")
+        bad = np.flatnonzero(self.he_face[nxt] != self.he_face)
+        if len(bad):
+            h = int(bad[0])
+            raise MeshError(f"half-edge {h} (face {self.he_face[h]}) is followed by one of "
+                            f"face {self.he_face[nxt[h]]}")
+        # label each next-cycle by its smallest half-edge (pointer doubling)
+        label = np.arange(nh)
+        jump = nxt.astype(np.int64)
+        for _ in range(int(np.ceil(np.log2(max(nh, 2)))) + 1):
+            label = np.minimum(label, label[jump])
+            jump = jump[jump]
+        faces = self.he_face
+        n_cycles = np.bincount(np.unique(np.stack([faces + 1, label]), axis=1)[0],
+                               minlength=nc + 1)
+        if n_cycles[0] > 1:
+            raise MeshError(f"the outside is {n_cycles[0]} separate loops: the patch has a "
+                            "hole or is not connected")
+        if np.any(n_cycles[1:] != 1):
+            c = int(np.flatnonzero(n_cycles[1:] != 1)[0])
+            raise MeshError(f"cell {c} is {n_cycles[c + 1]} separate cycles")
+        if self.cell_he.min() < 0 or self.cell_he.max() >= nh or np.any(
+                self.he_face[self.cell_he] != np.arange(nc)):
+            c = int(np.flatnonzero((self.cell_he < 0) | (self.cell_he >= nh) |
+                                   (self.he_face[np.clip(self.cell_he, 0, nh - 1)]
+                                    != np.arange(nc)))[0])
+            raise MeshError(f"cell_he of cell {c} is not one of its half-edges")
+        ns = self.cell_nsides()
+        if np.any(ns < 3):
+            c = int(np.flatnonzero(ns < 3)[0])
+            raise MeshError(f"cell {c} has {ns[c]} sides: a cell needs at least 3")
+        area = self.cell_areas()
+        if np.any(~(area > 0)):
+            c = int(np.flatnonzero(~(area > 0))[0])
+            raise MeshError(f"cell {c} has area {area[c]:.3g} <= 0: it is inverted or not "
+                            "counter-clockwise")
+        deg = self.vertex_degree()
+        if np.any(deg == 0):
+            raise MeshError(f"vertex {int(np.flatnonzero(deg == 0)[0])} is not used by any "
+                            "junction (dangling)")
+        bnd = self.vertex_boundary()
+        bad = np.flatnonzero((deg > 4) | (deg < 2) | ((deg == 2) & ~bnd))
+        if len(bad):
+            v = int(bad[0])
+            raise MeshError(f"vertex {v} has degree {deg[v]}"
+                            + (" inside the patch" if not bnd[v] else "")
+                            + ": expected 3 (4 while four-fold) inside, 2-3 on the boundary")
+        pair = np.unique(self.he_origin.astype(np.int64) * (nc + 1) + (self.he_face + 1))
+        if len(pair) != nh:
+            o = self.he_origin.astype(np.int64) * (nc + 1) + (self.he_face + 1)
+            srt = np.sort(o)
+            dup = srt[np.flatnonzero(srt[1:] == srt[:-1])[0]]
+            v, f = divmod(int(dup), nc + 1)
+            raise MeshError(f"vertex {v} touches {'the outside' if f == 0 else f'cell {f - 1}'}"
+                            " twice (pinched)")
+        if self.euler_characteristic() != 1:
+            raise MeshError(f"Euler characteristic V - E + C = {self.euler_characteristic()}, "
+                            "expected 1 for a disc-shaped patch")
+        if np.any(self.myosin[self.he_face < 0] != 0):
+            h = int(np.flatnonzero((self.he_face < 0) & (self.myosin != 0))[0])
+            raise MeshError(f"half-edge {h} faces the outside but carries myosin "
+                            f"{self.myosin[h]}")
+        if not (np.all(np.isfinite(self.l0)) and np.all(np.isfinite(self.myosin))):
+            raise MeshError("l0 or myosin holds non-finite values")
+
+    def __repr__(self) -> str:
+        return (f"Tissue({self.n_cells} cells, {self.n_edges} junctions, {self.n_vertices} "
+                "vertices)")
+
+
+# --- topology primitives (SPEC §3) ----------------------------------------------------------
+@dataclass(frozen=True)
+class CollapseResult:
+    """What :func:`collapse_edge` did (indices after renumbering)."""
+
+    vertex: int                   # the four-fold vertex
+    cells_lost: tuple             # (left cell of 2e, left cell of 2e+1): they lost the contact
+    cells_end: tuple              # the cells at the junction's two ends
+    l0: float
+    myosin_by_cell: dict          # {cell: myosin on its side of the junction}
+    angle: float                  # orientation of the removed junction, [0, π)
+    moved_edge: dict              # old index -> new index of the junction that moved
+    moved_vertex: dict            # likewise for vertices
+
+
+@dataclass(frozen=True)
+class SplitResult:
+    """What :func:`split_vertex` did."""
+
+    edge: int                     # the new junction (half-edges 2e: A→B, 2e+1: B→A)
+    vertex_a: int
+    vertex_b: int
+    cells_gained: tuple           # the two cells that the new junction separates
+    cells_other: tuple            # the two cells that stay at A only / B only
+
+
+def _mark_around(t: Tissue, v: int) -> None:
+    """Mark v, its junctions, their other ends and its cells dirty."""
+    hs = np.flatnonzero(t.he_origin == v)
+    t.dirty_vertices.add(int(v))
+    for h in hs:
+        t.dirty_edges.add(int(h) >> 1)
+        t.dirty_vertices.add(int(t.he_origin[h ^ 1]))
+        for f in (t.he_face[h], t.he_face[h ^ 1]):
+            if f >= 0:
+                t.dirty_cells.add(int(f))
+
+
+def _remove_edge_slot(t: Tissue, e: int) -> dict:
+    """Move the last junction into slot e (whose half-edges are unlinked); shrink."""
+    last = t.n_edges - 1
+    moved = {}
+    if e != last:
+        for s in range(2):
+            old, new = 2 * last + s, 2 * e + s
+            t.he_origin[new] = t.he_origin[old]
+            t.he_face[new] = t.he_face[old]
+            t.he_next[new] = t.he_next[old]
+            t.myosin[new] = t.myosin[old]
+        t.l0[e] = t.l0[last]
+        for s in range(2):
+            old, new = 2 * last + s, 2 * e + s
+            t.he_next[t.he_next == old] = new
+            t.cell_he[t.cell_he == old] = new
+        moved[last] = e
+    n = 2 * last
+    t.he_origin, t.he_face = t.he_origin[:n].copy(), t.he_face[:n].copy()
+    t.he_next, t.myosin, t.l0 = t.he_next[:n].copy(), t.myosin[:n].copy(), t.l0[:last].copy()
+    return moved
+
+
+def _remove_vertex_slot(t: Tissue, v: int) -> dict:
+    """Move the last vertex into slot v (which is unused); shrink."""
+    last = t.n_vertices - 1
+    moved = {}
+    if v != last:
+        t.x[v] = t.x[last]
+        t.vertex_pull[v] = t.vertex_pull[last]
+        t.he_origin[t.he_origin == last] = v
+        moved[last] = v
+    t.x, t.vertex_pull = t.x[:last].copy(), t.vertex_pull[:last].copy()
+    return moved
+
+
+def collapse_edge(t: Tissue, e: int) -> CollapseResult:
+    """Collapse interior junction e into a four-fold vertex at its midpoint (SPEC §3.1).
+
+    Refused (MeshError, tissue unchanged) when the junction or an end vertex is on the
+    boundary, an end is already four-fold, or an adjacent cell is a triangle.
+    """
+    if not 0 <= e < t.n_edges:
+        raise MeshError(f"junction {e} does not exist ({t.n_edges} junctions)")
+    h, g = 2 * e, 2 * e + 1
+    a, b = int(t.he_origin[h]), int(t.he_origin[g])
+    L, R = int(t.he_face[h]), int(t.he_face[g])
+    if L < 0 or R < 0:
+        raise MeshError(f"junction {e} is on the boundary: boundary junctions never collapse")
+    bnd = t.vertex_boundary()
+    if bnd[a] or bnd[b]:
+        raise MeshError(f"junction {e} ends at boundary vertex {a if bnd[a] else b}: "
+                        "collapses touching the boundary are not allowed")
+    deg = t.vertex_degree()
+    if deg[a] != 3 or deg[b] != 3:
+        raise MeshError(f"junction {e} ends at vertex {a if deg[a] != 3 else b} of degree "
+                        f"{max(deg[a], deg[b])}: only junctions between three-fold vertices "
+                        "collapse (no degree > 4)")
+    ns = t.cell_nsides()
+    if ns[L] <= 3 or ns[R] <= 3:
+        raise MeshError(f"junction {e}: cell {L if ns[L] <= 3 else R} is a triangle and would "
+                        "be left with two sides")
+    prev = t.he_prev()
+    hp, hn, gp, gn = int(prev[h]), int(t.he_next[h]), int(prev[g]), int(t.he_next[g])
+    end_a = int(t.he_face[hp ^ 1])
+    end_b = int(t.he_face[gp ^ 1])
+    d = t.x[b] - t.x[a]
+    angle = float(math.atan2(d[1], d[0]) % math.pi)
+    result_l0 = float(t.l0[e])
+    mbc = {L: float(t.myosin[h]), R: float(t.myosin[g])}
+    # unlink the junction, merge b into a at the midpoint
+    t.he_next[hp] = hn
+    t.he_next[gp] = gn
+    if t.cell_he[L] == h:
+        t.cell_he[L] = hn
+    if t.cell_he[R] == g:
+        t.cell_he[R] = gn
+    t.x[a] = 0.5 * (t.x[a] + t.x[b])
+    t.he_origin[t.he_origin == b] = a
+    t.he_origin[h] = a
+    t.he_origin[g] = a
+    moved_e = _remove_edge_slot(t, e)
+    moved_v = _remove_vertex_slot(t, b)
+    a_new = moved_v.get(a, a)
+    _mark_around(t, a_new)
+    for new in moved_e.values():
+        t.dirty_edges.add(new)
+        for s in range(2):
+            t.dirty_vertices.add(int(t.he_origin[2 * new + s]))
+            f = t.he_face[2 * new + s]
+            if f >= 0:
+                t.dirty_cells.add(int(f))
+    for new in moved_v.values():
+        if new < t.n_vertices:
+            _mark_around(t, new)
+    t.dirty_cells.update((L, R))
+    return CollapseResult(vertex=int(a_new), cells_lost=(L, R), cells_end=(end_a, end_b),
+                          l0=result_l0, myosin_by_cell=mbc, angle=angle, moved_edge=moved_e,
+                          moved_vertex=moved_v)
+
+
+def fourfold_arms(t: Tissue, v: int) -> np.ndarray:
+    """(4,) outgoing half-edges of four-fold vertex v, CCW (as ``vertex_outgoing``)."""
+    arms = t.vertex_outgoing_rows([v])[0]
+    if np.any(arms < 0):
+        raise MeshError(f"vertex {v} is not four-fold (degree {np.count_nonzero(arms >= 0)})")
+    return arms
+
+
+def pairing_cells(t: Tissue, v: int, k: int):
+    """For pairing k of four-fold vertex v: (cells that gain the new junction, the others).
+
+    Arms (k, k+1) go to new vertex A, arms (k+2, k+3) to B; the new junction separates
+    ``he_face[arm k+1]`` and ``he_face[arm k+3]``.
+    """
+    arms = fourfold_arms(t, v)
+    f = t.he_face[arms]
+    return ((int(f[(k + 1) % 4]), int(f[(k + 3) % 4])), (int(f[k % 4]), int(f[(k + 2) % 4])))
+
+
+def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
+                 myosin_by_cell: dict) -> SplitResult:
+    """Split four-fold vertex v with pairing k along ``direction`` (SPEC §3.2).
+
+    A (keeps index v) moves to x_v + length/2 d̂ with arms (k, k+1); B (a new vertex, last
+    index) to x_v − length/2 d̂ with arms (k+2, k+3); the new junction (last index) gets
+    ``l0`` and the myosin ``myosin_by_cell[cell]`` on each cell's side.
+    """
+    if k not in (0, 1):
+        raise MeshError(f"pairing {k} is not 0 or 1")
+    if t.vertex_boundary()[v]:
+        raise MeshError(f"vertex {v} is on the boundary: boundary vertices never split")
+    arms = fourfold_arms(t, v)
+    d = np.asarray(direction, np.float64)
+    norm = float(np.hypot(d[0], d[1]))
+    if not norm > 0:
+        raise MeshError(f"split direction {direction} has no length")
+    d = d / norm
+    a0, a1, a2, a3 = (int(arms[(k + j) % 4]) for j in range(4))
+    P, Q = int(t.he_face[a1]), int(t.he_face[a3])
+    others = (int(t.he_face[a0]), int(t.he_face[a2]))
+    missing = {P, Q} - set(myosin_by_cell)
+    if missing:
+        raise MeshError(f"myosin_by_cell lacks cells {sorted(missing)} of the new junction")
+    prev = t.he_prev()
+    in_p = int(prev[a1])  # = twin(a2): enters v in P
+    in_q = int(prev[a3])  # = twin(a0): enters v in Q
+    B = t.n_vertices
+    e = t.n_edges
+    n0, n1 = 2 * e, 2 * e + 1
+    xv = t.x[v].copy()
+    t.x = np.vstack([t.x, xv - 0.5 * length * d])
+    t.x[v] = xv + 0.5 * length * d
+    t.vertex_pull = np.append(t.vertex_pull, np.int8(0))
+    t.he_origin = np.append(t.he_origin, np.array([v, B], np.int32))
+    t.he_face = np.append(t.he_face, np.array([Q, P], np.int32))
+    t.he_next = np.append(t.he_next, np.array([a3, a1], np.int32))
+    t.myosin = np.append(t.myosin, [float(myosin_by_cell[Q]), float(myosin_by_cell[P])])
+    t.l0 = np.append(t.l0, float(l0))
+    t.he_next[in_q] = n0
+    t.he_next[in_p] = n1
+    t.he_origin[a2] = B
+    t.he_origin[a3] = B
+    for vv in (v, B):
+        _mark_around(t, vv)
+    return SplitResult(edge=e, vertex_a=int(v), vertex_b=int(B), cells_gained=(P, Q),
+                       cells_other=others)

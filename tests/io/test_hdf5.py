@@ -1,0 +1,598 @@
+"""HDF5 trajectories: exact round trip, events, resume, crash safety, bad files, volume."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import random
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from t1taichi.errors import InputError
+from t1taichi.events import EVENT_DTYPE
+from t1taichi.io import Recorder, Trajectory, open_trajectory
+from t1taichi.io.hdf5 import SCHEMA_VERSION
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+WRITER = HERE / "kill_writer.py"
+
+_spec = importlib.util.spec_from_file_location("t1taichi_tests_kill_writer", WRITER)
+kw = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(kw)
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+
+
+def assert_frame_equal(got: dict, want: dict, where: str = "") -> None:
+    assert list(got) == list(want), where
+    for key, value in want.items():
+        value, read = np.asarray(value), np.asarray(got[key])
+        assert read.dtype == value.dtype, f"{where} {key}: {read.dtype} != {value.dtype}"
+        assert read.shape == value.shape, f"{where} {key}: {read.shape} != {value.shape}"
+        assert np.array_equal(read, value), f"{where} {key} differs"
+
+
+def assert_events_equal(got: np.ndarray, want: np.ndarray) -> None:
+    assert got.dtype == EVENT_DTYPE
+    assert len(got) == len(want)
+    for name in EVENT_DTYPE.names:
+        assert np.array_equal(got[name], want[name], equal_nan=got[name].dtype.kind == "f"), name
+
+
+def record(path, indices, mode="w", sim=None, **kwargs) -> Recorder:
+    """Record frames ``indices`` of a FakeSim (the first through ``start``)."""
+    sim = sim or kw.FakeSim()
+    indices = list(indices)
+    with Recorder(path, every=kw.EVERY, mode=mode, **kwargs) as rec:
+        rec.start(sim.goto(indices[0]))
+        for i in indices[1:]:
+            rec(sim.goto(i))
+    return rec
+
+
+def env_with_repo() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+def assert_one_line_naming(err: pytest.ExceptionInfo, path: Path, *words: str) -> None:
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(str(path)), message
+    for word in words:
+        assert word in message, message
+
+
+# ---------------------------------------------------------------------------------------------
+# round trip
+
+
+@pytest.mark.parametrize("compression", ["gzip", "lzf", None])
+def test_round_trip_exact_with_changing_sizes(tmp_path, compression):
+    path = tmp_path / "run.h5"
+    sim = kw.FakeSim(n_cells=25, copies=True)
+    record(path, range(12), sim=sim, compression=compression)
+    sizes = {kw.frame_sizes(i, 25) for i in range(12)}
+    assert len({s[0] for s in sizes}) > 1 and {s[3] for s in sizes} >= {0, 1, 2}  # V, K vary
+
+    with open_trajectory(path) as traj:
+        assert isinstance(traj, Trajectory)
+        assert len(traj) == 12
+        for i in range(12):
+            assert_frame_equal(traj[i], kw.make_frame(i, 25, copies=True), f"frame {i}")
+        assert traj[3]["ff_vertex"].shape == (0,) and traj[3]["ff_cells"].shape == (0, 2)
+        assert np.array_equal(traj.steps, np.arange(12) * kw.EVERY)
+        assert traj.steps.dtype == np.int64 and traj.times.dtype == np.float64
+        assert np.array_equal(traj.times, np.arange(12) * kw.EVERY * kw.DT)
+        assert_frame_equal(traj.last_frame(), kw.make_frame(11, 25, copies=True))
+        assert_frame_equal(traj[-12], kw.make_frame(0, 25, copies=True))
+        assert [f["step"] for f in traj] == list(traj.steps)
+        assert traj.keys == list(kw.make_frame(0, 25, copies=True))
+        with pytest.raises(IndexError):
+            traj[12]
+        with pytest.raises(TypeError):
+            traj["x"]
+
+
+def test_attributes_and_config(tmp_path):
+    path = tmp_path / "run.h5"
+    config = kw.default_config()
+    record(path, range(3), sim=kw.FakeSim(config=config),
+           attrs={"note": "a test", "tags": ["a", "b"], "gain": 2.5})
+    traj = open_trajectory(path)        # also usable without `with`
+    try:
+        assert traj.config == config
+        a = traj.attrs
+        assert a["schema_version"] == SCHEMA_VERSION == 1
+        assert a["format"] == "t1taichi-trajectory"
+        import t1taichi
+        assert a["t1taichi_version"] == t1taichi.__version__
+        assert a["seed"] == 7
+        assert json.loads(a["scene"]) == config["scene"]
+        assert json.loads(a["config"]) == config
+        assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\+00:00$", a["created"])
+        assert a["every"] == kw.EVERY
+        assert (a["note"], json.loads(a["tags"]), a["gain"]) == ("a test", ["a", "b"], 2.5)
+    finally:
+        traj.close()
+    traj.close()                        # idempotent
+    with pytest.raises(ValueError, match="reserved"):
+        Recorder(tmp_path / "x.h5", attrs={"schema_version": 3})
+
+
+def test_constant_layout_no_four_fold_vertices(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(4), sim=kw.FakeSim(n_cells=40, vary=False))
+    with open_trajectory(path) as traj:
+        for i in range(4):
+            frame = traj[i]
+            assert_frame_equal(frame, kw.make_frame(i, 40, vary=False))
+            assert len(frame["ff_l0"]) == 0
+
+
+def test_events_round_trip_with_per_frame_counts(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(10))
+    with open_trajectory(path) as traj:
+        want_counts = np.cumsum([len(kw.events_before(i)) for i in range(10)])
+        assert np.array_equal(traj.event_counts, want_counts)
+        assert len(set(np.diff(want_counts))) > 1          # some frames add none, some several
+        assert_events_equal(traj.events, kw.events_until(9))
+        for i in range(10):
+            assert_events_equal(traj.events_until(i), kw.events_until(i))
+        assert_events_equal(traj.events_until(-1), kw.events_until(9))
+
+
+def test_frames_are_read_on_demand(tmp_path):
+    """Frame i is read from its own row range; nothing else is loaded."""
+    path = tmp_path / "run.h5"
+    record(path, range(6))
+    with open_trajectory(path) as traj, h5py.File(path, "r") as f:
+        arrays = json.loads(f.attrs["layout"])["arrays"]
+        for key in traj.keys:
+            if key in arrays:
+                start, count = f["index"][key][4]
+                chunk = f["data"][key].chunks[0]
+                assert start % chunk == 0                  # frames never share a chunk
+                assert np.array_equal(f["data"][key][start: start + count], traj[4][key])
+
+
+# ---------------------------------------------------------------------------------------------
+# writer refusals
+
+
+def test_refuses_non_increasing_step_and_changed_layout(tmp_path):
+    path = tmp_path / "run.h5"
+    sim = kw.FakeSim()
+    with Recorder(path, every=kw.EVERY) as rec:
+        rec.start(sim.goto(0))
+        rec(sim.goto(1))
+        with pytest.raises(ValueError, match="step 10 refused"):
+            rec(sim)
+        frame = sim.snapshot()
+        frame["x"] = frame["x"].astype(np.float32)
+        sim._frame = {**frame, "step": 20}
+        with pytest.raises(ValueError, match="'x'"):
+            rec(sim)
+        sim._frame = {**kw.make_frame(2), "extra": np.zeros(3)}
+        with pytest.raises(ValueError, match="frame keys changed"):
+            rec(sim)
+        rec(sim.goto(2))
+    with open_trajectory(path) as traj:
+        assert len(traj) == 3
+        assert_frame_equal(traj[2], kw.make_frame(2))
+
+
+def test_recorder_misuse(tmp_path):
+    with pytest.raises(ValueError):
+        Recorder(tmp_path / "a.h5", every=0)
+    with pytest.raises(ValueError):
+        Recorder(tmp_path / "a.h5", mode="r")
+    with pytest.raises(ValueError):
+        Recorder(tmp_path / "a.h5", compression="zstd")
+    rec = Recorder(tmp_path / "a.h5")
+    with pytest.raises(RuntimeError, match="start"):
+        rec(kw.FakeSim().goto(0))
+    rec.start(kw.FakeSim().goto(0))
+    with pytest.raises(RuntimeError, match="already"):
+        rec.start(kw.FakeSim().goto(0))
+    with pytest.raises(InputError, match="another Recorder"):
+        Recorder(tmp_path / "a.h5").start(kw.FakeSim().goto(0))
+    rec.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        rec(kw.FakeSim().goto(1))
+    with pytest.raises(InputError, match="cannot create"):
+        Recorder(tmp_path / "no" / "dir" / "a.h5").start(kw.FakeSim().goto(0))
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_stale_temporary_files_of_killed_writers_are_removed(tmp_path):
+    import socket
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    host = socket.gethostname()
+    stale = tmp_path / f".run.h5.{host}.{int(dead.stdout)}.tmp"
+    live = tmp_path / f".run.h5.{host}.1.tmp"              # pid 1 is alive
+    elsewhere = tmp_path / f".run.h5.other-host.{int(dead.stdout)}.tmp"
+    for p in (stale, live, elsewhere):
+        p.write_bytes(b"partial")
+    record(tmp_path / "run.h5", range(2))
+    assert not stale.exists() and live.exists() and elsewhere.exists()
+
+
+def test_mode_w_replaces_an_existing_file(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(5))
+    record(path, range(2))
+    with open_trajectory(path) as traj:
+        assert len(traj) == 2
+
+
+# ---------------------------------------------------------------------------------------------
+# resume
+
+
+def read_all(path):
+    with open_trajectory(path) as traj:
+        return [traj[i] for i in range(len(traj))], traj.events, traj.event_counts
+
+
+def assert_same_trajectory(a, b):
+    frames_a, events_a, counts_a = read_all(a)
+    frames_b, events_b, counts_b = read_all(b)
+    assert len(frames_a) == len(frames_b)
+    for i, (fa, fb) in enumerate(zip(frames_a, frames_b, strict=True)):
+        assert_frame_equal(fa, fb, f"frame {i}")
+    assert_events_equal(events_a, events_b)
+    assert np.array_equal(counts_a, counts_b)
+
+
+def test_append_continues_like_an_uninterrupted_run(tmp_path):
+    whole, parts = tmp_path / "whole.h5", tmp_path / "parts.h5"
+    record(whole, range(10))
+    record(parts, range(5))
+    record(parts, range(4, 10), mode="a")          # resumed sim starts at the last frame
+    assert_same_trajectory(whole, parts)
+    with open_trajectory(parts) as traj:
+        assert list(traj.attrs["resumed_at_steps"]) == [40]
+
+
+def test_append_to_missing_file_writes_a_new_one(tmp_path):
+    path = tmp_path / "new.h5"
+    record(path, range(3), mode="a")
+    with open_trajectory(path) as traj:
+        assert len(traj) == 3
+
+
+def test_append_truncates_what_a_crash_left_after_the_last_frame(tmp_path):
+    whole, parts = tmp_path / "whole.h5", tmp_path / "parts.h5"
+    record(whole, range(10))
+    record(parts, range(5))
+    # What a writer killed inside frame 5 leaves: rows and events past the committed ones.
+    with h5py.File(parts, "r+") as f:
+        for name in ("x", "edge_cells", "ff_l0"):
+            ds = f["data"][name]
+            ds.resize(ds.shape[0] + 3 * ds.chunks[0], axis=0)
+            ds[-5:] = 7
+            f["index"][name].resize(6, axis=0)
+            f["index"][name][5] = (ds.shape[0] - 5, 5)
+        f["frame"]["step"].resize((6,))
+        f["frame"]["step"][5] = 999
+        f["events"].resize((f["events"].shape[0] + 4,))
+        f["events"][-4:] = np.zeros(4, EVENT_DTYPE)
+        assert f["n_frames"][0] == 5
+    with open_trajectory(parts) as traj:
+        assert len(traj) == 5 and len(traj.events) == len(kw.events_until(4))
+    record(parts, range(4, 10), mode="a")
+    assert_same_trajectory(whole, parts)
+
+
+def test_append_refuses_a_changed_config(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(3))
+    config = kw.default_config()
+    config["model"]["beta"] = 0.9
+    with pytest.raises(InputError) as err:
+        record(path, range(2, 4), mode="a", sim=kw.FakeSim(config=config))
+    assert_one_line_naming(err, path, "model.beta", "0.8", "0.9")
+    config = kw.default_config()
+    del config["run"]["integrator"]
+    with pytest.raises(InputError) as err:
+        record(path, range(2, 4), mode="a", sim=kw.FakeSim(config=config))
+    assert_one_line_naming(err, path, "run.integrator", "<absent>")
+    with open_trajectory(path) as traj:                    # the file is untouched
+        assert len(traj) == 3
+
+
+def test_append_refuses_changed_layout_lagging_sim_and_foreign_log(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(5))
+    with pytest.raises(InputError) as err:
+        record(path, range(4, 6), mode="a", sim=kw.FakeSim(copies=True))
+    assert_one_line_naming(err, path, "cell_copy")
+    with pytest.raises(InputError) as err:
+        record(path, range(2, 6), mode="a")
+    assert_one_line_naming(err, path, "step 20", "step 40")
+    sim = kw.FakeSim().goto(4)
+    sim.events = type(sim.events)()                        # a log that lost the old events
+    with pytest.raises(InputError) as err:
+        record(path, [4, 5], mode="a", sim=sim)
+    assert_one_line_naming(err, path, "event log")
+
+
+def test_append_refuses_another_schema_version(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(2))
+    with h5py.File(path, "r+") as f:
+        f.attrs["schema_version"] = 2
+    with pytest.raises(InputError) as err:
+        record(path, range(1, 3), mode="a")
+    assert_one_line_naming(err, path, "schema version 2")
+
+
+# ---------------------------------------------------------------------------------------------
+# bad files
+
+
+def test_missing_directory_and_garbage_files(tmp_path):
+    with pytest.raises(InputError) as err:
+        open_trajectory(tmp_path / "nope.h5")
+    assert_one_line_naming(err, tmp_path / "nope.h5", "no such file")
+    with pytest.raises(InputError) as err:
+        open_trajectory(tmp_path)
+    assert_one_line_naming(err, tmp_path, "directory")
+    garbage = tmp_path / "garbage.h5"
+    garbage.write_bytes(np.random.default_rng(0).bytes(5000))
+    with pytest.raises(InputError) as err:
+        open_trajectory(garbage)
+    assert_one_line_naming(err, garbage, "not an HDF5 file")
+    empty = tmp_path / "empty.h5"
+    empty.write_bytes(b"")
+    with pytest.raises(InputError) as err:
+        open_trajectory(empty)
+    assert_one_line_naming(err, empty, "not an HDF5 file")
+
+
+def test_corrupt_hdf5_body(tmp_path):
+    path = tmp_path / "run.h5"
+    record(path, range(4))
+    data = bytearray(path.read_bytes())
+    data[48:] = np.random.default_rng(1).bytes(len(data) - 48)   # keep only the superblock
+    path.write_bytes(bytes(data))
+    with pytest.raises(InputError) as err:
+        open_trajectory(path)
+    assert_one_line_naming(err, path, "corrupt")
+
+
+@pytest.mark.parametrize("keep", [0.999, 0.6, 0.1, 30 / 1e9])
+def test_truncated_file(tmp_path, keep):
+    path = tmp_path / "run.h5"
+    record(path, range(6))
+    size = path.stat().st_size
+    with path.open("r+b") as fh:
+        fh.truncate(max(20, int(size * keep)))
+    with pytest.raises(InputError) as err:
+        open_trajectory(path)
+    assert_one_line_naming(err, path, "truncated")
+
+
+def test_truncated_file_left_by_a_killed_writer(tmp_path):
+    """A killed SWMR writer's file skips HDF5's own truncation check; ours still applies."""
+    path = tmp_path / "run.h5"
+    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--frames", "50"],
+                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
+    for _ in range(5):
+        proc.stdout.readline()
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    with path.open("r+b") as fh:
+        fh.truncate(path.stat().st_size // 2)
+    with pytest.raises(InputError) as err:
+        open_trajectory(path)
+    assert_one_line_naming(err, path, "truncated")
+
+
+def test_hdf5_files_that_are_not_trajectories(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = np.arange(3)
+    with pytest.raises(InputError) as err:
+        open_trajectory(other)
+    assert_one_line_naming(err, other, "not a t1taichi trajectory")
+    future = tmp_path / "future.h5"
+    record(future, range(2))
+    with h5py.File(future, "r+") as f:
+        f.attrs["schema_version"] = 2
+    with pytest.raises(InputError) as err:
+        open_trajectory(future)
+    assert_one_line_naming(err, future, "schema version 2 is not supported")
+    broken = tmp_path / "broken.h5"
+    record(broken, range(2))
+    with h5py.File(broken, "r+") as f:
+        del f["index/x"]
+    with pytest.raises(InputError) as err:
+        open_trajectory(broken)
+    assert_one_line_naming(err, broken, "missing dataset")
+
+
+# ---------------------------------------------------------------------------------------------
+# crash safety
+
+
+def check_file_against_script(path: Path, at_least: int, n_cells: int) -> int:
+    with open_trajectory(path) as traj:
+        n = len(traj)
+        assert n >= max(1, at_least), (n, at_least)
+        assert np.array_equal(traj.steps, np.arange(n) * kw.EVERY)
+        for i in range(n):
+            assert_frame_equal(traj[i], kw.make_frame(i, n_cells), f"frame {i}")
+        assert_events_equal(traj.events, kw.events_until(n - 1))
+        assert np.array_equal(traj.event_counts,
+                              np.cumsum([len(kw.events_before(i)) for i in range(n)]))
+    return n
+
+
+def test_sigkill_at_random_moments_leaves_a_readable_file(tmp_path):
+    """Kill a writer (new or resuming) with SIGKILL at random moments, 10 times.
+
+    Each kill lands either at a random time after launch (possibly while the file is being
+    set up) or at a random time after the writer reported its first committed frame.  Every
+    time, the file must hold at least the frames the writer had reported, each equal to what
+    was written, and the resumed writers must have continued exactly where the file ended.
+    """
+    path, n_cells = tmp_path / "killed.h5", 150
+    rng = random.Random(2024)
+    kills = []
+    for attempt in range(10):
+        resume = path.exists() and attempt % 3 != 0
+        cmd = [sys.executable, str(WRITER), str(path), "--cells", str(n_cells)]
+        proc = subprocess.Popen(cmd + (["--resume"] if resume else []),
+                                stdout=subprocess.PIPE, text=True, env=env_with_repo())
+        after_commit = attempt % 2 == 1
+        if after_commit:
+            assert proc.stdout.readline().startswith("committed")
+            time.sleep(rng.uniform(0.0, 0.25))
+        else:
+            time.sleep(rng.uniform(0.0, 1.0))
+        proc.send_signal(signal.SIGKILL)
+        out, _ = proc.communicate()
+        assert proc.returncode == -signal.SIGKILL
+        reported = [int(line.split()[1]) for line in out.splitlines() if line.strip()]
+        committed = reported[-1] if reported else (1 if after_commit else 0)
+        if not path.exists():                              # killed before its first frame
+            assert committed == 0 and not resume
+            kills.append((resume, None))
+            continue
+        kills.append((resume, check_file_against_script(path, committed, n_cells)))
+    assert len(kills) == 10
+    assert sum(n is not None for _, n in kills) >= 5
+    assert any(resume for resume, _ in kills)
+    print(f"\nSIGKILL test: {kills} (resumed?, complete frames)")
+
+
+def test_readable_while_being_written(tmp_path):
+    path = tmp_path / "live.h5"
+    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.02",
+                             "--frames", "60"],
+                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
+    try:
+        for _ in range(3):
+            proc.stdout.readline()
+        with open_trajectory(path) as traj:
+            first = len(traj)
+            assert first >= 3
+            for i in range(first):
+                assert_frame_equal(traj[i], kw.make_frame(i), f"frame {i}")
+            opened = 0
+            for _ in range(10):            # more readers come and go while it writes
+                time.sleep(0.03)
+                with open_trajectory(path) as other:
+                    assert len(other) >= first
+                    assert_frame_equal(other.last_frame(), kw.make_frame(len(other) - 1))
+                    opened += 1
+            assert len(traj) == first      # a snapshot until refreshed
+            now = traj.refresh()
+            assert now > first
+            for i in range(now):
+                assert_frame_equal(traj[i], kw.make_frame(i), f"frame {i}")
+            assert_events_equal(traj.events, kw.events_until(now - 1))
+            assert opened == 10
+        proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0
+    assert check_file_against_script(path, 60, kw.FakeSim().n_cells) == 60
+
+
+def test_refuses_to_take_over_a_file_a_live_writer_holds(tmp_path):
+    path = tmp_path / "live.h5"
+    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.05",
+                             "--frames", "200"],
+                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
+    try:
+        proc.stdout.readline()
+        for mode in ("a", "w"):
+            with pytest.raises(InputError) as err:
+                Recorder(path, every=kw.EVERY, mode=mode).start(kw.FakeSim().goto(0))
+            assert_one_line_naming(err, path, f"process {proc.pid}")
+    finally:
+        proc.kill()
+        proc.communicate()
+    record(path, range(3), mode="w")       # once the writer is gone the file can be replaced
+
+
+# ---------------------------------------------------------------------------------------------
+# volume (SPEC §5: 10^4-3x10^4 raw T1 records per run)
+
+
+def test_volume_600_cells_200_frames_30000_events(tmp_path):
+    path = tmp_path / "volume.h5"
+    per_frame = 151                                       # 30 050 events in all
+    frames = [kw.make_frame(i, 600, vary=False) for i in range(3)]
+    v, e, c, _ = kw.frame_sizes(0, 600, vary=False)
+    assert (v, e, c) == (1200, 1800, 600)
+    sim = kw.FakeSim(n_cells=600, vary=False, events_per_frame=per_frame)
+    t0 = time.perf_counter()
+    with Recorder(path, every=kw.EVERY) as rec:
+        rec.start(sim.goto(0))
+        for i in range(1, 200):
+            rec(sim.goto(i))
+    t_write = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    with open_trajectory(path) as traj:
+        t_open = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        read = [traj[i] for i in range(len(traj))]
+        t_frames = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        events = traj.events
+        t_events = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        traj[137]
+        t_one = time.perf_counter() - t0
+    assert len(read) == 200 and len(events) == 1 + 199 * per_frame >= 30_000
+    for i in (0, 1, 2):
+        assert_frame_equal(read[i], frames[i])
+    assert_events_equal(events, kw.events_until(199, per_frame))
+    raw = sum(np.asarray(v).nbytes for v in frames[0].values()) * 200 + events.nbytes
+    size = path.stat().st_size
+    t0 = time.perf_counter()
+    record(path, [199, 200], mode="a",
+           sim=kw.FakeSim(600, vary=False, events_per_frame=per_frame))
+    t_resume = time.perf_counter() - t0
+    print(f"\nvolume: 200 frames (V={v}, E={e}, C={c}) + {len(events)} events: "
+          f"write {t_write:.2f} s ({1e3 * t_write / 200:.1f} ms/frame), open {t_open:.3f} s, "
+          f"read all frames {t_frames:.2f} s, one frame {1e3 * t_one:.1f} ms, "
+          f"events {1e3 * t_events:.1f} ms, resume (copy) {t_resume:.2f} s; "
+          f"file {size / 2**20:.1f} MiB for {raw / 2**20:.1f} MiB of raw data")
+
+
+# ---------------------------------------------------------------------------------------------
+# docs/FORMAT.md examples run
+
+
+def test_format_doc_examples_run(tmp_path, monkeypatch):
+    doc = REPO / "docs" / "FORMAT.md"
+    blocks = re.findall(r"```python\n(.*?)```", doc.read_text(), flags=re.S)
+    assert blocks, "docs/FORMAT.md has no python examples"
+    monkeypatch.chdir(tmp_path)
+    record(tmp_path / "run.h5", range(6))
+    shutil.copy(tmp_path / "run.h5", tmp_path / "run-copy.h5")
+    for block in blocks:
+        exec(compile(block, str(doc), "exec"), {"__name__": "format_doc"})
