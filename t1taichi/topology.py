@@ -294,8 +294,10 @@ class TopologyPass:
             sim._allocate(max_sides=max(s.maxs, need_sides + 4),
                           ff_capacity=max(s.ffcap, 2 * len(self.records)))
         else:
-            verts = np.array(sorted(t.dirty_vertices), np.int32)
-            edges = np.array(sorted(t.dirty_edges), np.int32)
+            # indices touched by an earlier change of this pass may now lie past the end
+            # (their element moved into a removed slot and is marked there)
+            verts = np.array(sorted(v for v in t.dirty_vertices if v < t.n_vertices), np.int32)
+            edges = np.array(sorted(e for e in t.dirty_edges if e < t.n_edges), np.int32)
             cells = np.array(sorted(t.dirty_cells), np.int32)
             if len(verts):
                 _patch_vertices(s, verts, np.ascontiguousarray(t.x[verts]),

@@ -159,6 +159,7 @@ def principal_axes(S):
     values = np.stack([m + r, m - r], axis=-1)
     theta = 0.5 * np.arctan2(dev[..., 0, 1], dev[..., 0, 0])   # axis of the larger eigenvalue
     theta = np.mod(theta, np.pi)
+    theta = np.where(theta > np.pi - 1e-12, 0.0, theta)         # rounding below 0 is still 0
     angles = np.stack([theta, np.mod(theta + 0.5 * np.pi, np.pi)], axis=-1)
     return values, angles
 

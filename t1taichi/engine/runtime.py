@@ -7,6 +7,8 @@ one with different settings raises an error that says how to proceed.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from dataclasses import dataclass
 
 import taichi as ti
@@ -79,7 +81,10 @@ def init(arch: str = "auto", precision: str = "f64", threads: int | None = None,
     if arch == "gpu" and not has_cuda:
         raise RuntimeError("arch='gpu' was asked for but Taichi finds no CUDA GPU here; use "
                            "arch='cpu' or 'auto'")
-    ti.init(arch=ti.cuda if arch != "cpu" and has_cuda else ti.cpu, **kwargs)
+    # ti.init prints "[Taichi] Starting on arch=..." to stdout, which would corrupt the
+    # machine-readable output of `t1taichi ... --json`: send it to stderr
+    with contextlib.redirect_stdout(sys.stderr):
+        ti.init(arch=ti.cuda if arch != "cpu" and has_cuda else ti.cpu, **kwargs)
     backend = ti.lang.impl.current_cfg().arch.name
     got = "cpu" if backend in ("x64", "arm64") else "gpu"
     _CURRENT = RuntimeInfo(arch=got, backend=backend, precision=precision, threads=threads)

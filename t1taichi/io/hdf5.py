@@ -283,8 +283,9 @@ def _hdf5_reason(err: BaseException) -> str:
 
 
 _SIGNATURE = b"\x89HDF\r\n\x1a\n"
-_TRUNCATION_LOOKS = 4
-_SWMR_WRITE_FLAG = 0x04      # superblock v3 file consistency flag: open for SWMR writing
+_CATCH_UP_SECONDS = 2.0      # how long a writer's file may lag behind its superblock
+_WRITE_FLAGS = 0x05          # superblock v3 file consistency flags: open for writing, for SWMR
+_SWMR_WRITE_FLAG = 0x04
 
 
 def _check_superblock(path: Path) -> bool:
@@ -294,20 +295,24 @@ def _check_superblock(path: Path) -> bool:
     SWMR reader of such a file, if it is also truncated, can spend many minutes retrying reads
     of the missing metadata.  The end-of-file address and the file consistency flags sit at
     fixed places in superblocks of versions 2 and 3 (HDF5 file format specification,
-    "Superblock"); older versions are left to HDF5.  A live writer may extend the file just
-    after its superblock says so, hence a few looks before calling the file truncated.
+    "Superblock"); older versions are left to HDF5.  While a live writer flushes, its
+    superblock may record a larger file than there is yet (by the time its flush is done, the
+    file has caught up), so a file marked as open for writing gets some time to catch up
+    before it is called truncated.
 
     Raises
     ------
     InputError
         The file is shorter than its superblock records.
     """
-    for attempt in range(_TRUNCATION_LOOKS):
+    deadline = time.monotonic() + _CATCH_UP_SECONDS
+    while True:
         size, (stored, flags) = path.stat().st_size, _superblock(path)
         if stored is None or 0 <= stored <= size:
             return bool(flags & _SWMR_WRITE_FLAG)
-        if attempt + 1 < _TRUNCATION_LOOKS:
-            time.sleep(0.05)
+        if not flags & _WRITE_FLAGS or time.monotonic() > deadline:
+            break
+        time.sleep(0.01)
     if stored < 0:
         raise InputError(f"{path}: truncated: the file ends inside its HDF5 superblock")
     raise InputError(f"{path}: truncated: the file has {size} bytes but its HDF5 superblock "
@@ -407,7 +412,11 @@ class Trajectory:
         self._file = self._open_file(self.path)
         try:
             self._load_header()
-            self._load_index()
+            # The counter first: everything it counts was on disk before it was written, so
+            # datasets opened after reading it are at least as long as it says (SWMR).
+            n = self._read_counter()
+            self._open_datasets()
+            self._load_index(n)
         except BaseException:
             self.close()
             raise
@@ -466,6 +475,24 @@ class Trajectory:
         self.keys = list(self._layout.order)
         try:
             self._n_frames_ds = f["n_frames"]
+        except KeyError as err:
+            raise InputError(f"{path}: corrupt trajectory: missing dataset "
+                             f"({_hdf5_reason(err)})") from None
+        except (OSError, RuntimeError) as err:
+            raise self._fail("unreadable dataset", err) from None
+
+    def _read_counter(self) -> int:
+        try:
+            n = int(self._n_frames_ds[0])
+        except (OSError, RuntimeError, ValueError, IndexError) as err:
+            raise self._fail("unreadable n_frames", err) from None
+        if n < 0:
+            raise InputError(f"{self.path}: corrupt trajectory: n_frames = {n}")
+        return n
+
+    def _open_datasets(self) -> None:
+        f, path = self._file, self.path
+        try:
             self._event_count_ds = f["event_count"]
             self._events_ds = f["events"]
             self._scalar_ds = {k: f["frame"][k] for k in self._layout.scalars}
@@ -480,16 +507,15 @@ class Trajectory:
             raise InputError(f"{path}: corrupt trajectory: events have dtype "
                              f"{self._events_ds.dtype}, expected {EVENT_DTYPE}")
 
-    def _load_index(self) -> None:
-        """Read the commit counter, then the per-frame scalars and row ranges up to it."""
+    def _load_index(self, n: int) -> None:
+        """Read the per-frame scalars, row ranges and event counts of the first n frames."""
         try:
-            n = int(self._n_frames_ds[0])
             datasets = [self._event_count_ds, *self._scalar_ds.values(),
                         *self._index_ds.values()]
             short = [ds.name for ds in datasets if ds.shape[0] < n]
-            if n < 0 or short:
+            if short:
                 raise InputError(f"{self.path}: corrupt trajectory: {n} complete frames "
-                                 f"recorded but {short[0] if short else 'n_frames'} is shorter")
+                                 f"recorded but {short[0]} is shorter")
             self._event_count = self._event_count_ds[:n]
             self._scalars = {k: ds[:n] for k, ds in self._scalar_ds.items()}
             self._index = {k: ds[:n] for k, ds in self._index_ds.items()}
@@ -521,12 +547,15 @@ class Trajectory:
             return self._n                  # closed by its writer: nothing more will come
         try:
             self._n_frames_ds.refresh()
+            n = self._read_counter()        # before the others: see __init__
             for ds in (self._event_count_ds, self._events_ds, *self._scalar_ds.values(),
                        *self._index_ds.values(), *self._data_ds.values()):
                 ds.refresh()
         except (OSError, RuntimeError, ValueError) as err:
+            if isinstance(err, InputError):
+                raise
             raise self._fail("refresh failed", err) from None
-        self._load_index()
+        self._load_index(n)
         return self._n
 
     # -- frames --------------------------------------------------------------------------------

@@ -10,6 +10,9 @@ import numpy as np
 
 from t1taichi.events import BACKWARD, COLLAPSE, EVENT_DTYPE, FORWARD
 
+__all__ = ["BACKWARD", "COLLAPSE", "FORWARD", "FakeTrajectory", "Patch", "SQ3", "central_cells",
+           "events", "honeycomb", "write_trajectory"]
+
 SQ3 = np.sqrt(3.0)
 
 
@@ -184,5 +187,51 @@ def events(records):
     return out
 
 
-__all__ = ["BACKWARD", "COLLAPSE", "FORWARD", "Patch", "SQ3", "central_cells", "events",
-           "honeycomb"]
+
+class FakeTrajectory(list):
+    """A list of frames with the ``events`` and ``config`` a Trajectory would carry."""
+
+    def __init__(self, frames, events=None, config=None):
+        super().__init__(frames)
+        self.events = events
+        self.config = config or {}
+
+
+def write_trajectory(path, frames, event_records, config):
+    """Write frames and events to an HDF5 trajectory with the real Recorder.
+
+    ``event_records`` are EVENT_DTYPE records; each is logged before the first frame whose
+    time is ≥ its time (as the simulation would).
+    """
+    from t1taichi.events import EventLog
+    from t1taichi.io import Recorder
+
+    class _Sim:
+        def __init__(self):
+            self.i, self.events = 0, EventLog()
+
+        def snapshot(self):
+            return frames[self.i]
+
+        def config_dict(self):
+            return config
+
+        @property
+        def step(self):
+            return frames[self.i]["step"]
+
+    sim = _Sim()
+    pending = list(event_records)
+
+    def log_until(t):
+        while pending and pending[0]["t"] <= t:
+            r = pending.pop(0)
+            sim.events.append(**{k: r[k] for k in r.dtype.names})
+
+    with Recorder(path, every=100) as rec:
+        log_until(frames[0]["t"])
+        rec.start(sim)
+        for i in range(1, len(frames)):
+            sim.i = i
+            log_until(frames[i]["t"])
+            rec(sim)

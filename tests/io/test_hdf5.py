@@ -486,8 +486,8 @@ def test_sigkill_at_random_moments_leaves_a_readable_file(tmp_path):
 
 def test_readable_while_being_written(tmp_path):
     path = tmp_path / "live.h5"
-    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.02",
-                             "--frames", "60"],
+    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.005",
+                             "--frames", "150"],
                             stdout=subprocess.PIPE, text=True, env=env_with_repo())
     try:
         for _ in range(3):
@@ -497,27 +497,28 @@ def test_readable_while_being_written(tmp_path):
             assert first >= 3
             for i in range(first):
                 assert_frame_equal(traj[i], kw.make_frame(i), f"frame {i}")
-            opened = 0
-            for _ in range(10):            # more readers come and go while it writes
-                time.sleep(0.03)
-                with open_trajectory(path) as other:
-                    assert len(other) >= first
-                    assert_frame_equal(other.last_frame(), kw.make_frame(len(other) - 1))
-                    opened += 1
+            time.sleep(0.05)
             assert len(traj) == first      # a snapshot until refreshed
-            now = traj.refresh()
-            assert now > first
-            for i in range(now):
-                assert_frame_equal(traj[i], kw.make_frame(i), f"frame {i}")
-            assert_events_equal(traj.events, kw.events_until(now - 1))
-            assert opened == 10
+            seen = [first]
+            while proc.poll() is None and len(seen) < 40:
+                with open_trajectory(path) as other:   # readers come and go as it writes
+                    n = len(other)
+                    assert n >= seen[-1]
+                    assert_frame_equal(other.last_frame(), kw.make_frame(n - 1))
+                    assert len(other.events) == int(other.event_counts[-1])
+                now = traj.refresh()
+                assert now >= n
+                assert_frame_equal(traj[now - 1], kw.make_frame(now - 1))
+                seen.append(now)
+            assert seen[-1] > first
+            assert_events_equal(traj.events, kw.events_until(seen[-1] - 1))
         proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
     assert proc.returncode == 0
-    assert check_file_against_script(path, 60, kw.FakeSim().n_cells) == 60
+    assert check_file_against_script(path, 150, kw.FakeSim().n_cells) == 150
 
 
 def test_refuses_to_take_over_a_file_a_live_writer_holds(tmp_path):
