@@ -118,7 +118,11 @@ def neighbour_pairs(edge_cells, mask=None) -> np.ndarray:
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
         ec = ec[mask[ec[:, 0]] & mask[ec[:, 1]]]
-    return np.unique(ec, axis=0) if len(ec) else np.zeros((0, 2), np.int64)
+    if not len(ec):
+        return np.zeros((0, 2), np.int64)
+    base = np.int64(ec[:, 1].max() + 1)
+    keys = np.unique(ec[:, 0] * base + ec[:, 1])        # 1-D unique: sorted by (lo, hi)
+    return np.stack([keys // base, keys % base], axis=1)
 
 
 def pair_keys(pairs, n_cells: int) -> np.ndarray:

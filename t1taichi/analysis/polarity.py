@@ -41,28 +41,34 @@ __all__ = [
 
 
 def _edge_outer(frame):
+    """l̂_e ⊗ l_e = l_e ⊗ l_e / |l_e| of every junction, (E, 2, 2) (0 for a zero length)."""
     x = np.asarray(frame["x"], dtype=np.float64)
     ev = np.asarray(frame["edge_vertices"], dtype=np.int64)
     l = x[ev[:, 1]] - x[ev[:, 0]]
     n = np.linalg.norm(l, axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.where(n[:, None, None] > 0, l[:, :, None] * l[:, None, :] / n[:, None, None], 0.0)
-    return w
+    inv = np.divide(1.0, n, out=np.zeros_like(n), where=n > 0)
+    return l[:, :, None] * l[:, None, :] * inv[:, None, None]
 
 
-def _per_cell(frame, side_weights):
-    """Σ over each cell's junctions of weight · l̂⊗l, divided by the cell's area.
+def _per_cell(frame, side_weights, w=None, area=None):
+    """Σ over each cell's junctions of weight · l̂⊗l, divided by the cell's area, (C, 2, 2).
 
     side_weights : (E, 2) weights of each junction on the side of edge_cells[:, 0], [:, 1].
     """
     ec = np.asarray(frame["edge_cells"], dtype=np.int64)
     n_cells = len(frame["cell_offsets"]) - 1
-    w = _edge_outer(frame)
-    out = np.zeros((n_cells, 2, 2))
+    w = _edge_outer(frame) if w is None else w
+    if area is None:
+        area = cell_areas(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+    comps = np.zeros((3, n_cells))
     for s in (0, 1):
         ok = ec[:, s] >= 0
-        np.add.at(out, ec[ok, s], side_weights[ok, s, None, None] * w[ok])
-    area = cell_areas(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+        weight = side_weights[ok, s]
+        for k, (i, j) in enumerate(((0, 0), (0, 1), (1, 1))):
+            comps[k] += np.bincount(ec[ok, s], weights=weight * w[ok, i, j], minlength=n_cells)
+    out = np.empty((n_cells, 2, 2))
+    out[:, 0, 0], out[:, 1, 1] = comps[0], comps[2]
+    out[:, 0, 1] = out[:, 1, 0] = comps[1]
     with np.errstate(divide="ignore", invalid="ignore"):
         return out / area[:, None, None]
 
@@ -139,9 +145,13 @@ def tissue_tensors(frame, mask=None) -> dict:
     """
     n_cells = len(frame["cell_offsets"]) - 1
     mask = np.ones(n_cells, bool) if mask is None else np.asarray(mask, dtype=bool)
+    w = _edge_outer(frame)
+    area = cell_areas(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+    t = np.asarray(frame["tension"], dtype=np.float64)
+    m = np.asarray(frame["myosin"], dtype=np.float64).reshape(-1, 2)
     return {
-        "tension": cell_tension_tensors(frame)[mask].mean(axis=0),
-        "myosin": cell_myosin_tensors(frame)[mask].mean(axis=0),
+        "tension": _per_cell(frame, np.stack([t, t], axis=1), w, area)[mask].mean(axis=0),
+        "myosin": _per_cell(frame, m, w, area)[mask].mean(axis=0),
         "shape": cell_shape_tensors(frame)[mask].mean(axis=0),
     }
 

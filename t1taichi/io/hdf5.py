@@ -564,7 +564,19 @@ class Trajectory:
         return self._n
 
     def __getitem__(self, index: int) -> dict[str, Any]:
-        """Frame ``index`` (negative counts from the end) as the snapshot dict it was."""
+        """Frame ``index`` as the snapshot dict it was recorded from.
+
+        Parameters
+        ----------
+        index : int
+            Frame number; negative numbers count from the end.
+
+        Returns
+        -------
+        dict
+            The snapshot's keys in their order: arrays with their dtypes and shapes, scalars
+            as numpy scalars of the stored dtype.
+        """
         if not isinstance(index, (int, np.integer)):
             raise TypeError(f"frame index must be an integer, not {type(index).__name__}")
         i = int(index) + self._n if index < 0 else int(index)
@@ -584,6 +596,7 @@ class Trajectory:
         return frame
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
+        """The complete frames in order, read one at a time."""
         for i in range(self._n):
             yield self[i]
 
@@ -624,7 +637,17 @@ class Trajectory:
         return self._events
 
     def events_until(self, index: int) -> np.ndarray:
-        """Events recorded up to and including frame ``index``, (n,) of ``EVENT_DTYPE``."""
+        """The events that existed when frame ``index`` was recorded.
+
+        Parameters
+        ----------
+        index : int
+            Frame number; negative numbers count from the end.
+
+        Returns
+        -------
+        (event_counts[index],) ndarray of ``EVENT_DTYPE``
+        """
         i = int(index) + self._n if index < 0 else int(index)
         if not 0 <= i < self._n:
             raise IndexError(f"frame {index} out of range: {self.path} has {self._n} complete "

@@ -26,9 +26,9 @@ def hexagonal_patch(n_columns: int = 15, n_rows: int = 11, a: float = 1.0,
     Parameters
     ----------
     n_columns : int
-        Odd number of columns (the inclusion sits in the middle column pair).
+        Odd number of columns; the inclusion is centred when ``n_columns % 4 == 3``.
     n_rows : int
-        Cells in the even columns (the odd ones have one fewer).
+        Odd number of cells in the even columns (the odd ones have one fewer).
     a : float
         Side length (a).
     m_init : float
@@ -42,10 +42,13 @@ def hexagonal_patch(n_columns: int = 15, n_rows: int = 11, a: float = 1.0,
     """
     if n_columns < 3 or n_columns % 2 == 0:
         raise ValueError(f"n_columns = {n_columns}: expected an odd number >= 3")
-    if n_rows < 2:
-        raise ValueError(f"n_rows = {n_rows}: expected >= 2")
+    if n_rows < 3 or n_rows % 2 == 0:
+        raise ValueError(f"n_rows = {n_rows}: expected an odd number >= 3")
     s3 = math.sqrt(3.0)
-    mid = n_columns // 2 - 1           # the column holding the left end cell of the inclusion
+    # the left end cell of the inclusion sits in an even (long) column at the origin; the
+    # inclusion is centred exactly when n_columns % 4 == 3 (7, 11, 15, ...)
+    mid = n_columns // 2 - 1
+    mid -= mid % 2
     x0 = -1.5 * mid                    # that cell is centred at the origin
     centres = []
     for i in range(n_columns):

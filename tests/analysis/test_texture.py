@@ -235,9 +235,10 @@ def test_balance_deformation_and_t1_along_axes():
     P = s.int_P[-1]
     assert P[0, 0] < -0.05 and P[1, 1] > 0.03            # one T1 among ~30 links: |∫P| ~ 0.06
     res = np.abs(s.balance_residual()[-1]).max()
-    # Residual: inside the T1 interval V is normalised over the conserved links and U over
-    # all of them, an O(1/N_links) ≈ 3 % relative error on that interval's non-affine strain
-    # (≈ 0.02, from the four cells reshaping) → ≈ 1e-3. Measured 1.0e-3.
+    # Residual: inside the T1 interval V is normalised over the 28 conserved links and U over
+    # all 29, an O(1/N) ≈ 3 % error on that interval's non-affine strain (≈ 0.015 from the
+    # four cells reshaping; 6e-4 measured for the T1 alone), plus the midpoint rule for the
+    # log of the jump (δ = |ΔM|/|M| ≈ 0.2: δ³/24 ≈ 3e-4). Measured 1.0e-3 in total.
     assert res < 2e-3
     # The printed eq. (S17), P' = +½(M⁻¹T + TM⁻¹) = −2P, misses by ~3|∫P|:
     res_printed = np.abs(s.eps_tot[-1] - s.int_DU[-1] + 2 * P).max()
@@ -291,3 +292,34 @@ def test_integrals_start_at_activation():
     assert s.window_mean(s.eps_xx_minus_yy, 14.0, 1.0) == pytest.approx(2 * rate * 9.0,
                                                                         rel=1e-9)
     assert s.window_mean(s.eps_xx_minus_yy, 19.5, 1.0) is None
+
+
+def test_balance_many_t1s_noise_and_shear():
+    """Ten T1s of random junctions (all orientations), vertex noise, shear and rotation."""
+    rng = np.random.default_rng(1)
+    patch = honeycomb(6, 5)
+    G = np.array([[-0.003, 0.001], [0.0005, 0.003]])
+    used, frames = set(), []
+    for k in range(81):
+        if k % 8 == 4:
+            _, ec = patch.edges()
+            for e in rng.permutation(len(ec)):
+                a, b = (int(c) for c in ec[e])
+                if a < 0 or b < 0 or min(len(patch.cells[a]), len(patch.cells[b])) <= 4:
+                    continue
+                shared = [v for v in patch.cells[a] if v in patch.cells[b]]
+                around = {c for c, ids in enumerate(patch.cells) if set(shared) & set(ids)}
+                if len(around) == 4 and not around & used:    # four fresh interior cells
+                    used |= set(patch.t1(a, b))
+                    break
+        frames.append(patch.frame(float(k)))
+        patch.x = patch.x @ expm(G).T + 0.002 * rng.normal(size=patch.x.shape)
+    s = texture_series(frames, "all")
+    assert s.n_appeared.sum() == s.n_disappeared.sum() == 10
+    P = s.int_P[-1]
+    assert np.abs(P).max() > 0.01                            # measured 0.013
+    # With ~180 cells each T1 is a small jump (δ ≈ 0.01): measured residual 8e-4, mostly
+    # the O(|U||Ω| t) Jaumann term of this sheared flow (|ε| ≈ 0.25).
+    assert np.abs(s.balance_residual()[-1]).max() < 1.5e-3
+    # −2P (the printed eq. S17) would leave 0.04
+    assert np.abs(s.eps_tot[-1] - s.int_DU[-1] + 2 * P).max() > 0.03
