@@ -62,6 +62,9 @@ def _figure(width: float, height: float) -> Figure:
 def fig_strain_traces(series, t_pull: float) -> Figure:
     """U, ε_tot = ∫V and ∫P against time since activation, xx/yy/xy (paper Figs. S3, S5).
 
+    U is drawn over the whole run (its reference is the first frame); the integrals from
+    activation on.
+
     Parameters
     ----------
     series : TextureSeries
@@ -73,15 +76,17 @@ def fig_strain_traces(series, t_pull: float) -> Figure:
     matplotlib.figure.Figure
     """
     t = series.t - t_pull
-    panels = ((series.U, r"$\hat{U}$ (statistical strain)"),
-              (series.eps_tot, r"$\hat{\varepsilon}^{tot}=\int\hat{V}\,dt$"),
-              (series.int_P, r"$\int\hat{P}\,dt$ (plastic)"))
+    before = t < 0                     # the integrals run from activation: not drawn before it
+    panels = ((series.U, r"$\hat{U}$ (statistical strain)", None),
+              (series.eps_tot, r"$\hat{\varepsilon}^{tot}=\int\hat{V}\,dt$", before),
+              (series.int_P, r"$\int\hat{P}\,dt$ (plastic)", before))
     with matplotlib.rc_context(_STYLE):
         fig = _figure(7.5, 2.5)
         axes = fig.subplots(1, 3, sharex=True)
-        for ax, (arr, title) in zip(axes, panels, strict=True):
+        for ax, (arr, title, hide) in zip(axes, panels, strict=True):
             for name, i, j, colour in _COMPONENTS:
-                ax.plot(t, arr[:, i, j], color=colour, label=name)
+                y = arr[:, i, j] if hide is None else np.where(hide, np.nan, arr[:, i, j])
+                ax.plot(t, y, color=colour, label=name)
             ax.axhline(0.0, color="0.7", lw=0.6)
             ax.axvline(0.0, color="0.7", lw=0.6, ls=":")
             ax.set_title(title)
