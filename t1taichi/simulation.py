@@ -255,6 +255,7 @@ class Simulation:
             raise ValueError(f"observer {obs!r} has every = {every}: expected >= 1")
         self.observers.append(obs)
         obs.start(self)
+        self._last_fired[id(obs)] = self.step  # start() has seen the current state
 
     # --- running --------------------------------------------------------------------------
     def run(self, steps: int | None = None, t: float | None = None,

@@ -36,6 +36,7 @@ def add_parser(sub):
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any scene value, e.g. --set model.alpha=0.2 (repeatable)")
     p.add_argument("--movie", help="also render a movie (.mp4) or PNG frames (directory)")
+    p.add_argument("--summary", metavar="PNG", help="also write a one-page summary figure")
     p.add_argument("--resume", metavar="OUT.H5", help="continue an interrupted run from its "
                    "last complete frame (same scene and options)")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary")
@@ -90,6 +91,15 @@ def run(args) -> int:
             render_frames(traj, movie, color=r.color, fill=r.fill, size=(r.size, r.size),
                           fps=r.fps, backend=r.backend, progress=not args.quiet)
         outputs["movie"] = str(movie)
+    if args.summary:
+        from t1taichi.mesh import central_pair
+        from t1taichi.plots.run_figs import summary_figure
+
+        Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+        with open_trajectory(out) as traj:
+            summary_figure(traj, args.summary, central=central_pair(scene.tissue),
+                           t_pull=scene.protocol.t_pull)
+        outputs["summary"] = str(args.summary)
     summary = run_summary(sim, scene, wall_time=wall, outputs=outputs)
     if args.json:
         print(json.dumps(summary, indent=2))
