@@ -276,6 +276,11 @@ class ModelParams(_Config):
     convention : {"reference", "paper"}
         Tension form: the reference code's per-side form (default, SPEC §2) or the printed
         eq. (S12) (full β on each side, k_e = k).
+    t1_rule : {"spec", "reference"}
+        Tension of the virtual junction in the four-fold vertex test. "spec" (SPEC §3): the l0
+        and myosin the new junction would get (forward: 1.1 l_T1 and m0; backward: the stored
+        values). "reference": what the authors' code does (forward: l0 = 0 and myosin 0;
+        backward: l0 = 0 and the stored myosins' mean; a backward split then restores l0 = 0).
     type_overrides : mapping
         Per-cell-type overrides of ``kappa``, ``gamma``, ``A0``, ``P0``, ``beta``.
     """
@@ -301,6 +306,7 @@ class ModelParams(_Config):
     l_T1: float = field(default=0.02, metadata=_num(0.0, lo_open=True, units="a"))
     split_factor: float = field(default=1.1, metadata=_num(1.0, lo_open=True))
     convention: str = field(default="reference", metadata=_choice("reference", "paper"))
+    t1_rule: str = field(default="spec", metadata=_choice("spec", "reference"))
     type_overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
     def _check(self):

@@ -207,6 +207,7 @@ class Simulation:
         ipar = np.zeros(st.N_IPAR, np.int32)
         ipar[st.I_SEED] = self.options.seed
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
+        ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
         s.ipar.from_numpy(ipar)
         self.topology.upload_fourfold()
 

@@ -243,7 +243,8 @@ class TopologyPass:
             backward = set(gain) == set(rec.cells)
             if backward:
                 by_cell = dict(zip(rec.cells, rec.myosin, strict=True))
-                res = split_vertex(t, rec.vertex, k, dirs[i], length, rec.l0, by_cell)
+                l0_back = 0.0 if p.t1_rule == "reference" else rec.l0
+                res = split_vertex(t, rec.vertex, k, dirs[i], length, l0_back, by_cell)
             else:
                 res = split_vertex(t, rec.vertex, k, dirs[i], length, length,
                                    {gain[0]: m0, gain[1]: m0})

@@ -28,6 +28,7 @@ from t1taichi.engine.state import (
     HALT_SPLIT,
     I_ACT_BOTH,
     I_SEED,
+    I_T1REF,
     P_ACT_HALF,
     P_ALPHA,
     P_DT,
@@ -362,6 +363,13 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
                 else:
                     m_p = s.ff_myo[i, 1]
                     m_q = s.ff_myo[i, 0]
+            if s.ipar[I_T1REF] != 0:  # the reference code's virtual junction
+                l0_new = 0.0
+                m_p = 0.0
+                m_q = 0.0
+                if backward:
+                    m_p = 0.5 * (s.ff_myo[i, 0] + s.ff_myo[i, 1])
+                    m_q = m_p
             t = perimeter_tension(s, cp) + perimeter_tension(s, cq) - s.par[P_KE] * l0_new
             if ti.static(active):
                 t += active_tension(s, cp, cq, m_p, m_q)

@@ -38,7 +38,7 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, N_PAR) = range(17)
 # ipar indices (integer parameters)
-I_SEED, I_ACT_BOTH, N_IPAR = range(3)
+I_SEED, I_ACT_BOTH, I_T1REF, N_IPAR = range(4)
 
 #: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
 MAX_DEGREE = 4

@@ -1,0 +1,773 @@
+"""Running a sweep's points on local worker processes, with incremental, resumable results.
+
+Layout of a sweep's output directory (docs/SWEEPS.md)::
+
+    <out>/sweep.json          the sweep as read (provenance)
+    <out>/points.jsonl        one JSON row per finished point, appended and flushed per point
+    <out>/results.csv         the tidy table, one row per point in sweep order (rewritten
+                              from points.jsonl at the end of every invocation)
+    <out>/trajectories/<id>.h5   with [output] trajectories = true
+
+Only the parent process writes ``points.jsonl``; workers return rows.  A sweep killed at any
+moment leaves every finished point in ``points.jsonl`` (a half-written last line is dropped
+when the sweep resumes), and the next invocation runs only the points that have no row.
+
+Worker processes are started with the ``spawn`` method (Taichi is initialised once per
+process and must not be inherited through ``fork``); each initialises Taichi at its first
+point and then runs many points.  A point that raises (an invalid parameter value, a stopped
+run, any other error) gives a row with ``status = "failed"`` and a one-line ``error``; a worker
+process that dies gives the same for the point it held and is replaced.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import io
+import json
+import math
+import multiprocessing as mp
+import os
+import signal
+import socket
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from multiprocessing.connection import wait
+from pathlib import Path
+
+from t1taichi.errors import InputError
+from t1taichi.sweep.spec import SweepSpec
+
+__all__ = ["run_sweep", "execute_task", "make_tasks", "default_analysis", "AnalysisUnavailable",
+           "SweepResult", "ResultStore", "read_table", "VOLATILE_COLUMNS", "FIRST_COLUMNS",
+           "LAST_COLUMNS"]
+
+#: Columns that differ between two runs of the same sweep (timing and placement).
+VOLATILE_COLUMNS = ("wall_time_s", "run_wall_time_s", "worker", "started_at", "finished_at")
+#: Leading columns of the table (then the grid keys, seed, scene, run summary, analysis).
+FIRST_COLUMNS = ("point_id", "index", "status")
+#: Trailing columns of the table.
+LAST_COLUMNS = ("trajectory", "note", "error") + VOLATILE_COLUMNS
+#: Run-summary keys (t1taichi.summary.run_summary) not copied into a row: the row has its own
+#: seed, scene, wall time and trajectory columns.
+_SUMMARY_SKIP = ("scene", "seed", "outputs", "wall_time_s")
+_ERROR_CHARS = 500
+
+
+class AnalysisUnavailable(RuntimeError):
+    """The analysis step cannot run here (e.g. :mod:`t1taichi.analysis` is not importable);
+    the point is still "ok" and its ``note`` says why the analysis columns are empty."""
+
+
+# --- the analysis step ---------------------------------------------------------------------
+def default_analysis(source, events, scene) -> dict:
+    """The sweep's default analysis: :func:`t1taichi.analysis.summary.analyze`.
+
+    Parameters
+    ----------
+    source : Trajectory or list of dict
+        The point's trajectory (with ``[output] trajectories = true``) or its frames, recorded
+        every ``record.every`` steps from the initial state.
+    events : (n,) EVENT_DTYPE
+        The run's event log.
+    scene : Scene
+        The point's scene (its protocol gives the activation time t_pull).
+
+    Returns
+    -------
+    dict
+        The analysis summary (nested dicts are flattened into ``analysis.a.b`` columns).
+
+    Raises
+    ------
+    AnalysisUnavailable
+        When :mod:`t1taichi.analysis` cannot be imported.
+    """
+    try:
+        from t1taichi.analysis.summary import analyze
+    except ImportError as err:
+        raise AnalysisUnavailable(f"t1taichi.analysis is not available ({err})") from None
+    return analyze(source, events=events, t_pull=scene.protocol.t_pull)
+
+
+def _analysis_ref(analysis) -> str | None:
+    """``True``/``False``/``"module:function"``/a module-level function -> a reference that a
+    worker process can import (or None for no analysis)."""
+    if analysis is False or analysis is None:
+        return None
+    if analysis is True:
+        return f"{__name__}:default_analysis"
+    if isinstance(analysis, str):
+        return analysis
+    if callable(analysis):
+        ref = f"{analysis.__module__}:{analysis.__qualname__}"
+        try:
+            ok = _resolve(ref) is analysis and analysis.__module__ != "__main__"
+        except (ImportError, AttributeError):
+            ok = False
+        if not ok:
+            raise ValueError(f"analysis function {analysis!r} must be a module-level function "
+                             "of an importable module (worker processes import it by name)")
+        return ref
+    raise ValueError(f"analysis = {analysis!r}: expected True, False, 'module:function' or a "
+                     "function")
+
+
+def _resolve(ref: str) -> Callable:
+    mod, _, name = ref.partition(":")
+    obj = importlib.import_module(mod)
+    for part in name.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+# --- one point ----------------------------------------------------------------------------------
+def make_tasks(spec: SweepSpec, out_dir: str | Path, analysis=None, resume: bool = True
+               ) -> list[dict]:
+    """One task dict per point of ``spec``: everything a worker needs, picklable.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    out_dir : path
+        The sweep's output directory (trajectories go to ``out_dir/trajectories``).
+    analysis : bool, str or function, optional
+        Overrides ``spec.output.analysis``.
+    resume : bool
+        Whether a point may continue its own half-written trajectory.
+    """
+    out_dir = Path(out_dir).resolve()
+    ref = _analysis_ref(spec.output.analysis if analysis is None else analysis)
+    tasks = []
+    for p in spec.points():
+        tasks.append({
+            "id": p.id, "index": p.index, "scene": spec.scene, "overrides": p.overrides,
+            "params": p.params, "seed": p.seed, "analysis": ref, "resume": bool(resume),
+            "trajectory": (f"trajectories/{p.id}.h5" if spec.output.trajectories else None),
+            "out_dir": str(out_dir),
+        })
+    return tasks
+
+
+class FrameCollector:
+    """Observer keeping snapshots in memory (the initial state, then every ``every`` steps),
+    for the analysis of points that write no trajectory."""
+
+    def __init__(self, every: int):
+        self.every = int(every)
+        self.frames: list[dict] = []
+
+    def start(self, sim) -> None:
+        """Keep the initial state."""
+        self.frames.append(sim.snapshot())
+
+    def __call__(self, sim) -> None:
+        self.frames.append(sim.snapshot())
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __getitem__(self, i):
+        return self.frames[i]
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="microseconds")
+
+
+def one_line(err: BaseException) -> str:
+    """``"TypeName: message"`` on one line, at most 500 characters."""
+    text = " ".join(str(err).split()) or repr(err)
+    text = f"{type(err).__name__}: {text}"
+    return text if len(text) <= _ERROR_CHARS else text[: _ERROR_CHARS - 3] + "..."
+
+
+def base_row(task: dict) -> dict:
+    """The identifying part of a point's row: id, index, grid values, seed."""
+    row = {"point_id": task["id"], "index": task["index"], "status": "failed"}
+    row.update(task["params"])
+    row["seed"] = task["seed"]
+    return row
+
+
+def failed_row(task: dict, error: str, worker: str | None = None) -> dict:
+    """The row of a point that produced no result of its own (e.g. its worker died)."""
+    row = base_row(task)
+    row.update(error=error, worker=worker, finished_at=_now())
+    return row
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    """Nested dicts -> one level with dotted keys; lists and scalars kept as they are."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _ensure_runtime(options, threads: int | None) -> None:
+    """Initialise this process's Taichi at its first point (later points reuse it)."""
+    from t1taichi.engine import runtime
+
+    if runtime.current() is None:
+        runtime.init(options.arch, options.precision,
+                     options.threads if options.threads is not None else threads)
+
+
+def _simulate(scene, task: dict, holder: dict):
+    """Run the point's protocol; returns the analysis source (frames, a path, or None).
+
+    The simulation is put into ``holder["sim"]`` as soon as it exists, so that a run stopped
+    by an error still reports how far it got.  With a trajectory: continue a half-written one
+    of this point when ``task["resume"]`` (bit for bit as if never stopped), else write it
+    afresh.
+    """
+    from t1taichi.io import Recorder, open_trajectory
+
+    every = scene.record.every
+    if task["trajectory"] is None:
+        collector = FrameCollector(every) if task["analysis"] else None
+        sim = holder["sim"] = scene.simulation(observers=[collector] if collector else [])
+        sim.run_protocol()
+        return collector
+    path = Path(task["out_dir"]) / task["trajectory"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    compression = None if scene.record.compression == "none" else scene.record.compression
+    sim = None
+    if task["resume"] and path.exists():
+        try:
+            sim = scene.simulation()
+            with open_trajectory(path) as traj:
+                if len(traj) == 0:
+                    raise InputError("no complete frame")
+                sim.restore(traj.last_frame(), events=traj.events)
+            rec = Recorder(path, every=every, mode="a", compression=compression)
+            sim.add_observer(rec)
+        except (InputError, OSError, ValueError):
+            sim = None  # not resumable: start this point afresh
+    if sim is None:
+        sim = scene.simulation()
+        rec = Recorder(path, every=every, mode="w", compression=compression)
+        sim.add_observer(rec)
+    holder["sim"] = sim
+    with rec:
+        sim.run_protocol()
+    return path
+
+
+def execute_task(task: dict, worker: str | None = None, threads: int | None = None) -> dict:
+    """Run one point and return its row; never raises for a failing point.
+
+    Parameters
+    ----------
+    task : dict
+        From :func:`make_tasks`.
+    worker : str, optional
+        Name written into the row (default ``host:pid``).
+    threads : int, optional
+        CPU threads for Taichi if this process has not initialised it yet and the scene does
+        not set ``run.threads``.
+
+    Returns
+    -------
+    dict
+        The row: ``point_id``, ``index``, ``status`` ("ok" or "failed"), the grid values,
+        ``seed``, ``scene``, the run summary (``steps``, ``t``, ``n_t1``, ``n_collapse``,
+        ``n_backward``, ``first_t1_time``, ``first_t1_central``, ...), ``analysis.*``,
+        ``trajectory``, ``note``, ``error``, ``wall_time_s`` (the whole point: scene, run,
+        analysis), ``run_wall_time_s`` (stepping only), ``worker``, ``started_at``,
+        ``finished_at`` (UTC, ISO 8601).
+    """
+    from t1taichi.scenes import load_scene
+    from t1taichi.summary import run_summary
+
+    row = base_row(task)
+    row["worker"] = worker or f"{socket.gethostname()}:{os.getpid()}"
+    row["started_at"] = _now()
+    t0 = time.perf_counter()
+    scene = source = None
+    holder: dict = {}
+    try:
+        scene = load_scene(task["scene"], overrides=task["overrides"])
+        row["scene"] = scene.name
+        if task["seed"] is None:
+            row["seed"] = scene.options.seed
+        _ensure_runtime(scene.options, threads)
+        source = _simulate(scene, task, holder)
+        row["status"] = "ok"
+    except Exception as err:  # a failing point must not stop the sweep
+        row["error"] = one_line(err)
+    sim = holder.get("sim")
+    if sim is not None:
+        summary = run_summary(sim, scene, wall_time=sim.wall_time)
+        row.update({k: v for k, v in summary.items() if k not in _SUMMARY_SKIP})
+        row["run_wall_time_s"] = summary["wall_time_s"]
+    if row["status"] == "ok":
+        row["trajectory"] = task["trajectory"]
+        if task["analysis"]:
+            row.update(_run_analysis(task, source, sim, scene))
+    row["wall_time_s"] = time.perf_counter() - t0
+    row["finished_at"] = _now()
+    return row
+
+
+def _run_analysis(task: dict, source, sim, scene) -> dict:
+    try:
+        fn = _resolve(task["analysis"])
+        if isinstance(source, Path):
+            from t1taichi.io import open_trajectory
+
+            with open_trajectory(source) as traj:
+                result = fn(traj, traj.events, scene)
+        else:
+            result = fn(source.frames, sim.events.array, scene)
+    except AnalysisUnavailable as err:
+        return {"note": f"analysis skipped: {err}"}
+    except Exception as err:  # the run itself succeeded: keep its numbers
+        return {"note": f"analysis failed: {one_line(err)}"}
+    if not isinstance(result, dict):
+        return {"note": f"analysis failed: {task['analysis']} returned "
+                        f"{type(result).__name__}, not a dict"}
+    return flatten(result, "analysis.")
+
+
+# --- results ------------------------------------------------------------------------------------
+def _plain(value):
+    """JSON-ready: numpy scalars and arrays to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return _plain(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+class ResultStore:
+    """The rows of a sweep's output directory: ``points.jsonl`` and ``results.csv``.
+
+    Parameters
+    ----------
+    out_dir : path
+    resume : bool
+        Load the rows already in ``points.jsonl`` (dropping a half-written last line);
+        with False an existing ``points.jsonl`` is discarded.
+
+    Attributes
+    ----------
+    rows : dict of str to dict
+        The latest row of each point id.
+    """
+
+    def __init__(self, out_dir: str | Path, resume: bool = True):
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.jsonl = self.dir / "points.jsonl"
+        self.table = self.dir / "results.csv"
+        self.rows: dict[str, dict] = {}
+        self.dropped_lines = 0
+        if resume and self.jsonl.exists():
+            self._load()
+        elif self.jsonl.exists():
+            self.jsonl.unlink()
+        self._fh = open(self.jsonl, "a", encoding="utf-8")  # closed in close()
+
+    def _load(self) -> None:
+        good = []
+        with open(self.jsonl, "rb") as fh:
+            for raw in fh:
+                try:
+                    row = json.loads(raw)
+                    if not isinstance(row, dict) or "point_id" not in row:
+                        raise ValueError("not a row")
+                except ValueError:  # a line cut short by a kill
+                    self.dropped_lines += 1
+                    continue
+                if not raw.endswith(b"\n"):
+                    raw += b"\n"
+                good.append(raw)
+                self.rows[row["point_id"]] = row
+        if self.dropped_lines:
+            tmp = self.jsonl.with_suffix(".jsonl.tmp")
+            tmp.write_bytes(b"".join(good))
+            os.replace(tmp, self.jsonl)
+
+    def finished(self, retry_failed: bool = False) -> set[str]:
+        """Ids of points that need not run again (ok, and failed unless ``retry_failed``)."""
+        return {pid for pid, row in self.rows.items()
+                if row.get("status") == "ok" or (row.get("status") == "failed"
+                                                 and not retry_failed)}
+
+    def append(self, row: dict) -> None:
+        """Record a finished point: one line, flushed and synced before returning."""
+        row = _plain(row)
+        self._fh.write(json.dumps(row, allow_nan=False) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self.rows[row["point_id"]] = row
+
+    def write_table(self, ids: Iterable[str]) -> Path:
+        """Write ``results.csv`` with the rows of ``ids`` (in that order), atomically.
+
+        Cells: numbers as Python writes them (exact round trip), booleans ``True``/``False``,
+        None empty, lists and tables as JSON.
+        """
+        rows = [self.rows[i] for i in ids if i in self.rows]
+        cols = table_columns(rows)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(cols)
+        for row in rows:
+            w.writerow([_cell(row.get(c)) for c in cols])
+        tmp = self.table.with_suffix(".csv.tmp")
+        tmp.write_text(buf.getvalue(), encoding="utf-8")
+        os.replace(tmp, self.table)
+        return self.table
+
+    def close(self) -> None:
+        """Close ``points.jsonl``."""
+        self._fh.close()
+
+
+def table_columns(rows: list[dict]) -> list[str]:
+    """Column order: FIRST_COLUMNS, grid keys, seed, scene, run summary, ``analysis.*``,
+    anything else, LAST_COLUMNS (each group in order of first appearance)."""
+    seen: dict[str, None] = {}
+    for row in rows:
+        seen.update(dict.fromkeys(row))
+    keys = list(seen)
+
+    def group(k):
+        if k in FIRST_COLUMNS:
+            return 0, FIRST_COLUMNS.index(k)
+        if k in LAST_COLUMNS:
+            return 4, LAST_COLUMNS.index(k)
+        if k.startswith("analysis."):
+            return 3, 0
+        return (1, 0) if keys.index(k) <= keys.index("seed") else (2, 0)
+
+    if "seed" not in keys:
+        keys.append("seed")
+    return sorted(keys, key=lambda k: (group(k), keys.index(k)))
+
+
+def _cell(value):
+    if value is None:
+        return ""
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    return value
+
+
+def read_table(path: str | Path) -> list[dict]:
+    """``results.csv`` back as a list of dicts of strings (for comparisons and tests)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    out_dir, table : Path
+        The output directory and its ``results.csv``.
+    rows : list of dict
+        One row per point, in sweep order (points not yet run are absent).
+    n_points, n_ok, n_failed : int
+        Over all rows.
+    n_run : int
+        Points run by this invocation.
+    n_reused : int
+        Points whose row came from an earlier invocation.
+    n_stale : int
+        Rows in ``points.jsonl`` of points no longer in the sweep (kept there, left out of
+        the table).
+    wall_time_s : float
+    """
+
+    out_dir: Path
+    table: Path
+    rows: list
+    n_points: int
+    n_ok: int
+    n_failed: int
+    n_run: int
+    n_reused: int
+    n_stale: int
+    wall_time_s: float
+
+    @property
+    def failed(self) -> list[dict]:
+        """The rows with status "failed"."""
+        return [r for r in self.rows if r.get("status") != "ok"]
+
+
+# --- orchestration ------------------------------------------------------------------------------
+class _DirLock:
+    """An exclusive lock on ``<out>/.lock`` (released when the process dies)."""
+
+    def __init__(self, out_dir: Path):
+        self.path = out_dir / ".lock"
+        self._fh = None
+
+    def __enter__(self):
+        self._fh = open(self.path, "a+")  # closed in __exit__
+        try:
+            import fcntl
+        except ImportError:  # not on Windows: no protection against two sweeps
+            return self
+        try:
+            fcntl.flock(self._fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._fh.close()
+            raise InputError(f"another sweep is writing to {self.path.parent} (it holds "
+                             f"{self.path}); wait for it or choose another -o") from None
+        return self
+
+    def __exit__(self, *exc):
+        self._fh.close()
+
+
+def default_out_dir(spec: SweepSpec) -> Path:
+    """``out/sweeps/<name>`` under the working directory."""
+    return Path("out") / "sweeps" / spec.name
+
+
+def orchestrate(spec: SweepSpec, backend, out_dir=None, resume: bool = True,
+                progress: bool = True, retry_failed: bool = False, analysis=None
+                ) -> SweepResult:
+    """Run the points of ``spec`` that have no row yet on ``backend`` and write the table.
+
+    ``backend.run(tasks, on_row)`` runs the tasks anywhere and calls ``on_row(row)`` in this
+    process once per task, in any order; this function records each row as it arrives.
+    """
+    from t1taichi import __version__
+
+    t0 = time.perf_counter()
+    out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
+    out.mkdir(parents=True, exist_ok=True)
+    with _DirLock(out):
+        tmp = out / "sweep.json.tmp"
+        tmp.write_text(json.dumps({"sweep": _plain(spec.to_dict()),
+                                   "t1taichi_version": __version__}, indent=2) + "\n")
+        os.replace(tmp, out / "sweep.json")
+        store = ResultStore(out, resume=resume)
+        try:
+            tasks = make_tasks(spec, out, analysis=analysis, resume=resume)
+            ids = [t["id"] for t in tasks]
+            done = store.finished(retry_failed)
+            todo = [t for t in tasks if t["id"] not in done]
+            n_reused = len(tasks) - len(todo)
+            bar = _bar(progress, spec, len(tasks), n_reused, store, ids)
+            counts = {"run": 0}
+
+            def on_row(row):
+                store.append(row)
+                counts["run"] += 1
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(_tally(store, ids), refresh=True)
+
+            try:
+                if todo:
+                    backend.run(todo, on_row)
+            finally:
+                if bar is not None:
+                    bar.close()
+                store.write_table(ids)
+        finally:
+            store.close()
+    rows = [store.rows[i] for i in ids if i in store.rows]
+    ok = sum(r.get("status") == "ok" for r in rows)
+    return SweepResult(out_dir=out, table=store.table, rows=rows, n_points=len(tasks),
+                       n_ok=ok, n_failed=len(rows) - ok, n_run=counts["run"],
+                       n_reused=n_reused, n_stale=len(set(store.rows) - set(ids)),
+                       wall_time_s=time.perf_counter() - t0)
+
+
+def _tally(store: ResultStore, ids: list[str]) -> str:
+    st = [store.rows[i].get("status") for i in ids if i in store.rows]
+    return f"ok={st.count('ok')} failed={len(st) - st.count('ok')}"
+
+
+def _bar(progress, spec, total, initial, store, ids):
+    if not progress:
+        return None
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, initial=initial, unit="pt", desc=spec.name, dynamic_ncols=True)
+    bar.set_postfix_str(_tally(store, ids), refresh=True)
+    return bar
+
+
+def run_sweep(spec: SweepSpec, workers: int | None = None, out_dir=None, resume: bool = True,
+              progress: bool = True, retry_failed: bool = False, analysis=None
+              ) -> SweepResult:
+    """Run a sweep on local worker processes.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        From :func:`t1taichi.sweep.load_sweep`.
+    workers : int, optional
+        Worker processes (default: the CPU count, at most the number of points to run).
+        0 runs the points in this process (initialising Taichi here; for debugging).
+    out_dir : path, optional
+        Output directory (default ``out/sweeps/<name>``).
+    resume : bool
+        Skip points that already have a row in ``out_dir/points.jsonl``; False starts over.
+    progress : bool
+        A progress bar over points on stderr.
+    retry_failed : bool
+        Also run again the points whose row says "failed".
+    analysis : bool, str or function, optional
+        Overrides ``[output] analysis`` (a function must be module-level and importable).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    InputError
+        If another sweep holds the output directory.
+
+    Examples
+    --------
+    >>> from t1taichi.sweep import load_sweep, run_sweep                 # doctest: +SKIP
+    >>> res = run_sweep(load_sweep("demos/sweeps/tiny.toml"), workers=2)  # doctest: +SKIP
+    >>> res.n_ok, res.table                                               # doctest: +SKIP
+    (8, PosixPath('out/sweeps/tiny/results.csv'))
+    """
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
+                                or workers < 0):
+        raise ValueError(f"workers = {workers!r}: expected an integer >= 0")
+    backend = InProcess() if workers == 0 else LocalPool(workers)
+    return orchestrate(spec, backend, out_dir, resume, progress, retry_failed, analysis)
+
+
+class InProcess:
+    """Backend running the tasks one by one in this process."""
+
+    def run(self, tasks, on_row):
+        """Run every task here, in order."""
+        for task in tasks:
+            on_row(execute_task(task))
+
+
+def _worker_main(conn, threads) -> None:
+    """A local worker: run the tasks the parent sends until it sends None or goes away."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    name = f"{socket.gethostname()}:{os.getpid()}"
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):  # the parent is gone
+            return
+        if task is None:
+            return
+        row = execute_task(task, worker=name, threads=threads)
+        try:
+            conn.send(row)
+        except (BrokenPipeError, OSError):
+            return
+
+
+class LocalPool:
+    """Backend of local worker processes (``spawn``), one task at a time each.
+
+    Parameters
+    ----------
+    n : int, optional
+        Number of processes (default: the CPU count); never more than the tasks.
+    threads : int, optional
+        Taichi CPU threads per process (default: CPU count // processes, at least 1).
+    """
+
+    def __init__(self, n: int | None = None, threads: int | None = None):
+        self.n = int(n) if n else (os.cpu_count() or 1)
+        self.threads = threads
+        self._ctx = mp.get_context("spawn")
+
+    def _spawn(self, threads):
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_worker_main, args=(child, threads), daemon=True,
+                                 name="t1taichi-sweep-worker")
+        proc.start()
+        child.close()
+        return proc, parent
+
+    def run(self, tasks, on_row):
+        """Run the tasks, keeping every worker busy; ``on_row`` gets each row here."""
+        n = min(self.n, len(tasks))
+        threads = self.threads or max(1, (os.cpu_count() or 1) // n)
+        pending = deque(tasks)
+        slots = [self._spawn(threads) for _ in range(n)]
+        busy: dict[int, dict] = {}
+        try:
+            while pending or busy:
+                for i in range(n):
+                    if i in busy or not pending:
+                        continue
+                    if not slots[i][0].is_alive():  # died while idle: replace it
+                        slots[i][1].close()
+                        slots[i] = self._spawn(threads)
+                    busy[i] = pending.popleft()
+                    slots[i][1].send(busy[i])
+                waitables = {}
+                for i in busy:
+                    proc, conn = slots[i]
+                    waitables[conn] = i
+                    waitables[proc.sentinel] = i
+                for i in sorted(set(waitables[obj] for obj in wait(list(waitables)))):
+                    proc, conn = slots[i]
+                    row = None
+                    try:
+                        if conn.poll():
+                            row = conn.recv()
+                    except (EOFError, OSError):
+                        row = None
+                    if row is not None:
+                        on_row(row)
+                        del busy[i]
+                    elif not proc.is_alive():
+                        proc.join()
+                        on_row(failed_row(busy.pop(i), f"worker process died (exit code "
+                                                       f"{proc.exitcode}) while running this "
+                                                       "point"))
+                        conn.close()
+                        slots[i] = self._spawn(threads)
+        except BaseException:
+            self._stop(slots, wait_s=0.0)  # interrupted: do not wait for running points
+            raise
+        self._stop(slots)
+
+    @staticmethod
+    def _stop(slots, wait_s: float = 10.0) -> None:
+        for _, conn in slots:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        deadline = time.monotonic() + wait_s
+        for proc, conn in slots:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():  # still inside a point (interrupted sweep): stop it
+                proc.terminate()
+                proc.join(5.0)
+            conn.close()
+
