@@ -237,7 +237,8 @@ def _simulate(scene, task: dict, holder: dict):
     every = scene.record.every
     if task["trajectory"] is None:
         collector = FrameCollector(every) if task["analysis"] else None
-        sim = holder["sim"] = scene.simulation(observers=[collector] if collector else [])
+        sim = holder["sim"] = scene.simulation(
+            observers=[collector] if collector is not None else [])
         sim.run_protocol()
         return collector
     path = Path(task["out_dir"]) / task["trajectory"]
