@@ -66,11 +66,13 @@ def time_numpy(tissue, sim, steps, repeats):
 
 
 def scenes(quick):
+    # random patches: a near-centroidal tessellation (Lloyd to 1e-2 a, at most 30 iterations)
+    # is plenty for timing and builds in seconds even at 10^5 cells
     yield "hex (158 cells)", hexagonal_patch(), 20_000, 3000
-    yield "random 600", random_patch(600, seed=0), 5000, 300
+    yield "random 600", random_patch(600, seed=0, tol=1e-2, max_iter=30), 5000, 300
     if not quick:
-        yield "random 10^4", random_patch(10_000, seed=0), 300, 30
-        yield "random 10^5", random_patch(100_000, seed=0), 30, 3
+        yield "random 10^4", random_patch(10_000, seed=0, tol=1e-2, max_iter=30), 300, 30
+        yield "random 10^5", random_patch(100_000, seed=0, tol=1e-2, max_iter=30), 30, 3
 
 
 def main(argv=None):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from typing import Iterable
 
 import numpy as np
@@ -153,11 +154,18 @@ class Simulation:
         return out
 
     def _allocate(self, max_sides: int, ff_capacity: int) -> None:
-        """(Re)create the device state with the given capacities and upload everything."""
-        from t1taichi.engine.state import DeviceState
+        """Take a device state with sufficient capacities from the pool, upload everything."""
+        from t1taichi.engine.state import POOL
 
         t = self.tissue
-        self.state = DeviceState(t.n_vertices, t.n_edges, t.n_cells, max_sides, ff_capacity)
+        old = getattr(self, "state", None)
+        self.state = POOL.acquire(t.n_vertices, t.n_edges, t.n_cells, max_sides, ff_capacity)
+        if old is not None:
+            POOL.release(old)
+        if getattr(self, "_finalizer", None) is not None:
+            self._finalizer.detach()
+        # the state goes back to the pool when this simulation is garbage-collected
+        self._finalizer = weakref.finalize(self, POOL.release, self.state)
         self._upload_all()
 
     def _upload_all(self) -> None:
@@ -531,9 +539,11 @@ class Simulation:
         }
 
     def close(self) -> None:
-        """Close every observer."""
+        """Close every observer and give the device state back to the pool."""
         for obs in self.observers:
             obs.close()
+        if self._finalizer is not None:
+            self._finalizer()
 
 
 def _pad(a: np.ndarray, n: int, fill=0) -> np.ndarray:

@@ -137,3 +137,43 @@ class DeviceState:
                                                   else 1)
                 total += n * (8 if value.dtype in (ti.f64, ti.i64) else 4)
         return total / max(self.ccap, 1)
+
+
+class StatePool:
+    """Reuses device states between simulations of one process.
+
+    Taichi compiles a kernel once per distinct state object passed as ``ti.template()``, so a
+    fresh state per simulation would recompile every kernel (seconds) for every run of a sweep
+    or a test.  The pool hands out a free state whose capacities suffice (capacities are
+    rounded up to powers of two, so nearby sizes share one) and takes it back when its
+    simulation is garbage-collected or closed.
+    """
+
+    def __init__(self):
+        self._free: list[DeviceState] = []
+
+    @staticmethod
+    def _round(n: int) -> int:
+        return 1 << max(4, int(n - 1).bit_length())
+
+    def acquire(self, n_vertices, n_edges, n_cells, max_sides, ff_capacity) -> DeviceState:
+        """A free state with at least these capacities (a new one if none fits)."""
+        fits = [st for st in self._free
+                if st.vcap >= n_vertices and st.ecap >= n_edges and st.ccap >= n_cells
+                and st.maxs >= max_sides and st.ffcap >= ff_capacity
+                and st.vcap <= 4 * self._round(n_vertices)]
+        if fits:
+            st = min(fits, key=lambda s_: s_.vcap)
+            self._free.remove(st)
+            return st
+        return DeviceState(self._round(n_vertices), self._round(n_edges), self._round(n_cells),
+                           max_sides, ff_capacity)
+
+    def release(self, state: DeviceState) -> None:
+        """Return a state to the pool."""
+        if state not in self._free:
+            self._free.append(state)
+
+
+#: The process-wide pool (one Taichi runtime per process).
+POOL = StatePool()

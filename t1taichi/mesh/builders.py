@@ -446,7 +446,7 @@ def _newton_block(pts, act, tile, side, band, tol, max_iter, log):
     def stop(intermediate_result):
         state["it"] += 1
         c = evaluate(intermediate_result.x)
-        if state["it"] % 200 == 0:
+        if state["it"] % 20 == 0:
             log(f"  trust-region step {state['it']}: largest shift {c['shift']:.3g}")
         if c["shift"] <= tol:
             raise StopIteration

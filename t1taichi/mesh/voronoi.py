@@ -36,14 +36,22 @@ def poisson_points(n: int, side: float, min_dist: float, rng) -> np.ndarray:
     return pts
 
 
-def _mirrored(p, side):
-    return np.vstack([p, p * [-1, 1], p * [1, -1], [2 * side, 0] + p * [-1, 1],
-                      [0, 2 * side] + p * [1, -1]])
+def _mirrored(p, side, margin):
+    """p and its mirror images across the four walls, for points within ``margin`` of a wall
+    (enough for every cell touching a wall to have the wall as a Voronoi boundary)."""
+    parts = [p]
+    for d, (lo, hi) in ((0, (p[:, 0] < margin, p[:, 0] > side - margin)),
+                        (1, (p[:, 1] < margin, p[:, 1] > side - margin))):
+        for mask, wall in ((lo, 0.0), (hi, side)):
+            q = p[mask].copy()
+            q[:, d] = 2 * wall - q[:, d]
+            parts.append(q)
+    return np.vstack(parts)
 
 
-def _cells(p, side):
+def _cells(p, side, margin=6.0):
     """Voronoi cells of p clipped to the box: (vertices, CSR offsets, CSR indices)."""
-    vor = Voronoi(_mirrored(p, side))
+    vor = Voronoi(_mirrored(p, side, margin))
     regions = [vor.regions[vor.point_region[i]] for i in range(len(p))]
     lens = np.array([len(r) for r in regions])
     offsets = np.concatenate([[0], np.cumsum(lens)])

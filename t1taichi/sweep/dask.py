@@ -22,7 +22,7 @@ import threading
 import uuid
 
 from t1taichi.errors import InputError
-from t1taichi.sweep.runner import execute_task, failed_row, one_line, orchestrate
+from t1taichi.sweep.runner import execute_task, failed_row, one_line, orchestrate, usable_cpus
 from t1taichi.sweep.spec import SweepSpec
 
 __all__ = ["run_sweep_dask", "run_point_task", "DaskBackend"]
@@ -41,6 +41,11 @@ def _worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def _host(address: str) -> str:
+    """``"tcp://10.0.0.5:40123"`` -> ``"10.0.0.5"``."""
+    return address.split("://", 1)[-1].rsplit(":", 1)[0]
+
+
 def run_point_task(task: dict) -> dict:
     """The Dask task of one point: :func:`t1taichi.sweep.runner.execute_task` in the worker.
 
@@ -55,7 +60,9 @@ def run_point_task(task: dict) -> dict:
         The point's row (``worker`` is the Dask worker's address).
     """
     with _PROCESS_LOCK:
-        return execute_task(task, worker=_worker_name())
+        name = _worker_name()
+        sharing = task.get("workers_per_host", {}).get(_host(name), 1)
+        return execute_task(task, worker=name, threads=max(1, usable_cpus() // sharing))
 
 
 def _require_distributed():
@@ -103,7 +110,11 @@ class DaskBackend:
         token = uuid.uuid4().hex[:8]
         futures = {}
         try:
+            per_host: dict[str, int] = {}
+            for address in client.scheduler_info().get("workers", {}):
+                per_host[_host(address)] = per_host.get(_host(address), 0) + 1
             for task in tasks:
+                task = dict(task, workers_per_host=per_host)
                 fut = client.submit(run_point_task, task, pure=False,
                                     key=f"t1taichi-point-{task['id']}-{token}")
                 futures[fut] = task

@@ -177,6 +177,14 @@ class FrameCollector:
         return self.frames[i]
 
 
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask, e.g. a SLURM allocation)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="microseconds")
 
@@ -233,12 +241,13 @@ def _simulate(scene, task: dict, holder: dict):
     afresh.
     """
     from t1taichi.io import Recorder, open_trajectory
+    from t1taichi.sweep._reuse import pooled_simulation, release
 
     every = scene.record.every
     if task["trajectory"] is None:
         collector = FrameCollector(every) if task["analysis"] else None
-        sim = holder["sim"] = scene.simulation(
-            observers=[collector] if collector is not None else [])
+        sim = holder["sim"] = pooled_simulation(
+            scene, observers=[collector] if collector is not None else [])
         sim.run_protocol()
         return collector
     path = Path(task["out_dir"]) / task["trajectory"]
@@ -247,17 +256,19 @@ def _simulate(scene, task: dict, holder: dict):
     sim = None
     if task["resume"] and path.exists():
         try:
-            sim = scene.simulation()
+            sim = holder["sim"] = pooled_simulation(scene)
             with open_trajectory(path) as traj:
                 if len(traj) == 0:
                     raise InputError("no complete frame")
                 sim.restore(traj.last_frame(), events=traj.events)
             rec = Recorder(path, every=every, mode="a", compression=compression)
             sim.add_observer(rec)
-        except (InputError, OSError, ValueError):
-            sim = None  # not resumable: start this point afresh
+        except (InputError, OSError, ValueError):  # not resumable: start this point afresh
+            if sim is not None:
+                release(sim)
+            sim = None
     if sim is None:
-        sim = scene.simulation()
+        sim = pooled_simulation(scene)
         rec = Recorder(path, every=every, mode="w", compression=compression)
         sim.add_observer(rec)
     holder["sim"] = sim
@@ -317,6 +328,10 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
         row["trajectory"] = task["trajectory"]
         if task["analysis"]:
             row.update(_run_analysis(task, source, sim, scene))
+    if sim is not None:
+        from t1taichi.sweep._reuse import release
+
+        release(sim)
     row["wall_time_s"] = time.perf_counter() - t0
     row["finished_at"] = _now()
     return row
@@ -700,7 +715,7 @@ class LocalPool:
     """
 
     def __init__(self, n: int | None = None, threads: int | None = None):
-        self.n = int(n) if n else (os.cpu_count() or 1)
+        self.n = int(n) if n else usable_cpus()
         self.threads = threads
         self._ctx = mp.get_context("spawn")
 
@@ -715,7 +730,7 @@ class LocalPool:
     def run(self, tasks, on_row):
         """Run the tasks, keeping every worker busy; ``on_row`` gets each row here."""
         n = min(self.n, len(tasks))
-        threads = self.threads or max(1, (os.cpu_count() or 1) // n)
+        threads = self.threads or max(1, usable_cpus() // n)
         pending = deque(tasks)
         slots = [self._spawn(threads) for _ in range(n)]
         busy: dict[int, dict] = {}
