@@ -28,6 +28,8 @@ patch_from_polygons = Tissue.from_polygons
 A0_HEX = 1.5 * math.sqrt(3.0)  # area of a regular hexagon of side 1
 _LLOYD_MAX_CELLS = 0           # "auto": plain Lloyd up to here, trust-region Newton above
 _TILE_CELLS = 800              # cells per tile of the tiled Newton solver
+import os
+N_SWEEPS=int(os.environ.get('NSW','2'))
 
 
 # --- the hexagonal inclusion ----------------------------------------------------------------
@@ -362,13 +364,16 @@ def _newton_tiled(pts, side, a, tol, max_iter, log):
     band = 4.0 * side / math.sqrt(n)  # mirror points this close to a wall (4 spacings)
     n_tiles = round(math.sqrt(n / _TILE_CELLS))
     total = 0
-    if n_tiles > 1:
-        edges = np.linspace(0.0, side, n_tiles + 1)
-        ti = np.clip(np.searchsorted(edges, pts[:, 0], side="right") - 1, 0, n_tiles - 1)
-        tj = np.clip(np.searchsorted(edges, pts[:, 1], side="right") - 1, 0, n_tiles - 1)
-        tile = ti * n_tiles + tj
-        for k in range(n_tiles * n_tiles):
-            i, j = divmod(k, n_tiles)
+    for sweep in range(N_SWEEPS if n_tiles > 1 else 0):
+        width = side / n_tiles
+        cuts = 0.5 * width * (sweep % 2) + width * np.arange(1, n_tiles + sweep % 2)
+        edges = np.concatenate([[0.0], cuts[cuts < side - 1e-9 * side], [side]])
+        nt = len(edges) - 1
+        ti = np.clip(np.searchsorted(edges, pts[:, 0], side="right") - 1, 0, nt - 1)
+        tj = np.clip(np.searchsorted(edges, pts[:, 1], side="right") - 1, 0, nt - 1)
+        tile = ti * nt + tj
+        for k in range(nt * nt):
+            i, j = divmod(k, nt)
             rect = (np.array([edges[i], edges[j]]), np.array([edges[i + 1], edges[j + 1]]))
             act = np.flatnonzero(tile == k)
             halo = 4.0 * a
@@ -380,7 +385,7 @@ def _newton_tiled(pts, side, a, tol, max_iter, log):
                 except _HaloTooThin:
                     halo *= 1.5
             total += it
-        log(f"tiles done ({n_tiles} x {n_tiles}), {total} trust-region steps")
+        log(f"tile sweep {sweep} done ({nt} x {nt}), {total} trust-region steps")
     pts, it = _newton_block(pts, np.arange(n), None, side, band, tol, max_iter, log)
     log(f"whole patch: {it} trust-region steps")
     return pts, total + it
