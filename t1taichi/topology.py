@@ -114,6 +114,8 @@ class TopologyPass:
             s.ff_myo.from_numpy(_pad2([r.myosin for r in rec], fc, np.float64))
             s.ff_l0.from_numpy(_pad1([r.l0 for r in rec], fc, np.float64))
             s.ff_born.from_numpy(_pad1([r.born for r in rec], fc, np.int64))
+        # decisions belong to the records they were made for: clear them after any change
+        s.ff_pair.from_numpy(np.full(s.ffcap, -1, np.int32))
         s.ctrl[N_FF] = k
 
     def snapshot_records(self) -> dict:

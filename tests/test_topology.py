@@ -39,7 +39,7 @@ def _mact(tissue):
 
 
 def _setup(phase=1, central_myosin=None, central_l0=None, cell_params=None, beta=0.8,
-           end_myosin=None, shorten=True):
+           end_myosin=None, shorten=True, engine="auto", noise=0.0):
     t = hexagonal_patch(7, 7)
     e, _ = hex_special_junctions(t)
     if shorten:
@@ -59,8 +59,9 @@ def _setup(phase=1, central_myosin=None, central_l0=None, cell_params=None, beta
     cp = {"beta": np.full(t.n_cells, beta)} if phase == 2 else None
     if cell_params:
         cp = {**(cp or {}), **cell_params(t)}
-    sim = Simulation(t, ModelParams(beta=beta, **FROZEN), Protocol(),
-                     RunOptions(arch="cpu", validate_topology=True, max_move=5.0),
+    sim = Simulation(t, ModelParams(beta=beta, **{**FROZEN, "noise": noise}), Protocol(),
+                     RunOptions(arch="cpu", validate_topology=True, max_move=5.0,
+                                engine=engine, seed=3),
                      cell_params=cp)
     if phase == 2:
         sim.set_phase(2)
@@ -236,3 +237,19 @@ def test_topology_off_means_no_t1():
                                                                   max_move=5.0))
     sim.run(steps=5)
     assert len(sim.events) == 0
+
+
+def test_engines_agree_through_t1s():
+    """Serial and parallel engines give the same bits and events through collapses and
+    splits (the parallel engine's flags are read between loops, not raced within one)."""
+    out = []
+    for engine in ("serial", "parallel"):
+        sim, _ = _setup(phase=2, central_myosin=[3.0, 3.0], central_l0=0.0, shorten=False,
+                        cell_params=_slack_ends, engine=engine, noise=1.0)
+        sim.run(steps=3000)
+        out.append((sim.snapshot(), sim.events.array.copy()))
+    (fa, ea), (fb, eb) = out
+    assert len(ea) >= 2 and np.any(ea["kind"] == FORWARD)
+    assert ea.tobytes() == eb.tobytes()  # bitwise (NaN angles included)
+    for key in ("x", "l0", "myosin", "edge_vertices", "cell_vertices"):
+        assert np.array_equal(fa[key], fb[key]), key

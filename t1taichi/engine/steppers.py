@@ -93,50 +93,56 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
 
 @ti.kernel
 def step_parallel(s: ti.template(), feat: ti.template()):
-    """One step as fused parallel loops; every loop body is skipped once a flag is up.
+    """One step as fused parallel loops.
 
-    (Only a kernel's outermost loops run in parallel, so the halt test sits inside each loop
-    body rather than around the loops.)
+    Only a kernel's outermost loops run in parallel, so the halt test sits inside each loop
+    body; it reads a snapshot of the flags taken between the loops (``gate``), never flags
+    that threads of the same loop may be raising, so which elements run — and so the result —
+    does not depend on thread timing.  Gates follow the serial engine's breaks exactly.
     """
     step = s.ctrl64[STEP]
+    gate = s.ctrl[HALT]
     for c in range(s.ctrl[N_C]):
-        if s.ctrl[HALT] == 0:
+        if gate == 0:
             physics.cell_geometry(s, c, step)
+    gate = s.ctrl[HALT]
     for e in range(s.ctrl[N_E]):
-        if s.ctrl[HALT] == 0:
+        if gate == 0:
             physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.fourfold_test(s, i, step, feat.active)
+    gate = s.ctrl[HALT]
     for v in range(s.ctrl[N_V]):
-        if s.ctrl[HALT] == 0:
+        if gate == 0:
             physics.force_and_guard(s, v, step, feat.pull)
+    gate = s.ctrl[HALT]
     if ti.static(feat.heun):
         for v in range(s.ctrl[N_V]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.predict_vertex(s, v)
         for c in range(s.ctrl[N_C]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.cell_geometry(s, c, step + 1)
         for e in range(s.ctrl[N_E]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.junction_tension(s, e, step, feat.active, False, False)
         for v in range(s.ctrl[N_V]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
         for v in range(s.ctrl[N_V]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.correct_vertex(s, v)
     else:
         for v in range(s.ctrl[N_V]):
-            if s.ctrl[HALT] == 0:
+            if gate == 0:
                 physics.move_vertex(s, v)
     for e in range(s.ctrl[N_E]):
-        if s.ctrl[HALT] == 0:
+        if gate == 0:
             physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
                                     feat.substeps, feat.heun)
-    if s.ctrl[HALT] == 0:
+    if gate == 0:  # the step was committed (a post-commit guard may have fired during it)
         s.ctrl64[STEP] = step + 1
 
 

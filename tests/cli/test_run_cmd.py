@@ -79,7 +79,7 @@ def test_killed_run_is_readable_and_resume_is_bit_identical(tmp_path):
         assert a.keys() == b.keys()
         for key in a:
             assert np.array_equal(a[key], b[key]), (a["step"], key)
-    assert np.array_equal(events, ref_events)
+    assert events.tobytes() == ref_events.tobytes()
 
 
 def test_render_movie_and_vtk(tmp_path):
