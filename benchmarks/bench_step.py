@@ -86,8 +86,10 @@ def main(argv=None):
     for name, tissue, steps, np_steps in scenes(args.quick):
         row = {"scene": name, "cells": tissue.n_cells}
         for engine in ("serial", "parallel"):
+            # timing only: the unrelaxed random patches start with large forces, so the move
+            # guard is off here
             sim = Simulation(tissue, params, options=RunOptions(arch="cpu", seed=1,
-                                                                engine=engine))
+                                                                engine=engine, max_move=1e6))
             sim.set_phase(2)
             row[f"{engine}_us"] = time_sim(sim, steps, args.repeats)
         row["numpy_us"] = time_numpy(tissue, sim, np_steps, max(1, args.repeats // 2))

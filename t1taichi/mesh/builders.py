@@ -443,7 +443,7 @@ def _newton_block(pts, act, tile, side, band, tol, max_iter, log):
                 if not cvt.exact(n_act, room):
                     raise _HaloTooThin
             E, g, H, shift = cvt.energy_terms(n_act)
-            cache.update(key=k, E=E, g=g, H=H, shift=shift)
+            cache.update(key=k, E=E, g=g, H=H, shift=shift, y=y)
         return cache
 
     state = {"it": 0}
@@ -452,17 +452,27 @@ def _newton_block(pts, act, tile, side, band, tol, max_iter, log):
         state["it"] += 1
         c = evaluate(intermediate_result.x)
         if state["it"] % 20 == 0:
-            log(f"  trust-region step {state['it']}: largest shift {c['shift']:.3g}")
+            extra = ""
+            if tile is None and os.environ.get("DIAG"):
+                y = c["y"]; sh = np.hypot(*(_Voronoi(y, side, band=band).centroids() - y).T)
+                from scipy.sparse.csgraph import connected_components as cc_
+                bad = np.flatnonzero(sh > 10 * tol)
+                pr = cKDTree(y[bad]).query_pairs(3.0, output_type="ndarray")
+                ncl = cc_(sp.coo_matrix((np.ones(len(pr)), (pr[:, 0], pr[:, 1])), shape=(len(bad), len(bad))), directed=False)[0] if len(bad) else 0
+                extra = f" >tol {int((sh > tol).sum())} >10tol {len(bad)} clusters {ncl} E {c['E']:.6f}"
+            log(f"  trust-region step {state['it']}: largest shift {c['shift']:.3g}" + extra)
         if c["shift"] <= tol:
             raise StopIteration
 
     z0 = pts[act].ravel()
-    if evaluate(z0)["shift"] <= tol:
+    c0 = evaluate(z0)
+    if c0["shift"] <= tol:
         return pts, 0
+    n_bad = int(np.count_nonzero(np.abs(c0["g"]) > tol)) // 2 + 1 if os.environ.get("SMALLTR") else n_act
     res = minimize(lambda z: evaluate(z)["E"], z0, jac=lambda z: evaluate(z)["g"],
                    hessp=lambda z, p: evaluate(z)["H"] @ p, method="trust-ncg",
                    callback=stop, options={"maxiter": max_iter, "gtol": 1e-300,
-                                           "initial_trust_radius": 0.1 * math.sqrt(n_act)})
+                                           "initial_trust_radius": 0.1 * math.sqrt(n_bad)})
     final = evaluate(res.x)
     if final["shift"] > tol:
         raise RuntimeError(f"random_patch: the trust-region solver stopped ({res.message}) "

@@ -201,6 +201,7 @@ def base_row(task: dict) -> dict:
     row = {"point_id": task["id"], "index": task["index"], "status": "failed"}
     row.update(task["params"])
     row["seed"] = task["seed"]
+    row.update(dict.fromkeys(LAST_COLUMNS))
     return row
 
 
@@ -460,9 +461,10 @@ class ResultStore:
 def table_columns(rows: list[dict]) -> list[str]:
     """Column order: FIRST_COLUMNS, grid keys, seed, scene, run summary, ``analysis.*``,
     anything else, LAST_COLUMNS (each group in order of first appearance)."""
-    seen: dict[str, None] = {}
+    seen: dict[str, None] = dict.fromkeys(FIRST_COLUMNS)
     for row in rows:
         seen.update(dict.fromkeys(row))
+    seen.update(dict.fromkeys(LAST_COLUMNS))
     keys = list(seen)
 
     def group(k):
@@ -475,7 +477,7 @@ def table_columns(rows: list[dict]) -> list[str]:
         return (1, 0) if keys.index(k) <= keys.index("seed") else (2, 0)
 
     if "seed" not in keys:
-        keys.append("seed")
+        keys.insert(len(FIRST_COLUMNS), "seed")
     return sorted(keys, key=lambda k: (group(k), keys.index(k)))
 
 

@@ -30,7 +30,7 @@ def toml_value(v) -> str:
 def write_sweep(path: Path, grid: dict, seeds=(1, 2), fixed=None, name=None,
                 analysis=True, trajectories=False) -> Path:
     """Write a sweep file over the small hexagonal scene."""
-    fx = dict(FIXED)
+    fx = {k: v for k, v in FIXED.items() if k not in grid}
     fx.update(fixed or {})
     lines = ["[sweep]", 'scene = "hex"', f"seeds = {toml_value(list(seeds))}"]
     if name:

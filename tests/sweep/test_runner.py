@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -75,9 +76,11 @@ def _rows(path):
 
 
 def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
-    # three quick points, then three slow ones (100 000 steps each): the kill lands mid-sweep
-    f = write_sweep(tmp_path / "kill.toml", {"protocol.t_active": [2.0, 1000.0]},
-                    seeds=[1, 2, 3], analysis=False, name="kill")
+    # three quick points, then three slow ones (200 000 steps, ≈ 1 s each): the kill lands
+    # mid-sweep
+    f = write_sweep(tmp_path / "kill.toml", {"protocol.t_active": [2.0, 2000.0]},
+                    seeds=[1, 2, 3], analysis=False, name="kill",
+                    fixed={"run.topology": False})
     out = tmp_path / "out"
     jsonl = out / "points.jsonl"
     proc = subprocess.Popen(cli(f, "--workers", 2, "-o", out, "--quiet"), cwd=tmp_path,
@@ -90,7 +93,8 @@ def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
             assert time.monotonic() < deadline
             time.sleep(0.02)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its worker processes
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its worker processes
         proc.wait()
     first = {r["point_id"]: r for r in _rows(jsonl)}
     assert 1 <= len(first) < 6

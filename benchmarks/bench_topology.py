@@ -1,0 +1,72 @@
+"""Cost of T1 handling: µs/step with T1s happening versus the same run with T1s impossible.
+
+    python benchmarks/bench_topology.py
+
+Hexagonal scene (the authors' Fig. 2 parameters): the first 300 t* after activation, which
+contain the central junction's collapse, its T1 and the flicker around it.  Random patch (the
+authors' 615-cell mesh with its per-face A0, β = 0.6, f_pull = 0.2, l_T1 = 0.05): 100 t* of
+heavy four-fold flicker.  Both start from the same pulled state; "off" runs with
+``RunOptions(topology=False)`` (detection compiled out).  Writes
+``benchmarks/results/topology.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from t1taichi import ModelParams, Protocol, RunOptions, Simulation  # noqa: E402
+from t1taichi.mesh import read_ajm_json  # noqa: E402
+from t1taichi.scenes import load_scene  # noqa: E402
+
+
+def timed(make, steps):
+    out = {}
+    for topo in (True, False):
+        sim = make(topo)
+        sim.run(steps=200)  # compile
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        dt = time.perf_counter() - t0
+        out["on" if topo else "off"] = {"us_per_step": dt / steps * 1e6,
+                                        "events": len(sim.events),
+                                        "host_entries": sim.topology.host_entries}
+    out["overhead"] = out["on"]["us_per_step"] / out["off"]["us_per_step"]
+    return out
+
+
+def hex_case(topo):
+    scene = load_scene(ROOT / "demos" / "scenes" / "fig2_authors.toml",
+                       overrides={"run.topology": topo})
+    sim = scene.simulation()
+    sim.run(steps=scene.protocol.n_pull_steps())
+    sim.set_phase(2)
+    return sim
+
+
+def random_case(topo):
+    t, ex = read_ajm_json(ROOT.parent / "shared" / "data" / "ajm_random_40x40.json",
+                          return_extras=True)
+    t.l0[:] = t.edge_lengths()
+    sim = Simulation(t, ModelParams(beta=0.6, f_pull=0.2, l_T1=0.05, k0=5.0),
+                     Protocol(), RunOptions(arch="cpu", seed=1, topology=topo),
+                     cell_params={"A0": ex["A0"], "P0": ex["P0"]})
+    sim.run(t=30.0)
+    sim.set_phase(2)
+    return sim
+
+
+def main():
+    res = {"hex_300t": timed(hex_case, 30_000), "random615_100t": timed(random_case, 10_000)}
+    out = ROOT / "benchmarks" / "results" / "topology.json"
+    out.write_text(json.dumps(res, indent=2))
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
