@@ -78,6 +78,11 @@ class Simulation:
         Fired after steps on their trigger.
     scene : dict, optional
         Description of the scene (name, source) written into output files.
+    copies : (cell_copy (C,) int, seeds (n,) int), optional
+        An ensemble packed in one mesh (:mod:`t1taichi.sweep.ensemble`): the copy of every
+        cell (copies hold consecutive cell ranges) and each copy's noise seed. Each copy then
+        evolves exactly as it would alone with its seed. Default: one copy, seed
+        ``options.seed``.
 
     Notes
     -----
@@ -103,7 +108,7 @@ class Simulation:
     def __init__(self, tissue: Tissue, params: ModelParams | None = None,
                  protocol: Protocol | None = None, options: RunOptions | None = None, *,
                  cell_params: dict | None = None, observers: Iterable[Observer] = (),
-                 scene: dict | None = None):
+                 scene: dict | None = None, copies=None):
         from t1taichi.topology import TopologyPass
 
         self.params = params or ModelParams()
@@ -120,6 +125,7 @@ class Simulation:
         else:
             self.engine = self.options.engine
         self._cell_params = self._resolve_cell_params(cell_params)
+        self._copies = self._resolve_copies(copies)
         self.events = EventLog()
         self.observers: list[Observer] = []
         self.step = 0
@@ -152,6 +158,21 @@ class Simulation:
                                  f"values, got shape {values.shape}")
             out[name] = values.copy()
         return out
+
+    def _resolve_copies(self, copies):
+        n = self.tissue.n_cells
+        if copies is None:
+            return np.zeros(n, np.int32), np.zeros(1, np.int32), np.array([self.options.seed],
+                                                                            np.int32)
+        cell_copy, seeds = (np.asarray(a) for a in copies)
+        if cell_copy.shape != (n,) or np.any(np.diff(cell_copy) < 0) or cell_copy[0] != 0:
+            raise ValueError(f"copies: cell_copy must be ({n},) non-decreasing from 0 (copies "
+                             "hold consecutive cell ranges)")
+        ncopy = int(cell_copy[-1]) + 1
+        if seeds.shape != (ncopy,):
+            raise ValueError(f"copies: {ncopy} copies need {ncopy} seeds, got {seeds.shape}")
+        offsets = np.searchsorted(cell_copy, np.arange(ncopy)).astype(np.int32)
+        return cell_copy.astype(np.int32), offsets, seeds.astype(np.int32)
 
     def _allocate(self, max_sides: int, ff_capacity: int) -> None:
         """Take a device state with sufficient capacities from the pool, upload everything."""
@@ -187,6 +208,10 @@ class Simulation:
         s.c_ns.from_numpy(_pad(t.cell_nsides().astype(np.int32), s.ccap))
         for name in ("kappa", "gamma", "A0", "P0", "beta"):
             getattr(s, f"c_{name}").from_numpy(_pad(self._cell_params[name], s.ccap))
+        cell_copy, offsets, seeds = self._copies
+        s.c_copy.from_numpy(_pad(cell_copy, s.ccap))
+        s.copy_off.from_numpy(_pad(offsets, s.ccap))
+        s.copy_seed.from_numpy(_pad(seeds, s.ccap))
         ctrl = np.zeros(st.N_CTRL, np.int32)
         ctrl[[st.N_V, st.N_E, st.N_C]] = nv, ne, nc
         s.ctrl.from_numpy(ctrl)
@@ -213,7 +238,6 @@ class Simulation:
         par[st.P_LSPLIT] = p.split_factor * p.l_T1
         s.par.from_numpy(par)
         ipar = np.zeros(st.N_IPAR, np.int32)
-        ipar[st.I_SEED] = self.options.seed
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
         ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
         s.ipar.from_numpy(ipar)

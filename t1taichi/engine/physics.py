@@ -27,7 +27,6 @@ from t1taichi.engine.state import (
     HALT_ERROR,
     HALT_SPLIT,
     I_ACT_BOTH,
-    I_SEED,
     I_T1REF,
     P_ACT_HALF,
     P_ALPHA,
@@ -228,15 +227,27 @@ def correct_vertex(s: ti.template(), v: ti.i32):
 @ti.func
 def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
     """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
-    sum of ``substeps`` fine-grid increments, scaled to unit variance."""
+    sum of ``substeps`` fine-grid increments, scaled to unit variance.
+
+    The key is the junction's cell pair in the ids local to its ensemble copy and the copy's
+    seed, so a copy packed with others draws exactly the numbers of a lone run.
+    """
     c0 = s.he_face[2 * e]
     c1 = s.he_face[2 * e + 1]
-    lo = ti.min(c0, c1)
-    hi = ti.max(c0, c1)
+    k = s.c_copy[ti.max(c0, c1)]
+    off = s.copy_off[k]
+    l0 = -1
+    l1 = -1
+    if c0 >= 0:
+        l0 = c0 - off
+    if c1 >= 0:
+        l1 = c1 - off
+    lo = ti.min(l0, l1)
+    hi = ti.max(l0, l1)
     z_lo = 0.0
     z_hi = 0.0
     for j in ti.static(range(substeps)):
-        a, b = rng.normal_pair(s, s.ipar[I_SEED], step * substeps + j, lo, hi)
+        a, b = rng.normal_pair(s, s.copy_seed[k], step * substeps + j, lo, hi)
         z_lo += a
         z_hi += b
     if ti.static(substeps > 1):

@@ -38,7 +38,7 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, N_PAR) = range(17)
 # ipar indices (integer parameters)
-I_SEED, I_ACT_BOTH, I_T1REF, N_IPAR = range(4)
+I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 
 #: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
 MAX_DEGREE = 4
@@ -98,6 +98,10 @@ class DeviceState:
         self.c_area = ti.field(real, cc)
         self.c_perim = ti.field(real, cc)
         self.c_mact = ti.field(real, cc)
+        # ensembles packed in one mesh: each cell's copy, each copy's first cell and seed
+        self.c_copy = ti.field(ti.i32, cc)
+        self.copy_off = ti.field(ti.i32, cc)
+        self.copy_seed = ti.field(ti.i32, cc)
         # four-fold vertices
         self.ff_v = ti.field(ti.i32, fc)
         self.ff_cells = ti.field(ti.i32, (fc, 2))

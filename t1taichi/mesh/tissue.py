@@ -353,8 +353,8 @@ class Tissue:
         return self.n_vertices - self.n_edges + self.n_cells
 
     def vertex_outgoing(self) -> np.ndarray:
-        """(V, 4) int32 outgoing half-edges of each vertex in CCW order, starting from the
-        smallest index, −1 padded (a function of the half-edge arrays only)."""
+        """(V, 4) int32 outgoing half-edges of each vertex in CCW order, starting from the one
+        whose left cell has the smallest id (the outside first), −1 padded."""
         return self._outgoing(np.arange(self.n_vertices))
 
     def vertex_outgoing_rows(self, vertices) -> np.ndarray:
@@ -363,12 +363,17 @@ class Tissue:
 
     def _outgoing(self, vertices) -> np.ndarray:
         nh = len(self.he_origin)
-        first = np.full(self.n_vertices, nh, np.int64)
-        np.minimum.at(first, self.he_origin, np.arange(nh))
         deg = self.vertex_degree()
         if deg.max(initial=0) > 4:
             v = int(np.argmax(deg))
             raise MeshError(f"vertex {v} has degree {deg[v]} > 4")
+        # start at the outgoing half-edge with the smallest left cell (−1, the outside,
+        # first): a function of the topology and the cell ids only, which never change, so
+        # the gather order does not depend on how junctions happen to be numbered (packed
+        # ensembles reproduce lone runs bit for bit)
+        order = np.lexsort((self.he_face, self.he_origin))
+        starts = np.searchsorted(self.he_origin[order], np.arange(self.n_vertices))
+        first = order[np.minimum(starts, nh - 1)]
         prev = self.he_prev()
         out = np.full((len(vertices), 4), -1, np.int32)
         cur = first[vertices]
@@ -386,9 +391,11 @@ class Tissue:
         Checked: array shapes; twin symmetry (a junction's half-edges run opposite ways
         between two distinct vertices, at most one side outside); next pointers form a
         permutation whose cycles have a single face each; each cell is one cycle starting at
-        ``cell_he``, has at least 3 sides and positive (CCW) area; the outside is exactly one
-        cycle; each vertex is used, has degree 2–4 (2 only on the boundary) and sees each face
-        at most once; Euler characteristic 1; myosin 0 on outside half-edges; finite data.
+        ``cell_he``, has at least 3 sides and positive (CCW) area; one outside cycle per
+        disc-shaped patch, i.e. as many as the Euler characteristic (1 for one patch, n for an
+        ensemble of n packed copies); each vertex is used, has degree 2–4 (2 only on the
+        boundary) and sees each face at most once; myosin 0 on outside half-edges; finite
+        data.
         """
         nv, nh, nc = self.n_vertices, len(self.he_origin), self.n_cells
         if nh % 2:
@@ -441,9 +448,12 @@ class Tissue:
         faces = self.he_face
         n_cycles = np.bincount(np.unique(np.stack([faces + 1, label]), axis=1)[0],
                                minlength=nc + 1)
-        if n_cycles[0] > 1:
-            raise MeshError(f"the outside is {n_cycles[0]} separate loops: the patch has a "
-                            "hole or is not connected")
+        chi = self.euler_characteristic()
+        if n_cycles[0] != chi:
+            # each disc-shaped patch has χ = 1 and one outside loop (several patches are an
+            # ensemble packed in one mesh); a hole adds a loop without adding to χ
+            raise MeshError(f"the outside is {n_cycles[0]} separate loops but V - E + C = "
+                            f"{chi}: the patch has a hole or is not disc-shaped")
         if np.any(n_cycles[1:] != 1):
             c = int(np.flatnonzero(n_cycles[1:] != 1)[0])
             raise MeshError(f"cell {c} is {n_cycles[c + 1]} separate cycles")
@@ -481,9 +491,6 @@ class Tissue:
             v, f = divmod(int(dup), nc + 1)
             raise MeshError(f"vertex {v} touches {'the outside' if f == 0 else f'cell {f - 1}'}"
                             " twice (pinched)")
-        if self.euler_characteristic() != 1:
-            raise MeshError(f"Euler characteristic V - E + C = {self.euler_characteristic()}, "
-                            "expected 1 for a disc-shaped patch")
         if np.any(self.myosin[self.he_face < 0] != 0):
             h = int(np.flatnonzero((self.he_face < 0) & (self.myosin != 0))[0])
             raise MeshError(f"half-edge {h} faces the outside but carries myosin "
