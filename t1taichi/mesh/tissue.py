@@ -448,12 +448,6 @@ class Tissue:
         faces = self.he_face
         n_cycles = np.bincount(np.unique(np.stack([faces + 1, label]), axis=1)[0],
                                minlength=nc + 1)
-        chi = self.euler_characteristic()
-        if n_cycles[0] != chi:
-            # each disc-shaped patch has χ = 1 and one outside loop (several patches are an
-            # ensemble packed in one mesh); a hole adds a loop without adding to χ
-            raise MeshError(f"the outside is {n_cycles[0]} separate loops but V - E + C = "
-                            f"{chi}: the patch has a hole or is not disc-shaped")
         if np.any(n_cycles[1:] != 1):
             c = int(np.flatnonzero(n_cycles[1:] != 1)[0])
             raise MeshError(f"cell {c} is {n_cycles[c + 1]} separate cycles")
@@ -491,6 +485,12 @@ class Tissue:
             v, f = divmod(int(dup), nc + 1)
             raise MeshError(f"vertex {v} touches {'the outside' if f == 0 else f'cell {f - 1}'}"
                             " twice (pinched)")
+        chi = self.euler_characteristic()
+        if n_cycles[0] != chi:
+            # each disc-shaped patch has χ = 1 and one outside loop (several patches are an
+            # ensemble packed in one mesh); a hole adds a loop without adding to χ
+            raise MeshError(f"the outside is {n_cycles[0]} separate loops but V - E + C = "
+                            f"{chi}: the patch has a hole or is not disc-shaped")
         if np.any(self.myosin[self.he_face < 0] != 0):
             h = int(np.flatnonzero((self.he_face < 0) & (self.myosin != 0))[0])
             raise MeshError(f"half-edge {h} faces the outside but carries myosin "
