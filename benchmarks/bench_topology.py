@@ -30,6 +30,7 @@ def timed(make, steps):
     for topo in (True, False):
         sim = make(topo)
         sim.run(steps=200)  # compile
+        sim.topology.warm_up()
         t0 = time.perf_counter()
         sim.run(steps=steps)
         dt = time.perf_counter() - t0

@@ -141,6 +141,15 @@ class TopologyPass:
                      int(born[i]), float(angle[i]))
             for i in range(n)]
 
+    def warm_up(self) -> None:
+        """Compile the patch kernels now (with empty patches) rather than at the first T1."""
+        s, z = self.sim.state, np.zeros(0, np.int32)
+        _patch_vertices(s, z, np.zeros((0, 2)), np.zeros((0, 4), np.int32), z, z, z,
+                        self.sim.step)
+        _patch_edges(s, z, np.zeros((0, 2), np.int32), np.zeros((0, 2), np.int32),
+                     np.zeros(0), np.zeros((0, 2)))
+        _patch_cells(s, z, np.zeros((0, s.maxs), np.int32), z)
+
     # --- the pass ---------------------------------------------------------------------------
     def apply(self, halt: int) -> None:
         """Perform the topology changes the device flagged at the current step."""
