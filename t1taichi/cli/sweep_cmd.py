@@ -17,6 +17,8 @@ def add_parser(sub):
     p.add_argument("sweep", help="sweep file (.toml)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: "
                    "the CPU count; 0: run in this process)")
+    p.add_argument("--threads", type=int, metavar="N", help="Taichi CPU threads per local "
+                   "worker (default: CPUs / workers)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster of this "
                    "scheduler (e.g. tcp://host:8786) instead of local workers")
     p.add_argument("-o", "--output", metavar="DIR", help="output directory (default: "
@@ -36,18 +38,20 @@ def run(args) -> int:
     common = dict(out_dir=args.output, resume=not args.no_resume, progress=not args.quiet,
                   retry_failed=args.retry_failed)
     if args.scheduler is not None:
-        if args.workers is not None:
-            raise InputError("--workers is for local workers; with --scheduler the cluster's "
-                             "workers run the points")
+        if args.workers is not None or args.threads is not None:
+            raise InputError("--workers and --threads are for local workers; with --scheduler "
+                             "the cluster's workers run the points")
         from t1taichi.sweep.dask import run_sweep_dask
 
         result = run_sweep_dask(spec, args.scheduler, **common)
     else:
         if args.workers is not None and args.workers < 0:
             raise InputError(f"--workers {args.workers}: expected a number >= 0")
+        if args.threads is not None and args.threads < 1:
+            raise InputError(f"--threads {args.threads}: expected a number >= 1")
         from t1taichi.sweep import run_sweep
 
-        result = run_sweep(spec, workers=args.workers, **common)
+        result = run_sweep(spec, workers=args.workers, threads=args.threads, **common)
     reused = f", {result.n_reused} from an earlier run" if result.n_reused else ""
     print(f"{spec.name}: {result.n_points} points ({result.n_ok} ok, {result.n_failed} failed"
           f"{reused}) in {result.wall_time_s:.1f} s -> {result.table}")

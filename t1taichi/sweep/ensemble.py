@@ -11,9 +11,11 @@ events and frames are read back per copy.  This module is the host side:
 - :func:`canonical_frame` renumbers a frame's vertices and junctions by topology alone, to
   compare a copy with a lone run after T1s (which renumber elements by swap-removal: cells are
   never renumbered, vertices and junctions are);
-- :func:`engine_inputs` and :func:`noise_keys` state the contract with the engine: which
-  arrays it needs and how the noise key of a junction must be formed so that copy i draws
-  exactly the numbers a lone run with seed s_i draws.
+- :meth:`Ensemble.simulation` runs the packed mesh: ``Simulation(..., copies=(cell_copy,
+  seeds))`` keys each junction's noise by its copy's seed and local cell ids, so copy i draws
+  exactly the numbers a lone run with seed s_i draws; :func:`engine_inputs` and
+  :func:`noise_keys` state that contract in numpy;
+- :func:`copy_summaries` gives each copy's run summary.
 
 Positions are not translated: the copies lie on top of each other in space.  Nothing in the
 model couples elements that share no topology, and translating a copy would change the
@@ -22,6 +24,8 @@ lone run.  :func:`layout_offsets` gives translations for display only.
 
 Examples
 --------
+Packing and unpacking (no engine):
+
 >>> from t1taichi.mesh import hexagonal_patch
 >>> from t1taichi.sweep.ensemble import pack, unpack_tissue
 >>> one = hexagonal_patch(n_columns=5, n_rows=5)
@@ -30,6 +34,17 @@ Examples
 (23, 69, [0, 23, 46, 69])
 >>> bool((unpack_tissue(packed, 1, cell_copy).x == one.x).all())
 True
+
+Four seeds of a scene as one simulation:
+
+>>> from t1taichi.scenes import load_scene
+>>> from t1taichi.sweep.ensemble import pack_scene, copy_summaries
+>>> scene = load_scene("hex")
+>>> ens = pack_scene(scene, seeds=[1, 2, 3, 4])
+>>> sim = ens.simulation(scene)                          # doctest: +SKIP
+>>> sim.run_protocol()                                   # doctest: +SKIP
+>>> n_t1 = [s["n_t1"] for s in copy_summaries(sim, ens, scene)]  # doctest: +SKIP
+>>> frames = [ens.unpack_frame(sim.snapshot(), i) for i in range(4)]  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -87,9 +102,9 @@ def pack(tissues) -> tuple[Tissue, np.ndarray, Offsets]:
     tissue : Tissue
         The packed mesh: copy i's vertex, junction and cell indices shifted by the counts of
         copies 0 … i − 1, half-edge links, cycle starts, positions, types, pulled vertices,
-        l0 and myosin carried over unchanged.  It has K components, so
-        :meth:`Tissue.validate` (which expects one disc) refuses it: use
-        :func:`check_packed`.
+        l0 and myosin carried over unchanged: K disc-shaped components, which
+        :meth:`Tissue.validate` accepts (:func:`check_packed` also names the copy at
+        fault).
     cell_copy : (C,) int32
         The copy of every cell.
     offsets : Offsets
@@ -410,9 +425,10 @@ def engine_inputs(cell_copy, seeds) -> dict:
     Returns
     -------
     dict
-        ``c_copy`` (C,) int32, ``copy_seed`` (K,) int32, ``copy_cell0`` (K,) int32 (the first
-        cell of each copy).  A lone run is ``c_copy = 0``, ``copy_seed = [seed]``,
-        ``copy_cell0 = [0]``.
+        ``c_copy`` (C,) int32, ``copy_off`` (K,) int32 (the first cell of each copy),
+        ``copy_seed`` (K,) int32: the device fields of the same names
+        (:class:`t1taichi.engine.state.DeviceState`).  A lone run is ``c_copy = 0``,
+        ``copy_off = [0]``, ``copy_seed = [seed]``.
     """
     cc = np.asarray(cell_copy, np.int32)
     k = int(cc.max()) + 1
@@ -422,7 +438,7 @@ def engine_inputs(cell_copy, seeds) -> dict:
     if np.any((seeds < 0) | (seeds > 2**31 - 1)):
         raise ValueError("seeds must lie in [0, 2^31 - 1]")
     cell0 = np.array([_cell_range(cc, i)[0] for i in range(k)], np.int32)
-    return {"c_copy": cc, "copy_seed": seeds.astype(np.int32), "copy_cell0": cell0}
+    return {"c_copy": cc, "copy_off": cell0, "copy_seed": seeds.astype(np.int32)}
 
 
 def noise_keys(edge_cells, inputs: dict):
@@ -430,7 +446,8 @@ def noise_keys(edge_cells, inputs: dict):
 
     The copy of a junction is that of its cell with the larger index (a junction always has
     one; the other may be the outside, −1); its cells are shifted to local ids
-    (``c − copy_cell0[copy]``, −1 kept) before ordering.  For copy i this is exactly the key
+    (``c − copy_off[copy]``, −1 kept) before ordering (``t1taichi.engine.physics.noise_pair``
+    does the same on the device).  For copy i this is exactly the key
     ``(s_i, lo, hi)`` of the lone run, so :func:`t1taichi.engine.rng.normal_pair` gives it
     the same numbers at every step.
 
@@ -446,7 +463,7 @@ def noise_keys(edge_cells, inputs: dict):
     """
     ec = np.asarray(edge_cells, np.int64)
     copy = inputs["c_copy"][ec.max(axis=1)].astype(np.int64)
-    base = inputs["copy_cell0"][copy].astype(np.int64)
+    base = inputs["copy_off"][copy].astype(np.int64)
     local = np.where(ec >= 0, ec - base[:, None], -1)
     return (inputs["copy_seed"][copy].astype(np.int64), local.min(axis=1),
             local.max(axis=1))
@@ -488,6 +505,24 @@ class Ensemble:
     def engine_inputs(self) -> dict:
         """:func:`engine_inputs` of this ensemble."""
         return engine_inputs(self.cell_copy, self.seeds)
+
+    def simulation(self, scene, observers=()):
+        """The packed simulation of ``scene``'s parameters, protocol and options (its
+        ``run.seed`` is replaced by the copies' seeds).
+
+        Returns
+        -------
+        t1taichi.simulation.Simulation
+            Each copy evolves as a lone ``scene.simulation()`` with its seed, bit for bit on
+            the CPU; read it back with :meth:`unpack_frame`, :meth:`split_events` and
+            :func:`copy_summaries`.
+        """
+        from t1taichi.simulation import Simulation
+
+        return Simulation(self.tissue, scene.params, scene.protocol, scene.options,
+                          cell_params=self.cell_params, observers=observers,
+                          scene=dict(scene.info(), copies=len(self.seeds)),
+                          copies=(self.cell_copy, np.asarray(self.seeds)))
 
 
 def pack_scene(scene, seeds) -> Ensemble:

@@ -242,13 +242,12 @@ def _simulate(scene, task: dict, holder: dict):
     afresh.
     """
     from t1taichi.io import Recorder, open_trajectory
-    from t1taichi.sweep._reuse import pooled_simulation, release
 
     every = scene.record.every
     if task["trajectory"] is None:
         collector = FrameCollector(every) if task["analysis"] else None
-        sim = holder["sim"] = pooled_simulation(
-            scene, observers=[collector] if collector is not None else [])
+        sim = holder["sim"] = scene.simulation(
+            observers=[collector] if collector is not None else [])
         sim.run_protocol()
         return collector
     path = Path(task["out_dir"]) / task["trajectory"]
@@ -257,7 +256,7 @@ def _simulate(scene, task: dict, holder: dict):
     sim = None
     if task["resume"] and path.exists():
         try:
-            sim = holder["sim"] = pooled_simulation(scene)
+            sim = holder["sim"] = scene.simulation()
             with open_trajectory(path) as traj:
                 if len(traj) == 0:
                     raise InputError("no complete frame")
@@ -266,10 +265,10 @@ def _simulate(scene, task: dict, holder: dict):
             sim.add_observer(rec)
         except (InputError, OSError, ValueError):  # not resumable: start this point afresh
             if sim is not None:
-                release(sim)
+                sim.close()  # its device state back to the pool
             sim = None
     if sim is None:
-        sim = pooled_simulation(scene)
+        sim = scene.simulation()
         rec = Recorder(path, every=every, mode="w", compression=compression)
         sim.add_observer(rec)
     holder["sim"] = sim
@@ -330,9 +329,7 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
         if task["analysis"]:
             row.update(_run_analysis(task, source, sim, scene))
     if sim is not None:
-        from t1taichi.sweep._reuse import release
-
-        release(sim)
+        sim.close()  # the next point in this process reuses its device state and kernels
     row["wall_time_s"] = time.perf_counter() - t0
     row["finished_at"] = _now()
     return row
@@ -633,8 +630,8 @@ def _bar(progress, spec, total, initial, store, ids):
 
 
 def run_sweep(spec: SweepSpec, workers: int | None = None, out_dir=None, resume: bool = True,
-              progress: bool = True, retry_failed: bool = False, analysis=None
-              ) -> SweepResult:
+              progress: bool = True, retry_failed: bool = False, analysis=None,
+              threads: int | None = None) -> SweepResult:
     """Run a sweep on local worker processes.
 
     Parameters
@@ -654,6 +651,10 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, out_dir=None, resume:
         Also run again the points whose row says "failed".
     analysis : bool, str or function, optional
         Overrides ``[output] analysis`` (a function must be module-level and importable).
+    threads : int, optional
+        Taichi CPU threads per worker process (default: the usable CPUs divided by the
+        number of workers; a point's ``run.threads`` takes precedence).  Taichi's offline
+        kernel cache is per thread count: keep it fixed to reuse compiled kernels.
 
     Returns
     -------
@@ -674,17 +675,23 @@ def run_sweep(spec: SweepSpec, workers: int | None = None, out_dir=None, resume:
     if workers is not None and (isinstance(workers, bool) or int(workers) != workers
                                 or workers < 0):
         raise ValueError(f"workers = {workers!r}: expected an integer >= 0")
-    backend = InProcess() if workers == 0 else LocalPool(workers)
+    if threads is not None and (isinstance(threads, bool) or int(threads) != threads
+                                or threads < 1):
+        raise ValueError(f"threads = {threads!r}: expected an integer >= 1")
+    backend = InProcess(threads) if workers == 0 else LocalPool(workers, threads)
     return orchestrate(spec, backend, out_dir, resume, progress, retry_failed, analysis)
 
 
 class InProcess:
     """Backend running the tasks one by one in this process."""
 
+    def __init__(self, threads: int | None = None):
+        self.threads = threads
+
     def run(self, tasks, on_row):
         """Run every task here, in order."""
         for task in tasks:
-            on_row(execute_task(task))
+            on_row(execute_task(task, threads=self.threads))
 
 
 def _worker_main(conn, threads) -> None:

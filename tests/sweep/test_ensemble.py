@@ -77,8 +77,11 @@ def test_pack_concatenates_and_unpack_gives_each_copy_back(copies):
     assert packed.n_vertices == sum(t.n_vertices for t in copies)
     assert cc.dtype == np.int32 and np.array_equal(np.bincount(cc), [46, 3, 23])
     ens.check_packed(packed, cc)
-    with pytest.raises(MeshError, match="outside"):  # one disc only: the engine change E2
-        packed.validate()
+    packed.validate()  # one outside loop per copy
+    bad = packed.copy()
+    bad.myosin[np.flatnonzero(bad.he_face[: 2 * off.edges[2]] < 0)[-1]] = 1.0  # in copy 1
+    with pytest.raises(MeshError, match="copy 1: half-edge"):
+        ens.check_packed(bad, cc)
     for i, t in enumerate(copies):
         back = ens.unpack_tissue(packed, i, cc)
         for name in ("x", "he_origin", "he_face", "he_next", "cell_he", "cell_type",
@@ -198,7 +201,7 @@ def test_noise_keys_of_each_copy_are_those_of_its_lone_run(copies):
     packed, cc, off = ens.pack(copies)
     seeds = [7, 123456, 2**31 - 1]
     inputs = ens.engine_inputs(cc, seeds)
-    assert inputs["copy_cell0"].tolist() == off.cells[:-1].tolist()
+    assert inputs["copy_off"].tolist() == off.cells[:-1].tolist()
     seed, lo, hi = ens.noise_keys(packed.edge_cells(), inputs)
     for i, t in enumerate(copies):
         sl = slice(off.edges[i], off.edges[i + 1])
@@ -209,7 +212,7 @@ def test_noise_keys_of_each_copy_are_those_of_its_lone_run(copies):
         want = normal_pair_np(seeds[i], 4321, ec.min(axis=1), ec.max(axis=1))
         assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
     lone = ens.engine_inputs(np.zeros(5, np.int32), [9])
-    assert lone["copy_seed"].tolist() == [9] and lone["copy_cell0"].tolist() == [0]
+    assert lone["copy_seed"].tolist() == [9] and lone["copy_off"].tolist() == [0]
     with pytest.raises(ValueError, match="2 seeds for 3 copies"):
         ens.engine_inputs(cc, [1, 2])
 
@@ -241,3 +244,48 @@ def test_pack_cell_params_and_layout():
         ens.pack_cell_params([{"beta": [1, 2]}, None], [2, 3])
     shifts = ens.layout_offsets([strip(2), strip(3)], gap=1.0)
     assert shifts.tolist() == [[0.0, 0.0], [3.0, 0.0]]
+
+
+def test_packed_scene_reports_every_copy_as_its_lone_run():
+    """With the engine (Simulation(copies=...)): frames, events and summaries per copy equal
+    lone runs bit for bit, through T1s."""
+    from t1taichi.scenes import load_scene
+    from t1taichi.summary import run_summary
+
+    ov = {"mesh.n_columns": 7, "mesh.n_rows": 7, "protocol.t_pull": 0.0,
+          "protocol.t_active": 40.0, "model.beta": 0.8, "model.f_pull": 0.05,
+          "run.arch": "cpu", "run.max_move": 5.0}
+
+    def scene_for(seed):
+        sc = load_scene("hex", overrides=dict(ov, **{"run.seed": seed}))
+        e, _ = hex_special_junctions(sc.tissue)
+        sc.tissue.l0[e] = 0.0  # a contractile central junction: T1s within 4000 steps
+        sc.tissue.myosin[2 * e: 2 * e + 2] = 2.0
+        return sc
+
+    seeds = [3, 8]
+    lone = []
+    for s in seeds:
+        sc = scene_for(s)
+        sim = sc.simulation()
+        sim.run_protocol()
+        lone.append((sim.snapshot(), sim.events.array.copy(), run_summary(sim, sc)))
+        sim.close()
+    scene = scene_for(0)
+    e = ens.pack_scene(scene, seeds)
+    sim = e.simulation(scene)
+    sim.run_protocol()
+    frame = sim.snapshot()
+    summaries = ens.copy_summaries(sim, e, scene)
+    sim.close()
+    assert sum(len(ev) for _, ev, _ in lone) == len(sim.events) > 0
+    for i, (lf, lev, lsum) in enumerate(lone):
+        assert_frames_equal(ens.canonical_frame(e.unpack_frame(frame, i)),
+                            ens.canonical_frame(lf))
+        mine = e.split_events(sim.events.array, i)
+        lev["vertex"] = -1
+        assert len(mine) == len(lev)
+        for name in EVENT_DTYPE.names:
+            assert np.array_equal(mine[name], lev[name], equal_nan=True), name
+        assert {k: v for k, v in summaries[i].items() if k != "wall_time_s"} == {
+            k: v for k, v in lsum.items() if k != "wall_time_s"}

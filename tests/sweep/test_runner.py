@@ -76,11 +76,11 @@ def _rows(path):
 
 
 def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
-    # three quick points, then three slow ones (200 000 steps, ≈ 1 s each): the kill lands
-    # mid-sweep
-    f = write_sweep(tmp_path / "kill.toml", {"protocol.t_active": [2.0, 2000.0]},
+    # three quick points, then three slow ones (100 000 steps, ≈ 1 s each, no T1 at this low
+    # activity and pull): the kill lands mid-sweep
+    f = write_sweep(tmp_path / "kill.toml", {"protocol.t_active": [2.0, 1000.0]},
                     seeds=[1, 2, 3], analysis=False, name="kill",
-                    fixed={"run.topology": False})
+                    fixed={"model.beta": 0.05, "model.f_pull": 0.05})
     out = tmp_path / "out"
     jsonl = out / "points.jsonl"
     proc = subprocess.Popen(cli(f, "--workers", 2, "-o", out, "--quiet"), cwd=tmp_path,
@@ -149,10 +149,42 @@ def test_cli_errors_are_one_line_with_status_2(tmp_path):
     ok = write_sweep(tmp_path / "ok.toml", GRID)
     r = subprocess.run(cli(ok, "--workers", 2, "--scheduler", "tcp://127.0.0.1:1"),
                        env=env_with_repo(), capture_output=True, text=True, cwd=tmp_path)
-    assert r.returncode == 2 and "--workers is for local workers" in r.stderr
+    assert r.returncode == 2 and "are for local workers" in r.stderr
+
+
+def test_bad_worker_and_thread_counts_are_refused(local_sweep):
+    spec, _ = local_sweep
+    for kw in ({"workers": -1}, {"workers": 1.5}, {"threads": 0}):
+        with pytest.raises(ValueError):
+            run_sweep(spec, progress=False, **kw)
 
 
 def test_volatile_columns_are_the_only_differences_between_runs():
     assert set(VOLATILE_COLUMNS) == {"wall_time_s", "run_wall_time_s", "worker", "started_at",
                                      "finished_at"}
     assert (REPO / "demos" / "sweeps" / "tiny.toml").exists()
+
+
+def test_trajectories_are_written_analysed_and_resumed(tmp_path):
+    from t1taichi.io import open_trajectory
+
+    spec = load_sweep(write_sweep(tmp_path / "traj.toml", {"model.beta": [0.4]}, seeds=[1, 2],
+                                  trajectories=True))
+    out = tmp_path / "out"
+    res = run_sweep(spec, workers=1, out_dir=out, progress=False)
+    rows = read_table(res.table)
+    assert res.n_ok == 2
+    for r in rows:
+        assert r["trajectory"] == f"trajectories/{r['point_id']}.h5"
+        with open_trajectory(out / r["trajectory"]) as traj:
+            assert len(traj) == 5 and int(traj[len(traj) - 1]["step"]) == 400
+        assert r["analysis.n_frames"] == "5" and r["note"] == ""
+    # the row of point 2 is lost (killed between its last frame and its row): the rerun
+    # continues its trajectory from the last frame and gives the same row
+    lines = (out / "points.jsonl").read_text().splitlines(keepends=True)
+    (out / "points.jsonl").write_text(lines[0])
+    again = run_sweep(spec, workers=1, out_dir=out, progress=False)
+    assert (again.n_reused, again.n_run) == (1, 1)
+    redo = read_table(again.table)
+    assert strip_volatile(redo) == strip_volatile(rows)
+    assert float(redo[1]["run_wall_time_s"]) < float(rows[1]["run_wall_time_s"])  # no steps
