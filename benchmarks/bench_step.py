@@ -5,9 +5,10 @@ Run from the repository root::
     python benchmarks/bench_step.py            # hex, 600, 10^4, 10^5 cells
     python benchmarks/bench_step.py --quick    # hex and 600 cells only
 
-Writes ``benchmarks/results/step.json`` and prints a Markdown table (pasted into
-``docs/PERFORMANCE.md``).  Every scene runs with all features on (phase 2: activity,
-viscoelasticity, noise, pulling; T1 detection on, T1s possible).  Timings are the best of
+Writes ``benchmarks/results/step.json`` (``benchmarks/report.py`` turns it into
+``docs/PERFORMANCE.md``).  Every scene runs phase 2 with activity, viscoelasticity, noise and
+pulling on and T1s off, like the NumPy step it is compared with (``bench_topology.py``
+measures the T1 pass).  Timings are the best of
 several repeats after a warm-up (compilation excluded); the NumPy baseline
 (:class:`t1taichi.engine.reference.NumpyStepper`) runs the same step in the same process.
 """
@@ -88,8 +89,11 @@ def main(argv=None):
         for engine in ("serial", "parallel"):
             # timing only: the unrelaxed random patches start with large forces, so the move
             # guard is off here
+            # T1s off: the NumPy step has no topology pass either (benchmarks/bench_topology.py
+            # measures what T1 handling adds)
             sim = Simulation(tissue, params, options=RunOptions(arch="cpu", seed=1,
-                                                                engine=engine, max_move=1e6))
+                                                                engine=engine, max_move=1e6,
+                                                                topology=False))
             sim.set_phase(2)
             row[f"{engine}_us"] = time_sim(sim, steps, args.repeats)
         row["numpy_us"] = time_numpy(tissue, sim, np_steps, max(1, args.repeats // 2))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy.spatial import Voronoi, cKDTree
@@ -88,7 +89,10 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     ``box`` is given; Lloyd iterations move each point to its clipped cell's centroid until
     none moves more than ``tol · a`` (or ``max_iter``).  The walls are Voronoi boundaries
     (points are mirrored across them).  Cells touching a wall are passive, the others active;
-    vertices on the left/right walls are pulled (−1/+1).
+    vertices on the left/right walls are pulled (−1/+1).  Plain Lloyd converges slowly
+    (≈ 2500 iterations, tens of seconds, for 600 cells at tol = 5e-5); a ``RuntimeWarning``
+    says so when ``max_iter`` stops it first.  The tissue records ``lloyd_iterations`` and
+    ``lloyd_shift`` (the last largest move, a).
 
     Examples
     --------
@@ -99,7 +103,7 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     rng = np.random.default_rng(seed)
     side = float(box) if box is not None else math.sqrt(n_cells * 1.5 * math.sqrt(3)) * a
     p = poisson_points(n_cells, side, a, rng)
-    it = 0
+    it, shift = 0, np.inf
     for it in range(1, max_iter + 1):
         verts, offsets, idx = _cells(p, side)
         c, _ = _centroids(verts, offsets, idx, p)
@@ -107,6 +111,11 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
         p = c
         if shift < tol * a:
             break
+    converged = shift < tol * a
+    if not converged:
+        warnings.warn(f"random_patch: Lloyd stopped after {max_iter} iterations with a largest "
+                      f"centroid move of {shift:.2g} a > tol = {tol:g} a (raise max_iter or "
+                      "tol)", RuntimeWarning, stacklevel=2)
     verts, offsets, idx = _cells(p, side)
     _, idx = _centroids(verts, offsets, idx, p)
     # merge Voronoi vertices that coincide (round-off), snap to the walls, drop repeats
@@ -137,4 +146,5 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     pull[x[:, 0] == side] = 1
     t = Tissue.from_polygons(x, cells, cell_type=ctype, vertex_pull=pull, m_init=m_init)
     t.lloyd_iterations = it
+    t.lloyd_shift = float(shift)
     return t
