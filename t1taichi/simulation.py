@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from t1taichi.engine.state import N_FF
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 
 __all__ = ["TopologyPass", "FourFold"]
@@ -71,6 +72,21 @@ def _patch_edges(s: ti.template(), idx: ti.types.ndarray(), org: ti.types.ndarra
 
 
 @ti.kernel
+def _load_fourfold(s: ti.template(), v: ti.types.ndarray(), cells: ti.types.ndarray(),
+                   myo: ti.types.ndarray(), l0: ti.types.ndarray(), born: ti.types.ndarray()):
+    for i in range(s.ffcap):
+        s.ff_pair[i] = -1  # decisions belong to the records they were made for
+    for i in range(v.shape[0]):
+        s.ff_v[i] = v[i]
+        for j in ti.static(range(2)):
+            s.ff_cells[i, j] = cells[i, j]
+            s.ff_myo[i, j] = myo[i, j]
+        s.ff_l0[i] = l0[i]
+        s.ff_born[i] = born[i]
+    s.ctrl[N_FF] = v.shape[0]
+
+
+@ti.kernel
 def _patch_cells(s: ti.template(), idx: ti.types.ndarray(), hes: ti.types.ndarray(),
                  ns: ti.types.ndarray()):
     for i in range(idx.shape[0]):
@@ -99,24 +115,16 @@ class TopologyPass:
 
     # --- device mirror of the four-fold records -------------------------------------------
     def upload_fourfold(self) -> None:
-        """Write the four-fold records into the device fields."""
-        from t1taichi.engine.state import N_FF
-
+        """Write the four-fold records into the device fields (one kernel launch)."""
         s = self.sim.state
-        k = len(self.records)
-        if k > s.ffcap:
-            raise RuntimeError("four-fold capacity exceeded")  # _grow handles it before
-        if k:
-            rec = self.records
-            fc = s.ffcap
-            s.ff_v.from_numpy(_pad1([r.vertex for r in rec], fc, np.int32))
-            s.ff_cells.from_numpy(_pad2([r.cells for r in rec], fc, np.int32))
-            s.ff_myo.from_numpy(_pad2([r.myosin for r in rec], fc, np.float64))
-            s.ff_l0.from_numpy(_pad1([r.l0 for r in rec], fc, np.float64))
-            s.ff_born.from_numpy(_pad1([r.born for r in rec], fc, np.int64))
-        # decisions belong to the records they were made for: clear them after any change
-        s.ff_pair.from_numpy(np.full(s.ffcap, -1, np.int32))
-        s.ctrl[N_FF] = k
+        rec = self.records
+        if len(rec) > s.ffcap:
+            raise RuntimeError("four-fold capacity exceeded")  # _upload_changes grows first
+        _load_fourfold(s, np.array([r.vertex for r in rec], np.int32),
+                       np.array([r.cells for r in rec], np.int32).reshape(-1, 2),
+                       np.array([r.myosin for r in rec], np.float64).reshape(-1, 2),
+                       np.array([r.l0 for r in rec], np.float64),
+                       np.array([r.born for r in rec], np.int64))
 
     def snapshot_records(self) -> dict:
         """The four-fold records as frame arrays (``ff_*`` keys of docs/FORMAT.md)."""
@@ -198,7 +206,6 @@ class TopologyPass:
         touched: set[int] = set()
         slot = {int(e): int(e) for e in order}  # candidate -> its current index
         done = 0
-        centroids = None
         for cand in order:
             e = slot[int(cand)]
             if e < 0 or not self._eligible(e, touched):
@@ -223,13 +230,10 @@ class TopologyPass:
             mc = res.myosin_by_cell
             self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
                                          sim.step, _orientation(d)))
-            if centroids is None:
-                centroids = t.cell_centroids()
             sim.events.append(step=sim.step, t=sim.t, kind=COLLAPSE, vertex=res.vertex,
                               cells=(c0, c1) + tuple(res.cells_end),
                               angle_junction_lost=_orientation(d),
                               angle_link_lost=np.nan)
-        self._touched = touched
         return done
 
     def _splits(self) -> int:
@@ -263,7 +267,6 @@ class TopologyPass:
             done += 1
             touched.update((res.vertex_a, res.vertex_b))
             pa, pb = t.x[res.vertex_a], t.x[res.vertex_b]
-            cen = t.cell_centroids()
             new_angle = _orientation(pa - pb)
             if backward:
                 sim.events.append(step=sim.step, t=sim.t, kind=BACKWARD, vertex=rec.vertex,
@@ -271,6 +274,7 @@ class TopologyPass:
                                   angle_junction_lost=np.nan, angle_junction_new=new_angle)
             else:
                 c0, c1 = rec.cells
+                cen = {c: _centroid(t, c) for c in (c0, c1) + gain}
                 sim.events.append(
                     step=sim.step, t=sim.t, kind=FORWARD, vertex=rec.vertex,
                     cells=(c0, c1) + gain, angle_junction_lost=rec.angle,
@@ -278,7 +282,6 @@ class TopologyPass:
                     angle_link_lost=_orientation(cen[c1] - cen[c0]),
                     angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]]))
         self.records = keep
-        self._touched = touched
         return done
 
     def _redistribute(self, res, rec: FourFold, m0: float) -> None:
@@ -286,7 +289,6 @@ class TopologyPass:
         t = self.sim.tissue
         e = res.edge
         for h in (2 * e, 2 * e + 1):
-            c = t.he_face[h]
             for nb in (t.he_next[h], _prev(t, h)):
                 take = min(max(t.myosin[nb], 0.0), m0 / 2)
                 t.myosin[nb] -= take
@@ -294,7 +296,6 @@ class TopologyPass:
             h_out = _outgoing_in_cell(t, (res.vertex_a, res.vertex_b), c)
             t.myosin[h_out] += m / 2
             t.myosin[_prev(t, h_out)] += m / 2
-            del c
 
     def _upload_changes(self) -> None:
         sim, t = self.sim, self.sim.tissue
@@ -312,10 +313,10 @@ class TopologyPass:
             edges = np.array(sorted(e for e in t.dirty_edges if e < t.n_edges), np.int32)
             cells = np.array(sorted(t.dirty_cells), np.int32)
             if len(verts):
-                _patch_vertices(s, verts, np.ascontiguousarray(t.x[verts]),
-                                np.ascontiguousarray(t.vertex_outgoing_rows(verts), np.int32),
-                                t.vertex_degree()[verts].astype(np.int32),
-                                t.vertex_boundary()[verts].astype(np.int32),
+                out = t.vertex_outgoing_rows(verts)
+                bnd = np.isin(verts, t.he_origin[t.he_face < 0]).astype(np.int32)
+                _patch_vertices(s, verts, np.ascontiguousarray(t.x[verts]), out,
+                                (out >= 0).sum(axis=1).astype(np.int32), bnd,
                                 t.vertex_pull[verts].astype(np.int32), sim.step)
             if len(edges):
                 he = (2 * edges[:, None] + np.arange(2)).astype(np.int64)
@@ -323,14 +324,23 @@ class TopologyPass:
                              t.he_face[he].astype(np.int32), t.l0[edges].astype(np.float64),
                              t.myosin[he].astype(np.float64))
             if len(cells):
-                rows = t.cell_hedges(s.maxs)[cells].astype(np.int32)
-                _patch_cells(s, cells, np.ascontiguousarray(rows),
-                             t.cell_nsides()[cells].astype(np.int32))
+                rows = t.cell_hedges_rows(cells, s.maxs)
+                _patch_cells(s, cells, rows, (rows >= 0).sum(axis=1).astype(np.int32))
             s.ctrl[N_V] = t.n_vertices
             s.ctrl[N_E] = t.n_edges
             s.ctrl[N_C] = t.n_cells
             self.upload_fourfold()
         t.clear_dirty()
+
+
+def _centroid(t, c: int) -> np.ndarray:
+    """Polygon centroid of one cell, summed along its own cycle (independent of how
+    junctions are numbered)."""
+    hs = t.cell_hedges_rows([c], int(t.he_next.size))[0]
+    p = t.x[t.he_origin[hs[hs >= 0]]]
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+    return ((p + q) * cross[:, None]).sum(axis=0) / (3.0 * cross.sum())
 
 
 def _prev(t, h: int) -> int:

@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     from t1taichi import __version__
     parser.add_argument("--version", action="version", version=f"t1taichi {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name, modname in SUBCOMMANDS.items():
+    for modname in SUBCOMMANDS.values():
         try:
             module = importlib.import_module(modname)
         except ModuleNotFoundError as err:

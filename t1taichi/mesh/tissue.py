@@ -313,6 +313,23 @@ class Tissue:
             cur = self.he_next[cur]
         return out
 
+    def cell_hedges_rows(self, cells, max_sides: int) -> np.ndarray:
+        """Rows of :meth:`cell_hedges` for some cells, (n, max_sides) int32."""
+        cells = np.asarray(cells, np.int64)
+        out = np.full((len(cells), int(max_sides)), -1, np.int32)
+        for i, c in enumerate(cells):
+            h0 = h = int(self.cell_he[c])
+            j = 0
+            while True:
+                if j >= max_sides:
+                    raise MeshError(f"cell {c} has more than max_sides = {max_sides} sides")
+                out[i, j] = h
+                j += 1
+                h = int(self.he_next[h])
+                if h == h0:
+                    break
+        return out
+
     def cell_csr(self):
         """(offsets (C+1,) int64, vertices int32): each cell's vertices CCW from ``cell_he``."""
         ns = self.cell_nsides()
@@ -355,15 +372,21 @@ class Tissue:
     def vertex_outgoing(self) -> np.ndarray:
         """(V, 4) int32 outgoing half-edges of each vertex in CCW order, starting from the one
         whose left cell has the smallest id (the outside first), −1 padded."""
-        return self._outgoing(np.arange(self.n_vertices))
+        return self._outgoing(np.arange(self.n_vertices), all_vertices=True)
 
     def vertex_outgoing_rows(self, vertices) -> np.ndarray:
-        """Rows of :meth:`vertex_outgoing` for some vertices, (n, 4) int32."""
+        """Rows of :meth:`vertex_outgoing` for some vertices, (n, 4) int32 (cost ∝ the
+        number of half-edges, not their sorting: cheap for the few rows of a T1)."""
         return self._outgoing(np.asarray(vertices, np.int64))
 
-    def _outgoing(self, vertices) -> np.ndarray:
+    def _outgoing(self, vertices, all_vertices=False) -> np.ndarray:
         nh = len(self.he_origin)
-        deg = self.vertex_degree()
+        if all_vertices:
+            sel = np.arange(nh)
+        else:
+            sel = np.flatnonzero(np.isin(self.he_origin, vertices))
+        org = self.he_origin[sel]
+        deg = np.bincount(org, minlength=self.n_vertices)
         if deg.max(initial=0) > 4:
             v = int(np.argmax(deg))
             raise MeshError(f"vertex {v} has degree {deg[v]} > 4")
@@ -371,17 +394,22 @@ class Tissue:
         # first): a function of the topology and the cell ids only, which never change, so
         # the gather order does not depend on how junctions happen to be numbered (packed
         # ensembles reproduce lone runs bit for bit)
-        order = np.lexsort((self.he_face, self.he_origin))
-        starts = np.searchsorted(self.he_origin[order], np.arange(self.n_vertices))
-        first = order[np.minimum(starts, nh - 1)]
-        prev = self.he_prev()
+        order = np.lexsort((self.he_face[sel], org))
+        starts = np.searchsorted(org[order], vertices)
+        first = sel[order[np.minimum(starts, max(len(sel) - 1, 0))]]
         out = np.full((len(vertices), 4), -1, np.int32)
-        cur = first[vertices]
+        cur = first
         d = deg[vertices]
+        nxt = self.he_next
         for j in range(4):
             live = j < d
             out[live, j] = cur[live]
-            cur = np.where(live, prev[np.minimum(cur, nh - 1)] ^ 1, cur)
+            # next(twin(h)) is the next outgoing half-edge clockwise (no prev array needed)
+            cur = np.where(live, nxt[cur ^ 1], cur)
+        # the walk above went clockwise: reverse each row after its first entry
+        for k, (a, b) in ((3, (1, 2)), (4, (1, 3))):
+            rows = d == k
+            out[rows, a], out[rows, b] = out[rows, b].copy(), out[rows, a].copy()
         return out
 
     # --- checks ---------------------------------------------------------------------------

@@ -103,8 +103,9 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     rng = np.random.default_rng(seed)
     side = float(box) if box is not None else math.sqrt(n_cells * 1.5 * math.sqrt(3)) * a
     p = poisson_points(n_cells, side, a, rng)
-    it, shift = 0, np.inf
+    iterations, shift = 0, np.inf
     for it in range(1, max_iter + 1):
+        iterations = it
         verts, offsets, idx = _cells(p, side)
         c, _ = _centroids(verts, offsets, idx, p)
         shift = np.hypot(*(c - p).T).max()
@@ -145,6 +146,6 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     pull[x[:, 0] == 0] = -1
     pull[x[:, 0] == side] = 1
     t = Tissue.from_polygons(x, cells, cell_type=ctype, vertex_pull=pull, m_init=m_init)
-    t.lloyd_iterations = it
+    t.lloyd_iterations = iterations
     t.lloyd_shift = float(shift)
     return t
