@@ -29,14 +29,17 @@ def main():
         lines += [f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
                   f"{m['platform']}; Taichi 1.7.4 CPU backend (x64), f64. "
                   "The machine is shared and noisy; treat ±20 % as noise.", "",
-                  "## µs per step, all features on (activity, viscoelasticity, noise, pull, "
-                  "T1 detection)", "",
+                  "## µs per step: activity, viscoelasticity, noise and pull on; T1s off, as "
+                  "in the NumPy step", "",
                   "| scene | cells | serial engine | parallel engine | NumPy (same step) | "
                   "best vs NumPy | cell-steps/s |", "|---|---|---|---|---|---|---|"]
         for r in step["rows"]:
             lines.append(f"| {r['scene']} | {r['cells']} | {r['serial_us']:.1f} | "
                          f"{r['parallel_us']:.1f} | {r['numpy_us']:.1f} | "
                          f"{r['speedup_vs_numpy']:.1f}× | {r['cell_steps_per_s']:.3g} |")
+        if "bytes_per_cell" in step:
+            lines += ["", f"Device memory: {step['bytes_per_cell']:.0f} bytes per cell (f64, all "
+                      "fields, capacities rounded up to powers of two)."]
         lines += ["", f"Start-up (import, init, compile with a warm offline cache, one step of "
                   f"the hexagonal scene) in a fresh process: {step['startup_s_warm_cache']:.2f} "
                   "s.", ""]

@@ -131,16 +131,15 @@ class DeviceState:
         c = self.ctrl.to_numpy()
         return int(c[N_V]), int(c[N_E]), int(c[N_C]), int(c[N_FF])
 
-    def bytes_per_cell(self) -> float:
-        """Device memory of all fields divided by the cell capacity (bytes)."""
+    def nbytes(self) -> int:
+        """Device memory held by all fields (bytes)."""
         total = 0
         for value in vars(self).values():
-            if isinstance(value, (ti.Field, ti.MatrixField)):
-                n = int(np.prod(value.shape)) * (value.n * value.m if hasattr(value, "n")
-                                                  and isinstance(value, ti.MatrixField)
-                                                  else 1)
-                total += n * (8 if value.dtype in (ti.f64, ti.i64) else 4)
-        return total / max(self.ccap, 1)
+            if isinstance(value, ti.Field):
+                comps = value.n * value.m if isinstance(value, ti.MatrixField) else 1
+                size = 8 if value.dtype in (ti.f64, ti.i64, ti.u64) else 4
+                total += int(np.prod(value.shape)) * comps * size
+        return total
 
 
 class StatePool:
