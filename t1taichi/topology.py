@@ -336,11 +336,11 @@ class TopologyPass:
 def _centroid(t, c: int) -> np.ndarray:
     """Polygon centroid of one cell, summed along its own cycle (independent of how
     junctions are numbered)."""
+    from t1taichi.analysis.links import cell_centroids
+
     hs = t.cell_hedges_rows([c], int(t.he_next.size))[0]
-    p = t.x[t.he_origin[hs[hs >= 0]]]
-    q = np.roll(p, -1, axis=0)
-    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-    return ((p + q) * cross[:, None]).sum(axis=0) / (3.0 * cross.sum())
+    verts = t.he_origin[hs[hs >= 0]]
+    return cell_centroids(t.x, [0, len(verts)], verts)[0]
 
 
 def _prev(t, h: int) -> int:

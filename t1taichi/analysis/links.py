@@ -31,7 +31,7 @@ def _csr(cell_offsets, cell_vertices):
     return offsets, verts, cell_of, nxt
 
 
-def _polygon_moments(x, cell_offsets, cell_vertices):
+def polygon_moments(x, cell_offsets, cell_vertices):
     """Signed areas and centroids of all cells (shoelace; coordinates relative to each cell's
     first vertex, so that patches far from the origin lose no precision)."""
     x = np.asarray(x, dtype=np.float64)
@@ -66,7 +66,7 @@ def cell_areas(x, cell_offsets, cell_vertices) -> np.ndarray:
     (n_cells,) float64
         Areas, units of a².
     """
-    return _polygon_moments(x, cell_offsets, cell_vertices)[0]
+    return polygon_moments(x, cell_offsets, cell_vertices)[0]
 
 
 def cell_centroids(x, cell_offsets, cell_vertices) -> np.ndarray:
@@ -92,7 +92,7 @@ def cell_centroids(x, cell_offsets, cell_vertices) -> np.ndarray:
     >>> cell_centroids(x, [0, 4], [0, 1, 2, 3]).tolist()
     [[1.0, 0.5]]
     """
-    return _polygon_moments(x, cell_offsets, cell_vertices)[1]
+    return polygon_moments(x, cell_offsets, cell_vertices)[1]
 
 
 def neighbour_pairs(edge_cells, mask=None) -> np.ndarray:

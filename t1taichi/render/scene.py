@@ -58,23 +58,20 @@ def cell_areas_centroids(frame):
     centroid : (n_cells, 2) float64
         Area centroid, units of a; the vertex mean for a degenerate (zero-area) cell.
     """
+    from t1taichi.analysis.links import polygon_moments
+
     x = np.asarray(frame["x"], dtype=np.float64)
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
-    cell, nxt, counts = _cell_index(frame["cell_offsets"])
+    cell, _, counts = _cell_index(frame["cell_offsets"])
+    area, centroid = polygon_moments(x, frame["cell_offsets"], cv)
     n_cells = counts.size
-    p, q = x[cv], x[cv[nxt]]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    area2 = np.bincount(cell, cross, minlength=n_cells)
-    cx = np.bincount(cell, (p[:, 0] + q[:, 0]) * cross, minlength=n_cells)
-    cy = np.bincount(cell, (p[:, 1] + q[:, 1]) * cross, minlength=n_cells)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        centroid = np.stack([cx, cy], axis=1) / (3.0 * area2[:, None])
+    p = x[cv]
     mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
                      np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
     mean /= np.maximum(counts, 1)[:, None]
-    bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area2) < 1e-12)
+    bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area) < 5e-13)
     centroid[bad] = mean[bad]
-    return 0.5 * area2, centroid
+    return area, centroid
 
 
 def cell_m_act(frame):
