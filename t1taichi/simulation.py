@@ -402,8 +402,11 @@ class Simulation:
             s.ctrl64[st.STEP] = batch_start
             if bad > batch_start:
                 self._clear_flags()
-                steppers.run_serial(s, feat, bad - batch_start) if self.engine == "serial" \
-                    else [steppers.step_parallel(s, feat) for _ in range(bad - batch_start)]
+                if self.engine == "serial":
+                    steppers.run_serial(s, feat, bad - batch_start)
+                else:
+                    for _ in range(bad - batch_start):
+                        steppers.step_parallel(s, feat)
                 self.step = int(s.ctrl64[st.STEP])
             good = self.step
         else:
