@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 
 from t1taichi.analysis.polarity import polarisation
 from t1taichi.analysis.t1stats import orientation_histogram, t1_orientations
+from t1taichi.plots.style import BASE_STYLE
 
 __all__ = [
     "FIGURE_STEMS",
@@ -31,21 +32,7 @@ __all__ = [
     "write_analysis_figures",
 ]
 
-_STYLE = {
-    "font.size": 8.5,
-    "axes.labelsize": 9,
-    "axes.titlesize": 9,
-    "legend.fontsize": 7.5,
-    "xtick.labelsize": 8,
-    "ytick.labelsize": 8,
-    "axes.linewidth": 0.8,
-    "lines.linewidth": 1.3,
-    "xtick.direction": "in",
-    "ytick.direction": "in",
-    "legend.frameon": False,
-    "mathtext.fontset": "dejavusans",
-    "savefig.dpi": 200,
-}
+_STYLE = BASE_STYLE
 #: Paper colours: appearing junctions blue, disappearing red (Figs. 3D, 6B).
 _LOST, _NEW = "tab:red", "tab:blue"
 _COMPONENTS = (("xx", 0, 0, "tab:red"), ("yy", 1, 1, "tab:blue"), ("xy", 0, 1, "0.4"))

@@ -36,6 +36,7 @@ from t1taichi.junction import (
     simulate_batch,
     u_nullcline,
 )
+from t1taichi.plots.style import BASE_STYLE
 
 __all__ = [
     "FIG1C_B",
@@ -55,20 +56,10 @@ FIG1C_B = (0.0, 0.05, 0.10, 0.15, 0.20, 0.25)
 FIGS1C_B = (0.0, 0.10, 0.20, 0.25)
 
 _STYLE = {
-    "font.size": 8.5,
-    "axes.labelsize": 9,
-    "axes.titlesize": 9,
-    "legend.fontsize": 7.5,
-    "xtick.labelsize": 8,
-    "ytick.labelsize": 8,
-    "axes.linewidth": 0.8,
+    **BASE_STYLE,
     "lines.linewidth": 1.4,
-    "xtick.direction": "in",
-    "ytick.direction": "in",
     "xtick.top": True,
     "ytick.right": True,
-    "legend.frameon": False,
-    "mathtext.fontset": "dejavusans",
     "savefig.dpi": 300,
     "pdf.fonttype": 42,
 }
