@@ -1,0 +1,130 @@
+"""Large random patches: generate, run and record 10³ … 10⁵ cells (issue #7, item 4).
+
+Run from the repository root::
+
+    python benchmarks/bench_large.py                    # 10^3, 10^4, 10^5 cells
+    python benchmarks/bench_large.py --cells 1000 10000 # a subset
+
+Each size runs in its own fresh process (so its peak memory is its own) and measures:
+
+- ``generate_s``: building the centroidal Voronoi patch (:func:`t1taichi.mesh.random_patch`,
+  default tolerance 5e-5 a);
+- ``setup_s``: ``Simulation(...)`` (device allocation, upload; kernels compiled once first
+  on a small patch of the same capacities is *not* possible, so this includes compilation);
+- ``us_per_step`` without recording and ``us_per_step_recorded`` with a
+  :class:`~t1taichi.io.Recorder` writing a gzip frame every ``--every`` steps, both in the
+  active phase (activity, viscoelasticity, noise, pulling and T1s on; the patch was pulled
+  for ``--pull`` t* first so it starts near mechanical equilibrium);
+- ``frame_bytes_per_cell``: HDF5 file growth per frame divided by the number of cells;
+- ``device_bytes_per_cell`` (:meth:`DeviceState.nbytes`), ``peak_rss_bytes_per_cell``
+  (the process's peak resident memory over cells, Python and Taichi included) and
+  ``tissue_bytes_per_cell`` (the host half-edge mesh).
+
+Writes ``benchmarks/results/large.json``; ``benchmarks/report.py`` puts it into
+``docs/PERFORMANCE.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _machine import machine  # noqa: E402
+
+OUT = ROOT / "benchmarks" / "results" / "large.json"
+
+
+def _tissue_bytes(t) -> int:
+    return sum(v.nbytes for v in vars(t).values() if hasattr(v, "nbytes"))
+
+
+def measure(n_cells: int, steps: int, every: int, t_pull: float) -> dict:
+    """One size, in the calling process (call it in a fresh one)."""
+    from t1taichi import ModelParams, Protocol, RunOptions, Simulation
+    from t1taichi.io import Recorder
+    from t1taichi.mesh import random_patch
+
+    row = {"cells": n_cells}
+    t0 = time.perf_counter()
+    tissue = random_patch(n_cells, seed=0)
+    row["generate_s"] = time.perf_counter() - t0
+    row["vertices"], row["junctions"] = tissue.n_vertices, tissue.n_edges
+    row["tissue_bytes_per_cell"] = _tissue_bytes(tissue) / n_cells
+    params = ModelParams(beta=0.6, f_pull=0.1)
+    protocol = Protocol(t_pull=t_pull, dt_pull=0.01, t_active=1e6, dt=0.01)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "large.h5"
+        rec = Recorder(path, every=every)
+        t0 = time.perf_counter()
+        sim = Simulation(tissue, params, protocol, RunOptions(seed=1), observers=[rec])
+        sim.run(steps=1)
+        row["setup_s"] = time.perf_counter() - t0
+        row["engine"] = sim.engine
+        row["device_bytes_per_cell"] = sim.state.nbytes() / n_cells
+        sim.run(steps=protocol.n_pull_steps() - 1)
+        sim.set_phase(2)
+        # recorded: frames every `every` steps
+        size0, frames0 = path.stat().st_size, rec.n_frames
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        wall_rec = time.perf_counter() - t0
+        rec_frames = rec.n_frames - frames0
+        row["frame_bytes_per_cell"] = ((path.stat().st_size - size0) / max(rec_frames, 1)
+                                       / n_cells)
+        row["frames"] = rec_frames
+        row["us_per_step_recorded"] = wall_rec / steps * 1e6
+        # unrecorded: the same simulation with the recorder detached
+        sim.observers = [o for o in sim.observers if o is not rec]
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        row["us_per_step"] = (time.perf_counter() - t0) / steps * 1e6
+        row["t1_events"] = len(sim.events.array)
+        rec.close()
+        sim.close()
+    row["record_overhead"] = row["us_per_step_recorded"] / row["us_per_step"]
+    row["us_per_cell_step"] = row["us_per_step"] / n_cells
+    row["peak_rss_bytes_per_cell"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                                      * 1024 / n_cells)
+    return row
+
+
+def _child(args):
+    return measure(*args)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, nargs="+", default=[1000, 10_000, 100_000])
+    ap.add_argument("--every", type=int, default=100, help="steps between recorded frames")
+    ap.add_argument("--pull", type=float, default=5.0, help="t* of pulling first")
+    ap.add_argument("--out", default=str(OUT))
+    args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    rows = []
+    ctx = mp.get_context("spawn")
+    for n in args.cells:
+        steps = max(200, min(5000, int(2e7 / n)))  # ~ the same cell-steps per size
+        steps -= steps % args.every
+        with ctx.Pool(1) as pool:
+            row = pool.apply(_child, ((n, steps, args.every, args.pull),))
+        row["steps"] = steps
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    res = {"machine": machine(), "load_before": load0, "load_after": os.getloadavg(),
+           "every": args.every, "rows": rows}
+    Path(args.out).write_text(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()
