@@ -1,0 +1,139 @@
+"""Paper Fig. 5: robustness of the central T1 over the time scales (τ_v, τ_m).
+
+Runs the sweep ``demos/sweeps/fig5_robustness.toml`` (the authors' Fig. 2 script parameters,
+``demos/scenes/fig2_authors.toml``, at β = 1.0, f_pull = 0.15, over a log grid of τ_v and
+τ_m with several noise seeds per point) and writes into ``-o`` (default
+``out/demos/fig5``):
+
+- ``results.csv``: the sweep table, one row per run (docs/SWEEPS.md), with
+  ``points.jsonl`` and ``sweep.json`` (the run resumes where it stopped);
+- ``fig5_table.csv``: one row per (τ_v, τ_m): P(central T1), P(any T1) with Wilson
+  intervals, mean τ_c and the peak (most negative) ε_xx − ε_yy with bootstrap intervals
+  (:func:`t1taichi.plots.reproduction.aggregate`);
+- ``fig5_robustness.png``: P(central T1) over (τ_v, τ_m) (Fig. 5A), τ_c against τ_v per
+  τ_m (Fig. 5B), peak ε_xx − ε_yy against τ_v per τ_m (Fig. 5C).
+
+The default size runs in minutes on two cores (docs/REPRODUCTION.md); ``--paper`` asks for
+the paper's (32 seeds, τ_v from 1 to 1000 and τ_m from 10 to 1000, 1600 t* of activity)::
+
+    python demos/fig5_robustness.py
+    python demos/fig5_robustness.py --seeds 8 --tau-v 5,10,20,40,80
+    python demos/fig5_robustness.py --paper -o out/demos/fig5_paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+if str(ROOT.parent) not in sys.path:  # run from a checkout without installing the package
+    sys.path.insert(0, str(ROOT.parent))
+
+SWEEP = ROOT / "sweeps" / "fig5_robustness.toml"
+KEYS = ["model.tau_v", "model.tau_m"]
+#: The paper's Figs. 2-4 time scales, reported on their own.
+DEFAULT_POINT = {"model.tau_v": 20.0, "model.tau_m": 100.0}
+PAPER = {"n_seeds": 32, "tau_v": [1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0],
+         "tau_m": [10.0, 30.0, 100.0, 300.0, 1000.0], "t_active": 1600.0}
+
+
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.split(",") if v.strip()]
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=None, help="noise seeds per grid point "
+                    "(default: the sweep file's 3; --paper: 32)")
+    ap.add_argument("--tau-v", type=_floats, default=None, metavar="T1,T2,...",
+                    help="viscoelastic times τ_v (t*) (default: the sweep file's)")
+    ap.add_argument("--tau-m", type=_floats, default=None, metavar="T1,T2,...",
+                    help="myosin times τ_m (t*) (default: the sweep file's)")
+    ap.add_argument("--beta", type=float, default=None, help="activity (default 1.0 f*)")
+    ap.add_argument("--f-pull", type=float, default=None,
+                    help="pulling force (default 0.15 f*)")
+    ap.add_argument("--t-active", type=float, default=None,
+                    help="active phase (t*) (default 400; --paper: 1600)")
+    ap.add_argument("--t-pull", type=float, default=None,
+                    help="pulling phase (t*) (default: the scene's 1000)")
+    ap.add_argument("--paper", action="store_true",
+                    help="the paper's size: 32 seeds, tau_v 1-1000, tau_m 10-1000, 1600 t* "
+                    "(days on a few cores)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
+                    "process)")
+    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
+    ap.add_argument("-o", "--out", type=Path, default=Path("out/demos/fig5"),
+                    help="output directory (default out/demos/fig5)")
+    ap.add_argument("--no-resume", action="store_true", help="run every point again")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap.parse_args(argv)
+
+
+def build_spec(args):
+    """The sweep of these arguments: the sweep file, resized."""
+    from t1taichi.plots.reproduction import edited_sweep
+
+    grid, fixed = {}, {}
+    n_seeds = args.seeds
+    if args.paper:
+        n_seeds = n_seeds or PAPER["n_seeds"]
+        grid = {"model.tau_v": PAPER["tau_v"], "model.tau_m": PAPER["tau_m"]}
+        fixed["protocol.t_active"] = PAPER["t_active"]
+    if args.tau_v:
+        grid["model.tau_v"] = args.tau_v
+    if args.tau_m:
+        grid["model.tau_m"] = args.tau_m
+    for key, value in (("model.beta", args.beta), ("model.f_pull", args.f_pull),
+                       ("protocol.t_active", args.t_active),
+                       ("protocol.t_pull", args.t_pull)):
+        if value is not None:
+            fixed[key] = value
+    return edited_sweep(SWEEP, n_seeds=n_seeds, grid=grid, fixed=fixed)
+
+
+def main(argv=None) -> int:
+    from t1taichi.plots.reproduction import (
+        AGGREGATE_COLUMNS,
+        aggregate,
+        fig_robustness,
+        write_csv,
+    )
+    from t1taichi.scenes import load_scene
+    from t1taichi.sweep import run_sweep
+
+    args = parse_args(argv)
+    spec = build_spec(args)
+    scene = load_scene(spec.scene, overrides=spec.fixed)
+    t_active = scene.protocol.t_active_for(scene.params)
+    out = args.out
+    t0 = time.perf_counter()
+    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=out,
+                       resume=not args.no_resume, progress=not args.quiet)
+    wall = time.perf_counter() - t0
+    agg = aggregate(result.rows, KEYS, eps_key="analysis.eps_xx_minus_yy")
+    table = write_csv(agg, out / "fig5_table.csv", columns=[*KEYS, *AGGREGATE_COLUMNS])
+    title = (f"hexagonal inclusion (fig2_authors), beta = {scene.params.beta:g}, "
+             f"f_pull = {scene.params.f_pull:g}, {len(spec.seeds)} seeds per point, "
+             f"{t_active:g} t* active (paper: 32 seeds)")
+    png = out / "fig5_robustness.png"
+    fig_robustness(agg, title=title).savefig(png)
+    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
+          f"{result.n_failed} failed) in {wall:.0f} s")
+    for row in agg:
+        if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
+            print(f"tau_v = {row['model.tau_v']:g}, tau_m = {row['model.tau_m']:g}: "
+                  f"P(central T1) = {row['p_central']:.2f}, P(any T1) = "
+                  f"{row['p_any_t1']:.2f}, tau_c = {row['tau_c_mean']:.0f} t*, "
+                  f"peak eps_xx - eps_yy = {row['eps_peak_mean']:.3f} "
+                  f"[{row['eps_peak_lo']:.3f}, {row['eps_peak_hi']:.3f}]")
+    for failed in result.failed[:5]:
+        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
+    print(f"wrote {result.table}, {table}, {png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
