@@ -25,9 +25,11 @@ class SimulationError(UserError, RuntimeError):
     step : int
         The step at which the guard fired.
     kind : str
-        ``"nan"``, ``"inverted"`` or ``"jump"``.
-    element : str
-        The offending element, e.g. ``"cell 12"``.
+        ``"nan"`` (a non-finite force), ``"inverted"`` (a cell's area ≤ 0), ``"jump"`` (a vertex
+        moving further than ``max_move · l_T1``), ``"crossing"`` (a junction whose ends would
+        cross in the coming move) or ``"myosin"`` (myosin diverging); docs/STABILITY.md.
+    element : int
+        The offending element's index (a cell, vertex or junction, as the message says).
     suggested_dt : float or None
         A time step that would work.
     """

@@ -36,6 +36,10 @@ __all__ = ["Simulation", "Observer"]
 SERIAL_MAX_CELLS = 20_000
 #: The parallel engine reads the halt flag after this many launched steps.
 PARALLEL_CHECK_EVERY = 32
+#: The myosin guard fires when |m| on a half-edge exceeds this many times
+#: max(1, M, m0, the largest |m| uploaded): no stable run comes near it (a cell's whole pool
+#: is M), and an unstable update reaches it within a few steps, while its tensions are sane.
+MYOSIN_GUARD_FACTOR = 10.0
 
 
 class Observer:
@@ -236,6 +240,8 @@ class Simulation:
         par[st.P_MAXMOVE] = self.options.max_move
         par[st.P_ACT_HALF] = 0.5 if reference else 1.0
         par[st.P_LSPLIT] = p.split_factor * p.l_T1
+        m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
+        par[st.P_MYOLIM] = MYOSIN_GUARD_FACTOR * max(1.0, p.M, p.m0, m_abs)
         s.par.from_numpy(par)
         ipar = np.zeros(st.N_IPAR, np.int32)
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
@@ -394,7 +400,7 @@ class Simulation:
         bad = int(s.ctrl64[st.ERR_STEP])
         name = next(n for bit, n in st.ERR_NAMES.items() if kind & bit)
         dt = self._dt
-        if name in ("nan", "jump") and bad == self.step:
+        if name in ("nan", "jump", "crossing") and bad == self.step:
             good = self.step  # found before anything moved
         elif bad >= batch_start:
             steppers.restore(s)
@@ -411,23 +417,62 @@ class Simulation:
             good = self.step
         else:
             good = self.step  # the state the batch started from is itself bad
-        suggested = dt / 4.0
+        # what happened, from the forces at the kept state (found before the move)
+        f = self.forces() if name in ("jump", "crossing") else None
+        step_len = dt / self.params.zeta
+        limit = self.options.max_move * self.params.l_T1
+        local = None  # the dt that the failing element itself would need
         if name == "jump":
-            f = s.force[elem]
-            move = dt / self.params.zeta * math.hypot(f[0], f[1])
-            limit = self.options.max_move * self.params.l_T1
-            suggested = 0.8 * dt * limit / move if move > 0 else dt / 4
+            moves = step_len * np.hypot(f[:, 0], f[:, 1])
+            elem = int(np.nanargmax(moves))
+            move = float(moves[elem])
+            local = 0.8 * dt * limit / move
             what = (f"vertex {elem} would move {move:.3g} a in one step (limit "
                     f"max_move·l_T1 = {limit:.3g} a)")
+        elif name == "crossing":
+            self.sync_host()
+            ev = self.tissue.edge_vertices()
+            lv = self.tissue.x[ev[:, 1]] - self.tissue.x[ev[:, 0]]
+            rel = step_len * (f[ev[:, 1]] - f[ev[:, 0]])
+            dots = np.einsum("ij,ij->i", lv, lv + rel)
+            elem = int(np.argmin(dots))
+            length = float(np.hypot(*lv[elem]))
+            closing = float(-(rel[elem] @ lv[elem]) / max(length, 1e-300))
+            local = 0.5 * dt * length / closing if closing > 0 else dt / 4
+            what = (f"the ends of junction {elem} (length {length:.3g} a) would cross in one "
+                    f"step (they close by {closing:.3g} a)")
+            if length < self.params.l_T1:
+                what += ("; it is shorter than l_T1 and may not collapse (boundary, four-fold "
+                         "end, triangle or topology off), so a smaller dt only delays this if "
+                         "it keeps contracting")
         elif name == "nan":
             what = f"the force on vertex {elem} is NaN" if bad == good else \
                 f"cell {elem} has a NaN area"
         elif name == "inverted":
             what = f"cell {elem} inverted (area <= 0)"
         else:
-            lam = self._max_myosin_rate()
-            suggested = min(dt / 2, self.params.tau_m / lam) if lam > 0 else dt / 4
             what = f"myosin of junction {elem} diverged"
+        limits = self._safe_dt_limits()
+        suggested, binding = _suggest(dt, name, local, limits, self.options.integrator)
+        hint = ""
+        if binding:
+            hint = "; linear stability at this state: " + ", ".join(
+                f"{k.replace('_', ' ')} dt < {limits[k]:.3g}" for k in binding)
+            if self.options.integrator == "euler" and (
+                    "myosin" in binding or "rest_length" in binding):
+                # the exponential updates: no rest-length limit, a far weaker myosin one
+                alt = dict(limits, rest_length=math.inf)
+                try:
+                    with np.errstate(all="ignore"):
+                        alt["myosin"] = self._myosin_limit("exp")
+                except Exception:  # as in _safe_dt_limits
+                    alt["myosin"] = math.inf
+                alt_dt, _ = _suggest(dt, "any", local, alt, "exp")
+                if all(v >= dt for v in alt.values()) and local is None:
+                    hint += f"; or use integrator='exp', stable at dt = {dt:g} by these limits"
+                elif alt_dt > 2 * suggested:
+                    hint += f"; or use integrator='exp' with dt <= {alt_dt:.3g}"
+        hint += " (docs/STABILITY.md)"
         self._clear_flags()
         for obs in self.observers:
             if self._last_fired.get(id(obs)) != self.step:
@@ -436,14 +481,49 @@ class Simulation:
         raise SimulationError(
             f"step {bad} (t = {self._phase_t0 + (bad - self._phase_step0) * dt:.6g}): {what}; "
             f"the last good state (step {good}) is kept; try dt <= {suggested:.3g} "
-            f"(now {dt:g})", step=bad, kind=name, element=elem, suggested_dt=suggested)
+            f"(now {dt:g}){hint}", step=bad, kind=name, element=elem,
+            suggested_dt=suggested)
 
-    def _max_myosin_rate(self) -> float:
-        frame = self.snapshot()
-        p = self.params
-        z = np.diff(frame["cell_offsets"]).max()
-        F = p.alpha + np.exp(np.clip(-p.k0 * (frame["tension"] - p.T_star), None, 700))
-        return float(np.nanmax(1 + z * F))
+    def _safe_dt_limits(self) -> dict:
+        """:meth:`dt_limits` at the kept state, or {} where it cannot be evaluated."""
+        try:
+            with np.errstate(all="ignore"):
+                limits = self.dt_limits()
+        except Exception:  # a diagnostic must not mask the guard's error
+            return {}
+        return {k: v for k, v in limits.items() if not math.isnan(v)}
+
+    def _myosin_limit(self, integrator: str) -> float:
+        from t1taichi.engine import stability
+
+        return stability.myosin_dt_limit(self.tissue, self.tensions(), self.params, integrator)
+
+    def dt_limits(self) -> dict:
+        """The linear stability limits of the time step at the current state (t*).
+
+        Forward Euler (and the other integrators' explicit parts) is stable while dt stays
+        below each of these (docs/STABILITY.md):
+
+        * ``vertex``: 2ζ/λ_max, λ_max the largest eigenvalue of the Hessian of the energy
+          (l0 and myosin frozen) in the vertex positions;
+        * ``myosin``: Euler 2τ_m/max_C λ_max(𝟙𝟙ᵀ + z_C diag F(T_e)) over the cells; the
+          exponential update's own (much weaker) limit with ``integrator="exp"``/``"heun"``;
+        * ``rest_length``: 2τ_v for Euler in phase 2, otherwise inf.
+
+        Returns
+        -------
+        dict of str to float
+            ``inf`` where a subsystem sets no limit; ``vertex`` is NaN for tissues larger than
+            :data:`t1taichi.engine.stability.MAX_LANCZOS_VERTICES` vertices.
+        """
+        from t1taichi.engine import stability
+
+        T = self.tensions()
+        self.sync_host()
+        feat = self.features
+        return stability.dt_limits(self.tissue, self._cell_params, self.params, T,
+                                   active=feat.active, visco=feat.visco,
+                                   integrator=self.options.integrator)
 
     # --- reading the state ----------------------------------------------------------------
     def sync_host(self) -> None:
@@ -571,6 +651,27 @@ class Simulation:
             obs.close()
         if self._finalizer is not None:
             self._finalizer()
+
+
+def _suggest(dt: float, name: str, local: float | None, limits: dict, integrator: str):
+    """A dt that would work after a guard error, and the limits below dt that bind.
+
+    ``local`` is what the failing element itself needs (jump, crossing); ``limits`` are the
+    linear stability limits at the kept state.  The suggestion is the smallest of ``local``
+    and, for each limit below dt (for a myosin error: the myosin limit alone), 0.9 of it —
+    of half of it for Euler myosin, where the update then decays without overshoot (an
+    overshoot to low myosin makes a slack junction slacker and F(T) larger still); dt/4
+    where none applies.
+    """
+    binding = [k for k, v in limits.items() if math.isfinite(v) and v < dt]
+    safety = {"myosin": 0.45 if integrator == "euler" else 0.9}
+    candidates = [] if local is None else [local]
+    for k in (["myosin"] if name == "myosin" else binding):
+        candidates.append(safety.get(k, 0.9) * limits.get(k, math.inf))
+    suggested = min(candidates) if candidates else math.inf
+    if not (0 < suggested < dt):
+        suggested = dt / 4.0
+    return suggested, binding
 
 
 def _pad(a: np.ndarray, n: int, fill=0) -> np.ndarray:

@@ -15,6 +15,7 @@ import taichi as ti
 
 from t1taichi.engine import rng
 from t1taichi.engine.state import (
+    ERR_CROSS,
     ERR_ELEM,
     ERR_INVERTED,
     ERR_JUMP,
@@ -39,6 +40,7 @@ from t1taichi.engine.state import (
     P_M0,
     P_MAXMOVE,
     P_MPOOL,
+    P_MYOLIM,
     P_NOISE,
     P_TAU_M,
     P_TAU_V,
@@ -205,6 +207,24 @@ def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template
 
 
 @ti.func
+def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64):
+    """Flag junction e if the move about to be made (x += dt F/ζ) would turn it by 90° or
+    more: its ends would cross (pre-commit, after all forces are stored).
+
+    The move guard alone cannot exclude this: two ends moving towards each other by up to
+    ``max_move · l_T1`` each carry a junction shorter than ``2 max_move l_T1`` through zero
+    length, and one shorter than l_T1 that may not collapse (boundary, four-fold end,
+    triangle, topology off) crosses at any move longer than half its length.
+    """
+    a = s.he_org[2 * e]
+    b = s.he_org[2 * e + 1]
+    lv = s.x[b] - s.x[a]
+    d = (s.par[P_DT] / s.par[P_ZETA]) * (s.force[b] - s.force[a])
+    if lv.dot(lv + d) <= 0.0:
+        flag_error(s, ERR_CROSS, step, e)
+
+
+@ti.func
 def move_vertex(s: ti.template(), v: ti.i32):
     """Forward Euler: x += dt F / ζ."""
     s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
@@ -314,7 +334,7 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
                 if ti.static(noise):
                     m += amp * n
             s.myo[h] = m
-            if not (ti.abs(m) < 1e300):
+            if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
                 flag_error(s, ERR_MYOSIN, step, e)
     if ti.static(visco):
         l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()

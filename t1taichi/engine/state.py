@@ -31,12 +31,12 @@ STEP, ERR_STEP, N_CTRL64 = range(3)
 # HALT bits
 HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT = 1, 2, 4
 # ERR_KIND bits
-ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN = 1, 2, 4, 8
+ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN, ERR_CROSS = 1, 2, 4, 8, 16
 ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
-             ERR_MYOSIN: "myosin"}
+             ERR_MYOSIN: "myosin", ERR_CROSS: "crossing"}
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
- P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, N_PAR) = range(17)
+ P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, N_PAR) = range(18)
 # ipar indices (integer parameters)
 I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 

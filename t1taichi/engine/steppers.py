@@ -6,7 +6,8 @@ One step, in the reference code's order:
    inverted cell found here means the previous step's update was bad;
 2. junction lengths and tensions; a due collapse halts before anything moves;
 3. four-fold vertex tests; an unstable one halts before anything moves;
-4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``);
+4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``, a
+   junction whose ends would cross);
 5. positions x += dt F / ζ (with ``integrator="heun"``: predictor x* = x + dt F/ζ, forces
    at x*, corrector x = x_n + dt/2 (F(x_n) + F(x*))/ζ);
 6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).
@@ -65,6 +66,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
             break
         for v in range(s.ctrl[N_V]):
             physics.force_and_guard(s, v, step, feat.pull)
+        for e in range(s.ctrl[N_E]):
+            physics.crossing_guard(s, e, step)
         if s.ctrl[HALT] != 0:
             break
         if ti.static(feat.heun):
@@ -117,6 +120,9 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     for v in range(s.ctrl[N_V]):
         if gate == 0:
             physics.force_and_guard(s, v, step, feat.pull)
+    for e in range(s.ctrl[N_E]):  # reads the forces of the loop above (a loop boundary)
+        if gate == 0:
+            physics.crossing_guard(s, e, step)
     gate = s.ctrl[HALT]
     if ti.static(feat.heun):
         for v in range(s.ctrl[N_V]):

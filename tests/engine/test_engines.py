@@ -140,8 +140,9 @@ def test_guard_nan():
 
 
 def test_guard_inverted_cell_keeps_last_good_state():
-    """Big steps with the move guard off invert a cell after some steps; the run stops with
-    the state of the step before the inversion, identical to a run stopped there."""
+    """Big steps with the move guard off fold the mesh after some steps (a junction whose ends
+    would cross, or an inverted cell); the run stops with the state of the step before, identical
+    to a run stopped there."""
     rng = np.random.default_rng(0)
     t = hexagonal_patch()
     t.x += 0.25 * rng.standard_normal(t.x.shape)
@@ -151,7 +152,8 @@ def test_guard_inverted_cell_keeps_last_good_state():
     with pytest.raises(SimulationError) as err:
         sim.run(steps=1000)
     e = err.value
-    assert e.kind == "inverted" and "cell" in str(e)
+    assert ((e.kind == "inverted" and "cell" in str(e))
+            or (e.kind == "crossing" and "junction" in str(e)))
     good = sim.snapshot()
     assert sim.step == e.step
     areas = sim.tissue.cell_areas()
