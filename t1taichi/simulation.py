@@ -129,6 +129,7 @@ class Simulation:
         else:
             self.engine = self.options.engine
         self._cell_params = self._resolve_cell_params(cell_params)
+        self._packed = copies is not None
         self._copies = self._resolve_copies(copies)
         self.events = EventLog()
         self.observers: list[Observer] = []
@@ -567,7 +568,8 @@ class Simulation:
         ``cell_vertices``, ``cell_type (C,)``, ``edge_vertices (E,2)``, ``edge_cells (E,2)``
         (−1 for the outside), ``l0 (E,)``, ``myosin (E,2)`` aligned with ``edge_cells``,
         ``tension (E,)``, four-fold records ``ff_vertex (K,)``, ``ff_cells (K,2)``,
-        ``ff_myosin (K,2)``, ``ff_l0 (K,)``, and ``t``, ``step``, ``phase``.
+        ``ff_myosin (K,2)``, ``ff_l0 (K,)``, and ``t``, ``step``, ``phase``; a packed ensemble
+        (``copies=``) adds ``cell_copy (C,)``, every cell's copy.
         """
         self._refresh()
         self.sync_host()
@@ -593,6 +595,8 @@ class Simulation:
             "phase": int(self.phase),
         }
         frame.update(self.topology.snapshot_records())
+        if self._packed:
+            frame["cell_copy"] = self._copies[0].copy()
         return frame
 
     def restore(self, frame: dict, events=None) -> None:

@@ -4,6 +4,7 @@ import numpy as np
 
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.mesh import Tissue, hex_special_junctions, hexagonal_patch
+from t1taichi.sweep.ensemble import unpack_frame
 
 
 def _pack(tissues, shift=0.0):
@@ -68,3 +69,9 @@ def test_packed_copies_equal_lone_runs_through_t1s():
         assert np.array_equal(mine["kind"], ref["kind"])
         assert np.array_equal(mine["cells"] - cells[0], ref["cells"])
     assert len(ev) == sum(len(s.events) for s in lone) > 0
+    # a packed snapshot says which copy each cell belongs to, so it unpacks by itself
+    frame = ens.snapshot()
+    assert np.array_equal(frame["cell_copy"], cell_copy)
+    assert "cell_copy" not in lone[0].snapshot()
+    one = unpack_frame(frame, 1)
+    assert np.array_equal(one["cell_type"], lone[1].snapshot()["cell_type"])
