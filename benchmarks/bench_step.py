@@ -7,7 +7,7 @@ Run from the repository root::
 
 Writes ``benchmarks/results/step.json`` (``benchmarks/report.py`` turns it into
 ``docs/PERFORMANCE.md``).  Every scene runs phase 2 with activity, viscoelasticity, noise and
-pulling on and T1s off, like the NumPy step it is compared with (``bench_topology.py``
+pulling on, T1s off and forward Euler, like the NumPy step it is compared with (``bench_topology.py``
 measures the T1 pass).  Timings are the best of
 several repeats after a warm-up (compilation excluded); the NumPy baseline
 (:class:`t1taichi.engine.reference.NumpyStepper`) runs the same step in the same process.
@@ -82,7 +82,8 @@ def main(argv=None):
             # measures what T1 handling adds)
             sim = Simulation(tissue, params, options=RunOptions(arch="cpu", seed=1,
                                                                 engine=engine, max_move=1e6,
-                                                                topology=False))
+                                                                topology=False,
+                                                                integrator="euler"))
             sim.set_phase(2)
             row[f"{engine}_us"] = time_sim(sim, steps, args.repeats)
         row["numpy_us"] = time_numpy(tissue, sim, np_steps, max(1, args.repeats // 2))

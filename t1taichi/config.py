@@ -410,10 +410,15 @@ class RunOptions(_Config):
         Seed of the counter-based noise generator.
     batch_steps : int
         Steps per device batch between host checks of the error / topology flags.
-    integrator : {"euler", "exp", "heun"}
-        "euler": the paper's forward Euler / Euler–Maruyama; "exp": exact exponential updates
-        of l0 and myosin (Ornstein–Uhlenbeck with frozen tension) with Euler vertices;
-        "heun": "exp" plus a second-order predictor–corrector for the vertices.
+    integrator : {"exp", "euler", "heun"}
+        "exp" (default): exact exponential updates of l0 and myosin (Ornstein–Uhlenbeck with
+        frozen tension) with Euler vertices; "euler": the paper's and the reference code's
+        forward Euler / Euler–Maruyama (the ``*_authors`` and ``*_paper`` scenes pin it);
+        "heun": "exp" plus a second-order predictor–corrector for the vertices.  Why "exp" is
+        the default (measured): docs/ACCURACY.md — it is 1.3–2.2× more efficient than "euler"
+        for the mechanics and its myosin and rest-length updates cannot blow up (slack
+        junctions, τ_m or τ_v of a few dt: docs/STABILITY.md); "heun" gains nothing once
+        activity is on, because the myosin/l0 splitting is first order.
     noise_substeps : int
         Brownian increments per step (the path is defined on a grid ``dt / noise_substeps``:
         halving dt while doubling this refines the same noise path).
@@ -433,7 +438,7 @@ class RunOptions(_Config):
     engine: str = field(default="auto", metadata=_choice("auto", "serial", "parallel"))
     seed: int = field(default=0, metadata=_num(0, 2**31 - 1, integer=True))
     batch_steps: int = field(default=2000, metadata=_num(1, integer=True))
-    integrator: str = field(default="euler", metadata=_choice("euler", "exp", "heun"))
+    integrator: str = field(default="exp", metadata=_choice("euler", "exp", "heun"))
     noise_substeps: int = field(default=1, metadata=_num(1, 2**16, integer=True))
     max_move: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
     topology: bool = True

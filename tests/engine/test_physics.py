@@ -89,7 +89,9 @@ def test_steps_match_numpy_stepper(small_random):
     t.vertex_pull[:5] = -1
     t.vertex_pull[5:10] = 1
     p = ModelParams(beta=0.8, f_pull=0.1)
-    sim = Simulation(t, p, options=RunOptions(arch="cpu", seed=5, topology=False))
+    # the NumPy step is the paper's forward Euler / Euler-Maruyama
+    sim = Simulation(t, p, options=RunOptions(arch="cpu", seed=5, topology=False,
+                                              integrator="euler"))
     sim.set_phase(2)
     ref = reference.NumpyStepper(sim.tissue, sim._cell_params, p, dt=sim.dt, seed=5)
     sim.run(steps=20)

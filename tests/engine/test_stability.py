@@ -27,6 +27,12 @@ BASE = dict(noise=0.0)  # f_pull stays at its default 0.15 unless a case changes
 FROZEN = dict(tau_m=1e12, tau_v=1e12, noise=0.0)  # myosin and l0 held fixed
 
 
+def _options(**kw) -> RunOptions:
+    """CPU run options; the paper's forward Euler unless ``integrator`` says otherwise (the
+    cases and limits below are Euler's; "exp" is the default integrator)."""
+    return RunOptions(**{"arch": "cpu", "integrator": "euler", **kw})
+
+
 # --- checks -----------------------------------------------------------------------------------
 def _unfolded(tissue):
     """The corners of the cells (and of the outside) around every vertex add up to 360°:
@@ -144,7 +150,7 @@ def _slack_central(t):
 def _simulate(params, tissue=None, *, phase1=200, phase2=300, cell_params=None, **opts):
     sim = Simulation(tissue if tissue is not None else _hex(), params,
                      Protocol(dt=DT, dt_pull=DT),
-                     RunOptions(arch="cpu", seed=2, **opts), cell_params=cell_params)
+                     _options(seed=2, **opts), cell_params=cell_params)
     err = None
     try:
         if phase1:
@@ -195,7 +201,7 @@ def test_high_tension_at_the_t1_threshold_collapses_cleanly():
     collapses at the next step; the mesh is valid and unfolded after every step."""
     t, cp = _tense_short_junction(2.5, 1.05 * 0.02)
     sim = Simulation(t, ModelParams(beta=2.0, **FROZEN), Protocol(dt=DT),
-                     RunOptions(arch="cpu", validate_topology=True), cell_params=cp)
+                     _options(validate_topology=True), cell_params=cp)
     sim.set_phase(2)
     for _ in range(5):
         sim.run(steps=1)
@@ -212,7 +218,7 @@ def test_junction_at_threshold_under_higher_tension_stops_before_its_ends_cross(
     moves, and the suggested dt lets it collapse cleanly."""
     t, cp = _tense_short_junction(3.0, 1.05 * 0.02)
     sim = Simulation(t, ModelParams(beta=2.0, **FROZEN), Protocol(dt=DT),
-                     RunOptions(arch="cpu", validate_topology=True), cell_params=cp)
+                     _options(validate_topology=True), cell_params=cp)
     sim.set_phase(2)
     x0 = sim.snapshot()["x"]
     with pytest.raises(SimulationError) as info:
@@ -236,7 +242,7 @@ def test_contracting_junction_without_t1s_stops_when_its_ends_would_cross():
     it then flipped back and forth silently (folded mesh, no error)."""
     t, cp = _tense_short_junction(1.0, 1.05 * 0.02)
     sim = Simulation(t, ModelParams(beta=2.0, **FROZEN), Protocol(dt=DT),
-                     RunOptions(arch="cpu", topology=False), cell_params=cp)
+                     _options(topology=False), cell_params=cp)
     sim.set_phase(2)
     with pytest.raises(SimulationError) as info:
         sim.run(steps=200)
@@ -285,7 +291,7 @@ def test_unstable_case_stops_with_documented_error(case):
     dt = spec.pop("dt", DT)
     params = spec.pop("params")
     sim = Simulation(make(), params, Protocol(dt=dt, dt_pull=dt),
-                     RunOptions(arch="cpu", seed=2))
+                     _options(seed=2))
     with pytest.raises(SimulationError) as info:
         sim.run(steps=spec.get("phase1", 200))
         if spec.get("phase2", 300):
@@ -317,14 +323,14 @@ def test_kept_state_after_myosin_error_is_a_replay_of_the_good_steps():
     fresh run stopped at that step reaches, bit for bit."""
     p = ModelParams(tau_m=0.2, **BASE)  # a little below the limit 0.2547 (at dt = 0.01)
     t = _hex()
-    sim = Simulation(t, p, Protocol(dt=DT), RunOptions(arch="cpu", batch_steps=7))
+    sim = Simulation(t, p, Protocol(dt=DT), _options(batch_steps=7))
     with pytest.raises(SimulationError) as info:
         sim.run(steps=100)
     err = info.value
     assert err.kind == "myosin" and err.step > 7  # not in the first batch
     kept = sim.snapshot()
     sim.close()  # (its device state then serves the reference run: no recompilation)
-    ref = Simulation(t, p, Protocol(dt=DT), RunOptions(arch="cpu"))
+    ref = Simulation(t, p, Protocol(dt=DT), _options())
     ref.run(steps=err.step)
     again = ref.snapshot()
     for key in ("x", "myosin", "l0"):
@@ -340,7 +346,7 @@ FACTOR = 1.03
 
 def _fails(tissue, params, dt, steps, *, phase2=False, cell_params=None, **opts):
     sim = Simulation(tissue, params, Protocol(dt=dt, dt_pull=dt),
-                     RunOptions(arch="cpu", topology=False, **opts), cell_params=cell_params)
+                     _options(topology=False, **opts), cell_params=cell_params)
     if phase2:
         sim.set_phase(2)
     try:
@@ -366,7 +372,7 @@ def test_vertex_limit_is_two_zeta_over_lambda_max(changes):
     """Forward Euler on the vertices is stable for dt < 2ζ/λ_max (Hessian of the energy)."""
     p = ModelParams(f_pull=0.0, **BASE, **changes)
     t = _perturbed()
-    sim = Simulation(t, p, options=RunOptions(arch="cpu"))
+    sim = Simulation(t, p, options=_options())
     limit = sim.dt_limits()["vertex"]
     sim.close()
     assert _fails(t, p, limit / FACTOR, 1000) is None
@@ -378,7 +384,7 @@ def test_vertex_limit_closed_form_on_the_regular_patch():
     the 7 × 7 patch c_A = 6.546, c_P = 8.728 (docs/STABILITY.md)."""
     def lam(**kw):
         sim = Simulation(_hex(), ModelParams(f_pull=0.0, **BASE, **kw),
-                         options=RunOptions(arch="cpu"))
+                         options=_options())
         out = 2 / sim.dt_limits()["vertex"]
         sim.close()
         return out
@@ -396,7 +402,7 @@ def test_myosin_limit_euler():
     λ = z (1 + F) = 50.9: at dt = 0.01 the threshold is τ_m = 0.2547."""
     p = ModelParams(f_pull=0.0, **BASE)
     t = _hex()
-    sim = Simulation(t, p.replace(tau_m=1.0), options=RunOptions(arch="cpu"))
+    sim = Simulation(t, p.replace(tau_m=1.0), options=_options())
     per_tau = sim.dt_limits()["myosin"]  # the limit scales with τ_m
     sim.close()
     F0 = p.alpha + math.exp(p.k0 * p.T_star)
@@ -414,7 +420,7 @@ def test_myosin_limit_exp_at_high_tension():
     cp = {"P0": np.full(t.n_cells, 5.0)}
     p = ModelParams(f_pull=0.0, kappa=10.0, **BASE)
     sim = Simulation(t, p.replace(tau_m=1.0), Protocol(dt=DT),
-                     RunOptions(arch="cpu", topology=False, integrator="exp"), cell_params=cp)
+                     _options(topology=False, integrator="exp"), cell_params=cp)
     sim.run(steps=1000)  # settle: the tensions (so F) barely change afterwards
     per_tau = sim.dt_limits()["myosin"]
     sim.close()
@@ -431,7 +437,7 @@ def test_rest_length_limit_is_two_tau_v():
     t = _hex()
     t.l0 *= 1 + 0.1 * np.random.default_rng(0).standard_normal(t.n_edges)
     p = ModelParams(f_pull=0.0, **BASE)
-    sim = Simulation(t, p.replace(tau_v=1.0), options=RunOptions(arch="cpu"))
+    sim = Simulation(t, p.replace(tau_v=1.0), options=_options())
     sim.set_phase(2)
     assert sim.dt_limits()["rest_length"] == 2.0
     sim.close()
