@@ -6,7 +6,10 @@ Hexagonal scene (the authors' Fig. 2 parameters): the first 300 t* after activat
 contain the central junction's collapse, its T1 and the flicker around it.  Random patch (the
 authors' 615-cell mesh with its per-face A0, β = 0.6, f_pull = 0.2, l_T1 = 0.05): 100 t* of
 heavy four-fold flicker.  Both start from the same pulled state; "off" runs with
-``RunOptions(topology=False)`` (detection compiled out).  Writes
+``RunOptions(topology=False)`` (detection compiled out).  Events and host entries are counted
+over the timed steps only.  ``host_entry_ms`` is the extra time per host entry, (on − off)
+µs/step × steps / entries: the T1 pass itself, the redone step and the restarted kernel (null
+for the hexagonal scene, whose two entries are lost in the noise).  Writes
 ``benchmarks/results/topology.json``.
 """
 
@@ -24,6 +27,9 @@ from t1taichi import ModelParams, Protocol, RunOptions, Simulation  # noqa: E402
 from t1taichi.mesh import read_ajm_json  # noqa: E402
 from t1taichi.scenes import load_scene  # noqa: E402
 
+#: host_entry_ms is given only for runs with at least this many host entries.
+MIN_ENTRIES = 100
+
 
 def timed(make, steps):
     out = {}
@@ -31,13 +37,18 @@ def timed(make, steps):
         sim = make(topo)
         sim.run(steps=200)  # compile
         sim.topology.warm_up()
+        events, entries = len(sim.events), sim.topology.host_entries
         t0 = time.perf_counter()
         sim.run(steps=steps)
         dt = time.perf_counter() - t0
-        out["on" if topo else "off"] = {"us_per_step": dt / steps * 1e6,
-                                        "events": len(sim.events),
-                                        "host_entries": sim.topology.host_entries}
+        out["on" if topo else "off"] = {
+            "us_per_step": dt / steps * 1e6, "events": len(sim.events) - events,
+            "host_entries": sim.topology.host_entries - entries}
     out["overhead"] = out["on"]["us_per_step"] / out["off"]["us_per_step"]
+    entries = out["on"]["host_entries"]
+    extra_us = (out["on"]["us_per_step"] - out["off"]["us_per_step"]) * steps
+    # with a handful of entries the difference is timing noise, not their cost
+    out["host_entry_ms"] = extra_us / entries / 1e3 if entries >= MIN_ENTRIES else None
     return out
 
 

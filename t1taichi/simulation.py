@@ -362,14 +362,14 @@ class Simulation:
         s = self.state
         goal = self.step + n
         while self.step < goal:
-            self._clear_flags()
-            steppers.backup(s)
             start = self.step
             feat = self.features
             want = goal - self.step
+            # a batch starts with cleared flags and a backup of the state (for _handle_error)
             if self.engine == "serial":
-                steppers.run_serial(s, feat, want)
+                steppers.run_serial(s, feat, want)  # one launch, the batch start included
             else:
+                steppers.begin_batch(s)
                 for i in range(want):
                     steppers.step_parallel(s, feat)
                     if (i + 1) % PARALLEL_CHECK_EVERY == 0 and s.ctrl[st.HALT] != 0:
@@ -382,13 +382,9 @@ class Simulation:
                 self.topology.apply(halt)
 
     def _clear_flags(self) -> None:
-        from t1taichi.engine import state as st
+        from t1taichi.engine import steppers
 
-        s = self.state
-        s.ctrl[st.HALT] = 0
-        s.ctrl[st.ERR_KIND] = 0
-        s.ctrl[st.ERR_ELEM] = 2**31 - 1
-        s.ctrl64[st.ERR_STEP] = 2**62
+        steppers.clear_flags(self.state)
 
     def _handle_error(self, batch_start: int, feat) -> None:
         """Put back the last good state, hand it to the observers, raise SimulationError."""
@@ -527,12 +523,23 @@ class Simulation:
                                    integrator=self.options.integrator)
 
     # --- reading the state ----------------------------------------------------------------
-    def sync_host(self) -> None:
-        """Copy x, l0 and myosin from the device into the host mirror ``self.tissue``."""
-        s, t = self.state, self.tissue
-        t.x[:] = s.x.to_numpy()[: t.n_vertices]
-        t.l0[:] = s.l0.to_numpy()[: t.n_edges]
-        t.myosin[:] = s.myo.to_numpy()[: 2 * t.n_edges]
+    def sync_host(self) -> dict:
+        """Copy x, l0 and myosin from the device into the host mirror ``self.tissue``.
+
+        Returns
+        -------
+        dict
+            Everything the same single copy brought back
+            (:meth:`~t1taichi.engine.state.DeviceState.read_dynamic`): also the junction
+            lengths ``length`` (E,) of the last tension evaluation and the last four-fold
+            decisions ``ff_pair`` (K,), ``ff_dir`` (K, 2), which the T1 pass uses.
+        """
+        t = self.tissue
+        dyn = self.state.read_dynamic(t.n_vertices, t.n_edges, len(self.topology.records))
+        t.x[:] = dyn["x"]
+        t.l0[:] = dyn["l0"]
+        t.myosin[:] = dyn["myosin"]
+        return dyn
 
     def _refresh(self) -> None:
         from t1taichi.engine import steppers

@@ -6,6 +6,11 @@ direction F̂).  Only then does the host enter: it reads the state, performs the
 in a pass without collapses, the splits) on its numpy mirror, uploads the changed rows, and
 the step is redone on the new topology.  Steps without topology change never enter Python.
 
+A host entry costs two kernel launches besides the restarted step kernel: one brings back the
+dynamic state with the lengths and four-fold decisions (``DeviceState.read_dynamic``), one
+uploads every changed row and the four-fold table (:func:`_apply_patch`).  Their loops run
+serially on a CPU: launches and thread-pool wake-ups, not the copies, are what cost here.
+
 Rules (SPEC §3): a collapsing junction's myosin (by cell) and l0 are stored with the four-fold
 vertex; a backward split (the two cells that lost their contact become neighbours again)
 restores them; a forward split (a real T1) gives the new junction l0 = its length and m0 on
@@ -22,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from t1taichi.engine.state import N_FF
+from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT, N_C, N_E, N_FF, N_V
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 
 __all__ = ["TopologyPass", "FourFold"]
@@ -44,56 +49,77 @@ def _orientation(d) -> float:
     return float(math.atan2(d[1], d[0]) % math.pi)
 
 
+# The patch of one T1 pass goes to the device in one kernel launch (each launch, and each
+# ndarray argument, costs far more than the copy of a few rows): every dirty row and the
+# four-fold table, packed into one int64 and one float64 array.
+#
+# ints: header (_HEADER values), then per dirty vertex _VROW values (index, 4 outgoing
+#       half-edges, degree, boundary flag, pull), per dirty junction _EROW (index, origins
+#       and left cells of its 2 half-edges), per dirty cell 2 + max_sides (index, number of
+#       sides, half-edges), per four-fold record _FROW (vertex, 2 cells, step of birth);
+# reals: per dirty vertex x (2), per dirty junction l0 and its 2 myosin values, per record
+#       its 2 stored myosin values and l0.
+(_H_NV, _H_NE, _H_NC, _H_NFF, _H_LIVE_V, _H_LIVE_E, _H_LIVE_C, _H_STEP, _HEADER) = range(9)
+_VROW, _EROW, _FROW = 8, 5, 4
+
+
 @ti.kernel
-def _patch_vertices(s: ti.template(), idx: ti.types.ndarray(), x: ti.types.ndarray(),
-                    out: ti.types.ndarray(), deg: ti.types.ndarray(),
-                    bnd: ti.types.ndarray(), pull: ti.types.ndarray(), step: ti.i64):
-    for i in range(idx.shape[0]):
-        v = idx[i]
-        s.x[v] = ti.Vector([x[i, 0], x[i, 1]])
+def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.ndarray()):
+    """Write a packed patch (layout above) into the device state."""
+    nv = ti.cast(ints[_H_NV], ti.i32)
+    ne = ti.cast(ints[_H_NE], ti.i32)
+    nc = ti.cast(ints[_H_NC], ti.i32)
+    nk = ti.cast(ints[_H_NFF], ti.i32)
+    step = ints[_H_STEP]
+    iv = _HEADER
+    ie = iv + _VROW * nv
+    ic = ie + _EROW * ne
+    ik = ic + (2 + s.maxs) * nc
+    re = 2 * nv
+    rk = re + 3 * ne
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(nv):
+        r = iv + _VROW * i
+        v = ti.cast(ints[r], ti.i32)
+        s.x[v] = ti.Vector([reals[2 * i], reals[2 * i + 1]])
         for j in ti.static(range(4)):
-            s.v_out[v, j] = out[i, j]
-        s.v_deg[v] = deg[i]
-        s.v_bnd[v] = bnd[i]
-        s.v_pull[v] = pull[i]
+            s.v_out[v, j] = ti.cast(ints[r + 1 + j], ti.i32)
+        s.v_deg[v] = ti.cast(ints[r + 5], ti.i32)
+        s.v_bnd[v] = ti.cast(ints[r + 6], ti.i32)
+        s.v_pull[v] = ti.cast(ints[r + 7], ti.i32)
         s.v_touched[v] = step
-
-
-@ti.kernel
-def _patch_edges(s: ti.template(), idx: ti.types.ndarray(), org: ti.types.ndarray(),
-                 face: ti.types.ndarray(), l0: ti.types.ndarray(), myo: ti.types.ndarray()):
-    for i in range(idx.shape[0]):
-        e = idx[i]
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(ne):
+        r = ie + _EROW * i
+        e = ti.cast(ints[r], ti.i32)
         for j in ti.static(range(2)):
-            s.he_org[2 * e + j] = org[i, j]
-            s.he_face[2 * e + j] = face[i, j]
-            s.myo[2 * e + j] = myo[i, j]
-        s.l0[e] = l0[i]
-
-
-@ti.kernel
-def _load_fourfold(s: ti.template(), v: ti.types.ndarray(), cells: ti.types.ndarray(),
-                   myo: ti.types.ndarray(), l0: ti.types.ndarray(), born: ti.types.ndarray()):
+            s.he_org[2 * e + j] = ti.cast(ints[r + 1 + j], ti.i32)
+            s.he_face[2 * e + j] = ti.cast(ints[r + 3 + j], ti.i32)
+            s.myo[2 * e + j] = reals[re + 3 * i + 1 + j]
+        s.l0[e] = reals[re + 3 * i]
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(nc):
+        r = ic + (2 + s.maxs) * i
+        c = ti.cast(ints[r], ti.i32)
+        s.c_ns[c] = ti.cast(ints[r + 1], ti.i32)
+        for j in range(s.maxs):
+            s.c_he[c, j] = ti.cast(ints[r + 2 + j], ti.i32)
+    ti.loop_config(serialize=s.serial_copies)
     for i in range(s.ffcap):
         s.ff_pair[i] = -1  # decisions belong to the records they were made for
-    for i in range(v.shape[0]):
-        s.ff_v[i] = v[i]
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(nk):
+        r = ik + _FROW * i
+        s.ff_v[i] = ti.cast(ints[r], ti.i32)
         for j in ti.static(range(2)):
-            s.ff_cells[i, j] = cells[i, j]
-            s.ff_myo[i, j] = myo[i, j]
-        s.ff_l0[i] = l0[i]
-        s.ff_born[i] = born[i]
-    s.ctrl[N_FF] = v.shape[0]
-
-
-@ti.kernel
-def _patch_cells(s: ti.template(), idx: ti.types.ndarray(), hes: ti.types.ndarray(),
-                 ns: ti.types.ndarray()):
-    for i in range(idx.shape[0]):
-        c = idx[i]
-        for j in range(hes.shape[1]):
-            s.c_he[c, j] = hes[i, j]
-        s.c_ns[c] = ns[i]
+            s.ff_cells[i, j] = ti.cast(ints[r + 1 + j], ti.i32)
+            s.ff_myo[i, j] = reals[rk + 3 * i + j]
+        s.ff_l0[i] = reals[rk + 3 * i + 2]
+        s.ff_born[i] = ints[r + 3]
+    s.ctrl[N_V] = ti.cast(ints[_H_LIVE_V], ti.i32)
+    s.ctrl[N_E] = ti.cast(ints[_H_LIVE_E], ti.i32)
+    s.ctrl[N_C] = ti.cast(ints[_H_LIVE_C], ti.i32)
+    s.ctrl[N_FF] = nk
 
 
 class TopologyPass:
@@ -115,16 +141,52 @@ class TopologyPass:
 
     # --- device mirror of the four-fold records -------------------------------------------
     def upload_fourfold(self) -> None:
-        """Write the four-fold records into the device fields (one kernel launch)."""
-        s = self.sim.state
+        """Write the four-fold records and the live counts into the device (one launch)."""
+        self._send(*(np.zeros(0, np.int64),) * 3)
+
+    def _send(self, verts: np.ndarray, edges: np.ndarray, cells: np.ndarray) -> None:
+        """Upload these rows of the host mirror, the live counts and the four-fold records
+        as one packed patch (one kernel launch, :func:`_apply_patch`)."""
+        sim, t, s = self.sim, self.sim.tissue, self.sim.state
         rec = self.records
-        if len(rec) > s.ffcap:
+        nv, ne, nc, nk = len(verts), len(edges), len(cells), len(rec)
+        if nk > s.ffcap:
             raise RuntimeError("four-fold capacity exceeded")  # _upload_changes grows first
-        _load_fourfold(s, np.array([r.vertex for r in rec], np.int32),
-                       np.array([r.cells for r in rec], np.int32).reshape(-1, 2),
-                       np.array([r.myosin for r in rec], np.float64).reshape(-1, 2),
-                       np.array([r.l0 for r in rec], np.float64),
-                       np.array([r.born for r in rec], np.int64))
+        sizes = ((nv, _VROW, 2), (ne, _EROW, 3), (nc, 2 + s.maxs, 0), (nk, _FROW, 3))
+        ints = np.empty(_HEADER + sum(n * w for n, w, _ in sizes), np.int64)
+        reals = np.empty(sum(n * w for n, _, w in sizes), np.float64)
+        ints[:_HEADER] = (nv, ne, nc, nk, t.n_vertices, t.n_edges, t.n_cells, sim.step)
+        # consecutive (rows, width) views of the two arrays, one pair per section
+        views, at_i, at_r = [], _HEADER, 0
+        for n, wi, wr in sizes:
+            views.append((ints[at_i: at_i + n * wi].reshape(n, wi),
+                          reals[at_r: at_r + n * wr].reshape(n, wr)))
+            at_i, at_r = at_i + n * wi, at_r + n * wr
+        (vi, vr), (ei, er), (ci, _), (ki, kr) = views
+        if nv:
+            out = t.vertex_outgoing_rows(verts)
+            vi[:, 0] = verts
+            vi[:, 1:5] = out
+            vi[:, 5] = (out >= 0).sum(axis=1)
+            vi[:, 6] = t.vertex_boundary()[verts]
+            vi[:, 7] = t.vertex_pull[verts]
+            vr[:] = t.x[verts]
+        if ne:
+            he = 2 * edges[:, None] + np.arange(2)
+            ei[:, 0] = edges
+            ei[:, 1:3] = t.he_origin[he]
+            ei[:, 3:5] = t.he_face[he]
+            er[:, 0] = t.l0[edges]
+            er[:, 1:] = t.myosin[he]
+        if nc:
+            rows = t.cell_hedges_rows(cells, s.maxs)
+            ci[:, 0] = cells
+            ci[:, 1] = (rows >= 0).sum(axis=1)
+            ci[:, 2:] = rows
+        if nk:
+            ki[:] = [(r.vertex, *r.cells, r.born) for r in rec]
+            kr[:] = [(*r.myosin, r.l0) for r in rec]
+        _apply_patch(s, ints, reals)
 
     def snapshot_records(self) -> dict:
         """The four-fold records as frame arrays (``ff_*`` keys of docs/FORMAT.md)."""
@@ -150,29 +212,30 @@ class TopologyPass:
             for i in range(n)]
 
     def warm_up(self) -> None:
-        """Compile the patch kernels now (with empty patches) rather than at the first T1."""
-        s, z = self.sim.state, np.zeros(0, np.int32)
-        _patch_vertices(s, z, np.zeros((0, 2)), np.zeros((0, 4), np.int32), z, z, z,
-                        self.sim.step)
-        _patch_edges(s, z, np.zeros((0, 2), np.int32), np.zeros((0, 2), np.int32),
-                     np.zeros(0), np.zeros((0, 2)))
-        _patch_cells(s, z, np.zeros((0, s.maxs), np.int32), z)
+        """Compile the kernels of a T1 pass now rather than at the first T1 (the patch that
+        compiles the upload is empty: it rewrites what the device already holds)."""
+        s, t = self.sim.state, self.sim.tissue
+        s.read_dynamic(t.n_vertices, t.n_edges, len(self.records))
+        self.upload_fourfold()
 
     # --- the pass ---------------------------------------------------------------------------
     def apply(self, halt: int) -> None:
-        """Perform the topology changes the device flagged at the current step."""
-        from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT
+        """Perform the topology changes the device flagged at the current step.
 
+        One host entry: one kernel brings the dynamic state back (with the lengths and the
+        four-fold decisions), the primitives change the host mirror, and one kernel uploads
+        the changed rows and the four-fold records.
+        """
         sim = self.sim
         self.host_entries += 1
-        sim.sync_host()
+        dyn = sim.sync_host()
         tissue = sim.tissue
         tissue.clear_dirty()
         changed = 0
         if halt & HALT_COLLAPSE:
-            changed = self._collapses()
+            changed = self._collapses(dyn["length"])
         elif halt & HALT_SPLIT:
-            changed = self._splits()
+            changed = self._splits(dyn["ff_pair"], dyn["ff_dir"])
         if changed == 0:
             raise RuntimeError(
                 f"internal error at step {sim.step}: the device flagged a topology change "
@@ -181,34 +244,38 @@ class TopologyPass:
             tissue.validate()
         self._upload_changes()
 
-    def _eligible(self, e: int, touched: set) -> bool:
+    def _eligible(self, e: int, touched: set, bnd, deg, ns) -> bool:
+        """Whether junction e may collapse now (SPEC §3.1), given the mesh's vertex boundary
+        flags, vertex degrees and cell side counts."""
         t = self.sim.tissue
         a, b = t.he_origin[2 * e], t.he_origin[2 * e + 1]
         c0, c1 = t.he_face[2 * e], t.he_face[2 * e + 1]
         if c0 < 0 or c1 < 0 or a in touched or b in touched:
             return False
-        bnd = self._vbnd
-        deg = self._vdeg
-        ns = self._ns
         return (not bnd[a] and not bnd[b] and deg[a] == 3 and deg[b] == 3
                 and ns[c0] > 3 and ns[c1] > 3)
 
-    def _collapses(self) -> int:
+    def _collapses(self, lengths: np.ndarray) -> int:
+        """Collapse the short junctions that may collapse, shortest first.
+
+        ``lengths`` (E,): the device's junction lengths at this step, in its precision
+        (compared with l_T1 in that precision, as the device does)."""
         from t1taichi.mesh import collapse_edge
 
         sim, t = self.sim, self.sim.tissue
-        lengths = sim.state.length.to_numpy()[: t.n_edges]
-        short = np.flatnonzero(lengths < sim.params.l_T1)
+        short = np.flatnonzero(lengths < lengths.dtype.type(sim.params.l_T1))
         order = short[np.lexsort((short, lengths[short]))]
-        self._vbnd = t.vertex_boundary()
-        self._vdeg = t.vertex_degree()
-        self._ns = t.cell_nsides()
         touched: set[int] = set()
         slot = {int(e): int(e) for e in order}  # candidate -> its current index
         done = 0
+        flags = None  # (boundary, degree, sides) of the current mesh, made when needed
         for cand in order:
             e = slot[int(cand)]
-            if e < 0 or not self._eligible(e, touched):
+            if e < 0:
+                continue
+            if flags is None:
+                flags = (t.vertex_boundary(), t.vertex_degree(), t.cell_nsides())
+            if not self._eligible(e, touched, *flags):
                 continue
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             res = collapse_edge(t, e)
@@ -223,9 +290,7 @@ class TopologyPass:
                 r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
             touched = {res.moved_vertex.get(v, v) for v in touched}
             touched.add(res.vertex)
-            self._vbnd = t.vertex_boundary()
-            self._vdeg = t.vertex_degree()
-            self._ns = t.cell_nsides()
+            flags = None
             c0, c1 = res.cells_lost
             mc = res.myosin_by_cell
             self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
@@ -236,13 +301,12 @@ class TopologyPass:
                               angle_link_lost=np.nan)
         return done
 
-    def _splits(self) -> int:
+    def _splits(self, k_all: np.ndarray, dirs: np.ndarray) -> int:
+        """Split the four-fold vertices the device found unstable: record i with pairing
+        ``k_all[i]`` (−1: it stays) along ``dirs[i]`` (K, 2)."""
         from t1taichi.mesh import pairing_cells, split_vertex
 
         sim, t, p = self.sim, self.sim.tissue, self.sim.params
-        s = sim.state
-        k_all = s.ff_pair.to_numpy()[: len(self.records)]
-        dirs = s.ff_dir.to_numpy()[: len(self.records)]
         m0 = p.m0
         length = p.split_factor * p.l_T1
         done = 0
@@ -300,8 +364,6 @@ class TopologyPass:
     def _upload_changes(self) -> None:
         sim, t = self.sim, self.sim.tissue
         s = sim.state
-        from t1taichi.engine.state import N_C, N_E, N_V
-
         need_sides = int(t.cell_nsides().max())
         if need_sides > s.maxs or len(self.records) > s.ffcap:
             sim._allocate(max_sides=max(s.maxs, need_sides + 4),
@@ -309,27 +371,10 @@ class TopologyPass:
         else:
             # indices touched by an earlier change of this pass may now lie past the end
             # (their element moved into a removed slot and is marked there)
-            verts = np.array(sorted(v for v in t.dirty_vertices if v < t.n_vertices), np.int32)
-            edges = np.array(sorted(e for e in t.dirty_edges if e < t.n_edges), np.int32)
-            cells = np.array(sorted(t.dirty_cells), np.int32)
-            if len(verts):
-                out = t.vertex_outgoing_rows(verts)
-                bnd = np.isin(verts, t.he_origin[t.he_face < 0]).astype(np.int32)
-                _patch_vertices(s, verts, np.ascontiguousarray(t.x[verts]), out,
-                                (out >= 0).sum(axis=1).astype(np.int32), bnd,
-                                t.vertex_pull[verts].astype(np.int32), sim.step)
-            if len(edges):
-                he = (2 * edges[:, None] + np.arange(2)).astype(np.int64)
-                _patch_edges(s, edges, t.he_origin[he].astype(np.int32),
-                             t.he_face[he].astype(np.int32), t.l0[edges].astype(np.float64),
-                             t.myosin[he].astype(np.float64))
-            if len(cells):
-                rows = t.cell_hedges_rows(cells, s.maxs)
-                _patch_cells(s, cells, rows, (rows >= 0).sum(axis=1).astype(np.int32))
-            s.ctrl[N_V] = t.n_vertices
-            s.ctrl[N_E] = t.n_edges
-            s.ctrl[N_C] = t.n_cells
-            self.upload_fourfold()
+            verts = np.array(sorted(v for v in t.dirty_vertices if v < t.n_vertices), np.int64)
+            edges = np.array(sorted(e for e in t.dirty_edges if e < t.n_edges), np.int64)
+            cells = np.array(sorted(t.dirty_cells), np.int64)
+            self._send(verts, edges, cells)
         t.clear_dirty()
 
 
@@ -361,14 +406,3 @@ def _outgoing_in_cell(t, vertices, cell: int) -> int:
                 return int(h)
     raise RuntimeError(f"cell {cell} does not touch vertices {vertices}")
 
-
-def _pad1(values, n, dtype):
-    out = np.zeros(n, dtype)
-    out[: len(values)] = values
-    return out
-
-
-def _pad2(values, n, dtype):
-    out = np.zeros((n, 2), dtype)
-    out[: len(values)] = values
-    return out

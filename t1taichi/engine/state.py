@@ -15,9 +15,10 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
-"""
 
-from __future__ import annotations
+:meth:`DeviceState.read_dynamic` brings the dynamic state back in one kernel launch (rather than
+a ``to_numpy`` per field, ≈ 0.25 ms each): the host does it at every T1 pass.
+"""
 
 import numpy as np
 import taichi as ti
@@ -61,6 +62,10 @@ class DeviceState:
     def __init__(self, n_vertices: int, n_edges: int, n_cells: int, max_sides: int,
                  ff_capacity: int):
         real = runtime.real()
+        self.real_dtype = np.float64 if real == ti.f64 else np.float32
+        # the small copy kernels of a T1 pass run their loops serially on a CPU: waking the
+        # thread pool costs more (≈ 0.1–0.3 ms on a loaded machine) than the copy itself
+        self.serial_copies = runtime.current().arch == "cpu"
         self.vcap, self.ecap, self.ccap = int(n_vertices), int(n_edges), int(n_cells)
         self.maxs, self.ffcap = int(max_sides), int(ff_capacity)
         vc, ec, cc, fc = self.vcap, self.ecap, self.ccap, self.ffcap
@@ -131,6 +136,33 @@ class DeviceState:
         c = self.ctrl.to_numpy()
         return int(c[N_V]), int(c[N_E]), int(c[N_C]), int(c[N_FF])
 
+    def read_dynamic(self, n_vertices: int, n_edges: int, n_fourfold: int) -> dict:
+        """The dynamic state as numpy arrays, copied in one kernel launch.
+
+        Parameters
+        ----------
+        n_vertices, n_edges, n_fourfold : int
+            The live counts (those of the host mirror, equal to ``ctrl``'s).
+
+        Returns
+        -------
+        dict
+            ``x`` (V, 2), ``l0`` (E,), ``myosin`` (2E,), ``length`` (E,) from the last
+            tension evaluation, and the four-fold decisions of the last test, ``ff_pair`` (K,)
+            int32 (−1: stays four-fold) and ``ff_dir`` (K, 2); floats in the device's
+            precision (as ``to_numpy`` gives them).
+        """
+        nv, ne, nk = int(n_vertices), int(n_edges), int(n_fourfold)
+        out = np.empty(2 * nv + 4 * ne + 3 * nk, np.float64)
+        _pack_dynamic(self, out, nv, ne, nk)
+        real = out if self.real_dtype == np.float64 else out.astype(self.real_dtype)
+        e0 = 2 * nv
+        k0 = e0 + 4 * ne
+        return {"x": real[:e0].reshape(nv, 2), "l0": real[e0: e0 + ne],
+                "myosin": real[e0 + ne: e0 + 3 * ne], "length": real[e0 + 3 * ne: k0],
+                "ff_pair": out[k0: k0 + nk].astype(np.int32),
+                "ff_dir": real[k0 + nk:].reshape(nk, 2)}
+
     def nbytes(self) -> int:
         """Device memory held by all fields (bytes)."""
         total = 0
@@ -140,6 +172,30 @@ class DeviceState:
                 size = 8 if value.dtype in (ti.f64, ti.i64, ti.u64) else 4
                 total += int(np.prod(value.shape)) * comps * size
         return total
+
+
+@ti.kernel
+def _pack_dynamic(s: ti.template(), out: ti.types.ndarray(), nv: ti.i32, ne: ti.i32,
+                  nk: ti.i32):
+    """x, l0, myosin, lengths, four-fold pairings and directions into one flat f64 array
+    (the layout :meth:`DeviceState.read_dynamic` unpacks)."""
+    ti.loop_config(serialize=s.serial_copies)
+    for v in range(nv):
+        for j in ti.static(range(2)):
+            out[2 * v + j] = s.x[v][j]
+    ti.loop_config(serialize=s.serial_copies)
+    for e in range(ne):
+        e0 = 2 * nv
+        out[e0 + e] = s.l0[e]
+        for j in ti.static(range(2)):
+            out[e0 + ne + 2 * e + j] = s.myo[2 * e + j]
+        out[e0 + 3 * ne + e] = s.length[e]
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(nk):
+        k0 = 2 * nv + 4 * ne
+        out[k0 + i] = ti.cast(s.ff_pair[i], ti.f64)
+        for j in ti.static(range(2)):
+            out[k0 + nk + 2 * i + j] = s.ff_dir[i][j]
 
 
 class StatePool:

@@ -12,11 +12,15 @@ One step, in the reference code's order:
    at x*, corrector x = x_n + dt/2 (F(x_n) + F(x*))/ζ);
 6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).
 
-:func:`run_serial` advances up to n steps in one kernel whose outer loop is serialised (no
-host round trip, no kernel launch per step: fastest for small tissues on a CPU).
-:func:`step_parallel` is one step as one fused kernel of parallel loops (large tissues, GPU);
-the host launches it repeatedly and reads the flags every batch.  Both call the same
-``@ti.func``s in the same order and give bit-identical results on the CPU.
+:func:`run_serial` starts a batch (clears the flags, backs up the state) and advances up to
+n steps in one kernel whose loops are serialised (no host round trip, no kernel launch per
+step: fastest for small tissues on a CPU).  :func:`step_parallel` is one step as one fused
+kernel of parallel loops (large tissues, GPU); the host starts a batch with
+:func:`begin_batch`, launches it repeatedly and reads the flags every few steps.  Both call
+the same ``@ti.func``s in the same order and give bit-identical results on the CPU.
+
+Serial loops also matter for a run with frequent T1s: every parallel loop wakes the CPU thread
+pool, which costs ≈ 0.1–0.3 ms on a loaded machine, far more than the copy it parallelises.
 """
 
 
@@ -25,7 +29,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from t1taichi.engine import physics
-from t1taichi.engine.state import HALT, N_C, N_E, N_FF, N_V, STEP
+from t1taichi.engine.state import ERR_ELEM, ERR_KIND, ERR_STEP, HALT, N_C, N_E, N_FF, N_V, STEP
 
 
 @dataclass(frozen=True)
@@ -42,12 +46,43 @@ class Features:
     substeps: int = 1
 
 
-@ti.kernel
-def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
-    """Advance up to ``nsteps`` steps serially; stop early when a flag is raised.
+@ti.func
+def clear_flags_func(s: ti.template()):
+    """No halt, no error (the error element and step at their "none" maxima)."""
+    s.ctrl[HALT] = 0
+    s.ctrl[ERR_KIND] = 0
+    s.ctrl[ERR_ELEM] = 2**31 - 1
+    s.ctrl64[ERR_STEP] = ti.i64(2**62)
 
-    Returns the number of steps completed; ``ctrl64[STEP]`` is advanced by that number.
+
+@ti.func
+def backup_vertex(s: ti.template(), v: ti.i32):
+    s.x_bak[v] = s.x[v]
+
+
+@ti.func
+def backup_junction(s: ti.template(), e: ti.i32):
+    s.l0_bak[e] = s.l0[e]
+    s.myo_bak[2 * e] = s.myo[2 * e]
+    s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
+
+
+@ti.kernel
+def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
+    """Start a batch and advance up to ``nsteps`` steps serially; stop early on a flag.
+
+    Starting a batch clears the flags and backs up x, l0 and myosin (what :func:`restore`
+    puts back), as :func:`begin_batch` does for the parallel engine; ``ctrl64[STEP]`` is
+    advanced by the number of steps completed.  (No return value: a kernel that returns one
+    costs ≈ 15 µs more per launch than reading ``ctrl`` afterwards.)
     """
+    clear_flags_func(s)
+    ti.loop_config(serialize=True)
+    for v in range(s.ctrl[N_V]):
+        backup_vertex(s, v)
+    ti.loop_config(serialize=True)
+    for e in range(s.ctrl[N_E]):
+        backup_junction(s, e)
     done = 0
     step0 = s.ctrl64[STEP]
     ti.loop_config(serialize=True)
@@ -91,7 +126,6 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32) -> ti.i32:
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
             break
     s.ctrl64[STEP] = step0 + done
-    return done
 
 
 @ti.kernel
@@ -165,14 +199,19 @@ def refresh(s: ti.template(), feat: ti.template()):
 
 
 @ti.kernel
-def backup(s: ti.template()):
-    """Copy the dynamic state (x, l0, myosin) to the backup fields."""
+def clear_flags(s: ti.template()):
+    """Clear the halt and error flags (one launch rather than four field writes)."""
+    clear_flags_func(s)
+
+
+@ti.kernel
+def begin_batch(s: ti.template()):
+    """Clear the flags and copy the dynamic state (x, l0, myosin) to the backup fields."""
+    clear_flags_func(s)
     for v in range(s.ctrl[N_V]):
-        s.x_bak[v] = s.x[v]
+        backup_vertex(s, v)
     for e in range(s.ctrl[N_E]):
-        s.l0_bak[e] = s.l0[e]
-        s.myo_bak[2 * e] = s.myo[2 * e]
-        s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
+        backup_junction(s, e)
 
 
 @ti.kernel

@@ -164,8 +164,9 @@ def test_guard_inverted_cell_keeps_last_good_state():
 
 
 def test_guard_myosin():
+    # Euler's myosin update diverges at dt >> tau_m ("exp" cannot: docs/STABILITY.md)
     sim = Simulation(hexagonal_patch(), ModelParams(tau_m=1e-4, f_pull=0.0),
-                     options=RunOptions(arch="cpu"))
+                     options=RunOptions(arch="cpu", integrator="euler"))
     with pytest.raises(SimulationError) as err:
         sim.run(steps=500)
     e = err.value
