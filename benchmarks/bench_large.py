@@ -4,13 +4,14 @@ Run from the repository root::
 
     python benchmarks/bench_large.py                    # 10^3, 10^4, 10^5 cells
     python benchmarks/bench_large.py --cells 1000 10000 # a subset
+    python benchmarks/bench_large.py --tol 5e-5 5e-5 1e-3   # a looser CVT for 10^5
 
 Each size runs in its own fresh process (so its peak memory is its own) and measures:
 
-- ``generate_s``: building the centroidal Voronoi patch (:func:`t1taichi.mesh.random_patch`,
-  default tolerance 5e-5 a);
-- ``setup_s``: ``Simulation(...)`` (device allocation, upload; kernels compiled once first
-  on a small patch of the same capacities is *not* possible, so this includes compilation);
+- ``generate_s``: building the centroidal Voronoi patch (:func:`t1taichi.mesh.random_patch`
+  to ``--tol``, default 5e-5 a as SPEC §4 asks);
+- ``setup_s``: ``Simulation(...)`` and its first step (device allocation, upload, and the
+  kernels' compilation for this size's device state, with Taichi's offline cache as it is);
 - ``us_per_step`` without recording and ``us_per_step_recorded`` with a
   :class:`~t1taichi.io.Recorder` writing a gzip frame every ``--every`` steps, both in the
   active phase (activity, viscoelasticity, noise, pulling and T1s on; the patch was pulled
@@ -49,15 +50,15 @@ def _tissue_bytes(t) -> int:
     return sum(v.nbytes for v in vars(t).values() if hasattr(v, "nbytes"))
 
 
-def measure(n_cells: int, steps: int, every: int, t_pull: float) -> dict:
+def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float) -> dict:
     """One size, in the calling process (call it in a fresh one)."""
     from t1taichi import ModelParams, Protocol, RunOptions, Simulation
     from t1taichi.io import Recorder
     from t1taichi.mesh import random_patch
 
-    row = {"cells": n_cells}
+    row = {"cells": n_cells, "tol": tol}
     t0 = time.perf_counter()
-    tissue = random_patch(n_cells, seed=0)
+    tissue = random_patch(n_cells, seed=0, tol=tol)
     row["generate_s"] = time.perf_counter() - t0
     row["vertices"], row["junctions"] = tissue.n_vertices, tissue.n_edges
     row["tissue_bytes_per_cell"] = _tissue_bytes(tissue) / n_cells
@@ -108,16 +109,21 @@ def main(argv=None):
     ap.add_argument("--cells", type=int, nargs="+", default=[1000, 10_000, 100_000])
     ap.add_argument("--every", type=int, default=100, help="steps between recorded frames")
     ap.add_argument("--pull", type=float, default=5.0, help="t* of pulling first")
+    ap.add_argument("--tol", type=float, nargs="+", default=[5e-5],
+                    help="CVT tolerance (a), one for all sizes or one per size")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
     rows = []
     ctx = mp.get_context("spawn")
-    for n in args.cells:
+    tols = args.tol * len(args.cells) if len(args.tol) == 1 else args.tol
+    if len(tols) != len(args.cells):
+        ap.error(f"--tol: give 1 or {len(args.cells)} values")
+    for n, tol in zip(args.cells, tols, strict=True):
         steps = max(200, min(5000, int(2e7 / n)))  # ~ the same cell-steps per size
         steps -= steps % args.every
         with ctx.Pool(1) as pool:
-            row = pool.apply(_child, ((n, steps, args.every, args.pull),))
+            row = pool.apply(_child, ((n, steps, args.every, args.pull, tol),))
         row["steps"] = steps
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -149,11 +149,13 @@ def main(argv=None):
         lines += ["## Large random patches: generate, run, record", "",
                   f"Active phase with T1s on, a gzip HDF5 frame every {large['every']} steps; "
                   f"one fresh process per size; load average {_load(large)}.", "",
-                  "| cells | generate s | setup s | engine | µs/step | µs/cell-step | "
-                  "µs/step recorded | frame B/cell | device B/cell | peak RSS B/cell |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| cells | CVT tol (a) | generate s | setup s | engine | µs/step | "
+                  "µs/cell-step | µs/step recorded | frame B/cell | device B/cell | "
+                  "peak RSS B/cell |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in large["rows"]:
-            lines.append(f"| {r['cells']} | {r['generate_s']:.1f} | {r['setup_s']:.1f} | "
+            lines.append(f"| {r['cells']} | {r['tol']:g} | {r['generate_s']:.1f} | "
+                         f"{r['setup_s']:.1f} | "
                          f"{r['engine']} | {r['us_per_step']:.0f} | "
                          f"{r['us_per_cell_step']:.3f} | {r['us_per_step_recorded']:.0f} | "
                          f"{r['frame_bytes_per_cell']:.0f} | {r['device_bytes_per_cell']:.0f} | "
