@@ -75,6 +75,7 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float) -> 
         row["device_bytes_per_cell"] = sim.state.nbytes() / n_cells
         sim.run(steps=protocol.n_pull_steps() - 1)
         sim.set_phase(2)
+        sim.run(steps=every)  # compile the phase-2 step kernel outside the timings
         # recorded: frames every `every` steps
         size0, frames0 = path.stat().st_size, rec.n_frames
         t0 = time.perf_counter()
