@@ -8,7 +8,8 @@ Run from the repository root::
 Writes ``benchmarks/results/step.json`` (``benchmarks/report.py`` turns it into
 ``docs/PERFORMANCE.md``).  Every scene runs phase 2 with activity, viscoelasticity, noise and
 pulling on, T1s off and forward Euler, like the NumPy step it is compared with
-(``bench_topology.py`` measures the T1 pass).  Timings are the best of several repeats after a warm-up (compilation excluded); the NumPy baseline
+(``bench_topology.py`` measures the T1 pass).  Timings are the best of several repeats after
+a warm-up (compilation excluded); the NumPy baseline
 (:class:`t1taichi.engine.reference.NumpyStepper`) runs the same step in the same process.
 """
 
