@@ -55,7 +55,7 @@ def scaling_plot(step, large, path: Path) -> bool:
         if large:
             ax.loglog([r["cells"] for r in large["rows"]],
                       [r["us_per_step"] for r in large["rows"]], "s--",
-                      label="auto engine, T1s on")
+                      label="auto engine, T1s on, exp (large-patch run)")
         if step:
             lo, hi = min(n), max(n)
             ax.loglog([lo, hi], [0.1 * lo, 0.1 * hi], "k:", lw=0.8, label="0.1 µs per cell")
