@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -39,17 +38,15 @@ PAPER = {"n_seeds": 32, "beta": [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
          "f_pull": [0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3]}
 
 
-def _floats(text: str) -> list[float]:
-    return [float(v) for v in text.split(",") if v.strip()]
-
-
 def parse_args(argv=None):
+    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="noise seeds per grid point "
                     "(default: the sweep file's 4; --paper: 32)")
-    ap.add_argument("--beta", type=_floats, default=None, metavar="B1,B2,...",
+    ap.add_argument("--beta", type=float_list, default=None, metavar="B1,B2,...",
                     help="activities β (f*) (default: the sweep file's)")
-    ap.add_argument("--f-pull", type=_floats, default=None, metavar="F1,F2,...",
+    ap.add_argument("--f-pull", type=float_list, default=None, metavar="F1,F2,...",
                     help="pulling forces (f*) (default: the sweep file's)")
     ap.add_argument("--t-active", type=float, default=None, help="active phase (t*); "
                     "default 410 (--paper: the scene's 800); >= 405 for ε at 400 t*")
@@ -58,13 +55,7 @@ def parse_args(argv=None):
     ap.add_argument("--paper", action="store_true",
                     help="the paper's size: 32 seeds, β 0-1.4 by 0.2, f_pull 0-0.3 by 0.05, "
                     "800 t* of activity (hours on a few cores)")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
-                    "process)")
-    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
-    ap.add_argument("-o", "--out", type=Path, default=Path("out/demos/fig4"),
-                    help="output directory (default out/demos/fig4)")
-    ap.add_argument("--no-resume", action="store_true", help="run every point again")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_sweep_arguments(ap, Path("out/demos/fig4"))
     return ap.parse_args(argv)
 
 
@@ -95,20 +86,18 @@ def main(argv=None) -> int:
         AGGREGATE_COLUMNS,
         aggregate,
         fig_probability,
+        report_sweep,
+        run_demo_sweep,
         write_csv,
     )
     from t1taichi.scenes import load_scene
-    from t1taichi.sweep import run_sweep
 
     args = parse_args(argv)
     spec = build_spec(args)
     scene = load_scene(spec.scene, overrides=spec.fixed)
     t_active = scene.protocol.t_active_for(scene.params)
     out = args.out
-    t0 = time.perf_counter()
-    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=out,
-                       resume=not args.no_resume, progress=not args.quiet)
-    wall = time.perf_counter() - t0
+    result, wall = run_demo_sweep(spec, args)
     if t_active >= CE_TIME + 0.5 * CE_WINDOW:   # the paper's ε: at 400 t*, over 10 t*
         eps_key, eps_label = "analysis.eps_xx_minus_yy_400", "at 400 $t^*$"
     else:                                       # a short run: its last frame
@@ -120,8 +109,7 @@ def main(argv=None) -> int:
              f"{t_active:g} t* active (paper: 32 seeds)")
     png = out / "fig4_probability.png"
     fig_probability(agg, eps_label=eps_label, title=title).savefig(png)
-    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
-          f"{result.n_failed} failed) in {wall:.0f} s")
+    report_sweep(result, wall)
     for row in agg:
         if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
             print(f"beta = {row['model.beta']:g}, f_pull = {row['model.f_pull']:g}: "
@@ -131,8 +119,6 @@ def main(argv=None) -> int:
                   f"eps_xx - eps_yy {eps_label.replace('$', '').replace('^', '')} = "
                   f"{row['eps_mean']:.3f} "
                   f"[{row['eps_lo']:.3f}, {row['eps_hi']:.3f}]")
-    for failed in result.failed[:5]:
-        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
     print(f"wrote {result.table}, {table}, {png}")
     return 0
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -40,17 +39,15 @@ PAPER = {"n_seeds": 32, "tau_v": [1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0],
          "tau_m": [10.0, 30.0, 100.0, 300.0, 1000.0], "t_active": 1600.0}
 
 
-def _floats(text: str) -> list[float]:
-    return [float(v) for v in text.split(",") if v.strip()]
-
-
 def parse_args(argv=None):
+    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="noise seeds per grid point "
                     "(default: the sweep file's 3; --paper: 32)")
-    ap.add_argument("--tau-v", type=_floats, default=None, metavar="T1,T2,...",
+    ap.add_argument("--tau-v", type=float_list, default=None, metavar="T1,T2,...",
                     help="viscoelastic times τ_v (t*) (default: the sweep file's)")
-    ap.add_argument("--tau-m", type=_floats, default=None, metavar="T1,T2,...",
+    ap.add_argument("--tau-m", type=float_list, default=None, metavar="T1,T2,...",
                     help="myosin times τ_m (t*) (default: the sweep file's)")
     ap.add_argument("--beta", type=float, default=None, help="activity (default 1.0 f*)")
     ap.add_argument("--f-pull", type=float, default=None,
@@ -62,13 +59,7 @@ def parse_args(argv=None):
     ap.add_argument("--paper", action="store_true",
                     help="the paper's size: 32 seeds, tau_v 1-1000, tau_m 10-1000, 1600 t* "
                     "(days on a few cores)")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
-                    "process)")
-    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
-    ap.add_argument("-o", "--out", type=Path, default=Path("out/demos/fig5"),
-                    help="output directory (default out/demos/fig5)")
-    ap.add_argument("--no-resume", action="store_true", help="run every point again")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_sweep_arguments(ap, Path("out/demos/fig5"))
     return ap.parse_args(argv)
 
 
@@ -99,20 +90,18 @@ def main(argv=None) -> int:
         AGGREGATE_COLUMNS,
         aggregate,
         fig_robustness,
+        report_sweep,
+        run_demo_sweep,
         write_csv,
     )
     from t1taichi.scenes import load_scene
-    from t1taichi.sweep import run_sweep
 
     args = parse_args(argv)
     spec = build_spec(args)
     scene = load_scene(spec.scene, overrides=spec.fixed)
     t_active = scene.protocol.t_active_for(scene.params)
     out = args.out
-    t0 = time.perf_counter()
-    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=out,
-                       resume=not args.no_resume, progress=not args.quiet)
-    wall = time.perf_counter() - t0
+    result, wall = run_demo_sweep(spec, args)
     agg = aggregate(result.rows, KEYS, eps_key="analysis.eps_xx_minus_yy")
     table = write_csv(agg, out / "fig5_table.csv", columns=[*KEYS, *AGGREGATE_COLUMNS])
     title = (f"hexagonal inclusion (fig2_authors), beta = {scene.params.beta:g}, "
@@ -120,8 +109,7 @@ def main(argv=None) -> int:
              f"{t_active:g} t* active (paper: 32 seeds)")
     png = out / "fig5_robustness.png"
     fig_robustness(agg, title=title).savefig(png)
-    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
-          f"{result.n_failed} failed) in {wall:.0f} s")
+    report_sweep(result, wall)
     for row in agg:
         if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
             print(f"tau_v = {row['model.tau_v']:g}, tau_m = {row['model.tau_m']:g}: "
@@ -129,8 +117,6 @@ def main(argv=None) -> int:
                   f"{row['p_any_t1']:.2f}, tau_c = {row['tau_c_mean']:.0f} t*, "
                   f"peak eps_xx - eps_yy = {row['eps_peak_mean']:.3f} "
                   f"[{row['eps_peak_lo']:.3f}, {row['eps_peak_hi']:.3f}]")
-    for failed in result.failed[:5]:
-        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
     print(f"wrote {result.table}, {table}, {png}")
     return 0
 

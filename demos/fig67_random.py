@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -48,19 +47,17 @@ PAPER = {"n_cells": 600, "n_patches": 33, "beta": [0.3, 0.4, 0.5, 0.6, 0.7],
 SNAPSHOT_TIME = 700.0
 
 
-def _floats(text: str) -> list[float]:
-    return [float(v) for v in text.split(",") if v.strip()]
-
-
 def parse_args(argv=None):
+    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="random patches per grid point "
                     "(mesh seeds 1..N; default: the sweep file's 3; --paper: 33)")
     ap.add_argument("--n-cells", type=int, default=None,
                     help="cells of each patch (default 100; --paper: 600)")
-    ap.add_argument("--beta", type=_floats, default=None, metavar="B1,B2,...",
+    ap.add_argument("--beta", type=float_list, default=None, metavar="B1,B2,...",
                     help="activities β (f*) (default: the sweep file's)")
-    ap.add_argument("--f-pull", type=_floats, default=None, metavar="F1,F2,...",
+    ap.add_argument("--f-pull", type=float_list, default=None, metavar="F1,F2,...",
                     help="pulling forces (f*) (default: the sweep file's)")
     ap.add_argument("--t-active", type=float, default=None,
                     help="active phase (t*) (default 700; --paper: 1600)")
@@ -74,13 +71,7 @@ def parse_args(argv=None):
     ap.add_argument("--paper", action="store_true",
                     help="the paper's size: 600 cells, 33 patches, beta 0.3-0.7, f_pull "
                     "0.05-0.3, 1600 t* (days on a few cores)")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
-                    "process)")
-    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
-    ap.add_argument("-o", "--out", type=Path, default=Path("out/demos/fig67"),
-                    help="output directory (default out/demos/fig67)")
-    ap.add_argument("--no-resume", action="store_true", help="run every point again")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_sweep_arguments(ap, Path("out/demos/fig67"))
     return ap.parse_args(argv)
 
 
@@ -140,10 +131,11 @@ def main(argv=None) -> int:
         POLARISATION_COLUMNS,
         aggregate,
         fig_random,
+        report_sweep,
+        run_demo_sweep,
         write_csv,
     )
     from t1taichi.scenes import load_scene
-    from t1taichi.sweep import run_sweep
 
     args = parse_args(argv)
     spec = build_spec(args)
@@ -151,10 +143,7 @@ def main(argv=None) -> int:
     t_active = scene.protocol.t_active_for(scene.params)
     types = np.bincount(np.asarray(scene.tissue.cell_type), minlength=3)
     out = args.out
-    t0 = time.perf_counter()
-    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=out,
-                       resume=not args.no_resume, progress=not args.quiet)
-    wall = time.perf_counter() - t0
+    result, wall = run_demo_sweep(spec, args)
     agg = aggregate(result.rows, KEYS, eps_key="analysis.eps_xx_minus_yy",
                     extra=POLARISATION_COLUMNS)
     table = write_csv(agg, out / "fig67_table.csv")
@@ -166,8 +155,7 @@ def main(argv=None) -> int:
                       min(args.snapshot_time, t_active))
     png = out / "fig67_random.png"
     fig_random(agg, snaps, color=args.color, title=title).savefig(png)
-    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
-          f"{result.n_failed} failed) in {wall:.0f} s")
+    report_sweep(result, wall)
     for row in agg:
         if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
             eps = row["eps_mean"]
@@ -177,8 +165,6 @@ def main(argv=None) -> int:
                   f"activation per run: {row['n_t1_net_mean']:.1f} net, "
                   f"{row['n_t1_raw_mean']:.0f} raw; {row['n_collapse_mean']:.0f} collapses"
                   if math.isfinite(eps) else "no finished run at the paper's point")
-    for failed in result.failed[:5]:
-        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
     print(f"wrote {result.table}, {table}, {png}")
     return 0
 

@@ -43,13 +43,17 @@ from t1taichi.plots.style import BASE_STYLE
 __all__ = [
     "AGGREGATE_COLUMNS",
     "POLARISATION_COLUMNS",
+    "add_sweep_arguments",
     "aggregate",
     "draw_tissue",
     "edited_sweep",
     "fig_probability",
     "fig_random",
     "fig_robustness",
+    "float_list",
+    "report_sweep",
     "reproduction_analysis",
+    "run_demo_sweep",
     "wilson_interval",
     "write_csv",
 ]
@@ -65,6 +69,46 @@ AGGREGATE_COLUMNS = (
     "n_t1_net_mean", "n_t1_raw_mean", "n_collapse_mean",
     "run_wall_time_s_mean",
 )
+
+
+# --- the command line shared by the demos (demos/fig*_*.py) --------------------------------
+def float_list(text: str) -> list[float]:
+    """``"0.1,0.2"`` → ``[0.1, 0.2]`` (an argparse ``type``)."""
+    return [float(v) for v in text.split(",") if v.strip()]
+
+
+def add_sweep_arguments(ap, out_default: Path) -> None:
+    """The options every reproduction demo takes to run its sweep: ``--workers``,
+    ``--threads``, ``-o/--out``, ``--no-resume``, ``--quiet``."""
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
+                    "process)")
+    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
+    ap.add_argument("-o", "--out", type=Path, default=out_default,
+                    help=f"output directory (default {out_default})")
+    ap.add_argument("--no-resume", action="store_true", help="run every point again")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run_demo_sweep(spec, args):
+    """Run ``spec`` as the demo's options say; returns (SweepResult, wall time in s)."""
+    import time
+
+    from t1taichi.sweep import run_sweep
+
+    t0 = time.perf_counter()
+    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=args.out,
+                       resume=not args.no_resume, progress=not args.quiet)
+    return result, time.perf_counter() - t0
+
+
+def report_sweep(result, wall: float) -> None:
+    """Print how many points ran, were reused or failed (the first failures on stderr)."""
+    import sys
+
+    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
+          f"{result.n_failed} failed) in {wall:.0f} s")
+    for failed in result.failed[:5]:
+        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
 
 
 # --- the analysis step of the reproduction sweeps ------------------------------------------
