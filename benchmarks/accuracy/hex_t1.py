@@ -78,22 +78,22 @@ def path_metrics(run: dict, ref: dict) -> dict:
     return out
 
 
-def _rms(v) -> float:
+def _over_paths(v, stat) -> float:
+    """``stat`` of the per-path errors: nan for none, inf if any path failed."""
     v = np.asarray(v, dtype=np.float64)
     if len(v) == 0:
         return math.nan
     if not np.all(np.isfinite(v)):
         return math.inf
-    return float(np.sqrt(np.mean(v ** 2)))
+    return float(stat(v))
+
+
+def _rms(v) -> float:
+    return _over_paths(v, lambda a: np.sqrt(np.mean(a ** 2)))
 
 
 def _median(v) -> float:
-    v = np.asarray(v, dtype=np.float64)
-    if len(v) == 0:
-        return math.nan
-    if not np.all(np.isfinite(v)):
-        return math.inf
-    return float(np.median(v))
+    return _over_paths(v, np.median)
 
 
 def analyse(ladder: dict) -> dict:
