@@ -425,6 +425,13 @@ class RunOptions(_Config):
     max_move : float
         Stability guard: a vertex moving further than ``max_move * l_T1`` in one step stops
         the run.
+    myosin_guard : float
+        Stability guard: |m| on a half-edge above ``myosin_guard · max(1, M, m0, the largest
+        initial |m|)`` stops the run as diverged.  The default 10 is never reached by a stable
+        run and is reached within a few steps by an unstable update.  Forward Euler at the
+        authors' pull-phase dt = 0.1 overshoots on the slack junctions of their random input
+        (F(T) ≈ 2400, |m| up to ≈ 370 for a few steps, then it decays; β = 0 then, so myosin
+        does not act on the mechanics): their scene files raise it (docs/STABILITY.md).
     topology : bool
         T1 transitions on (False makes them impossible, e.g. for benchmarks).
     validate_topology : bool
@@ -441,6 +448,7 @@ class RunOptions(_Config):
     integrator: str = field(default="exp", metadata=_choice("euler", "exp", "heun"))
     noise_substeps: int = field(default=1, metadata=_num(1, 2**16, integer=True))
     max_move: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
+    myosin_guard: float = field(default=10.0, metadata=_num(1.0))
     topology: bool = True
     validate_topology: bool = False
     threads: int | None = field(default=None, metadata=_num(1, 1024, integer=True,

@@ -36,10 +36,6 @@ __all__ = ["Simulation", "Observer"]
 SERIAL_MAX_CELLS = 20_000
 #: The parallel engine reads the halt flag after this many launched steps.
 PARALLEL_CHECK_EVERY = 32
-#: The myosin guard fires when |m| on a half-edge exceeds this many times
-#: max(1, M, m0, the largest |m| uploaded): no stable run comes near it (a cell's whole pool
-#: is M), and an unstable update reaches it within a few steps, while its tensions are sane.
-MYOSIN_GUARD_FACTOR = 10.0
 
 
 class Observer:
@@ -242,7 +238,7 @@ class Simulation:
         par[st.P_ACT_HALF] = 0.5 if reference else 1.0
         par[st.P_LSPLIT] = p.split_factor * p.l_T1
         m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
-        par[st.P_MYOLIM] = MYOSIN_GUARD_FACTOR * max(1.0, p.M, p.m0, m_abs)
+        par[st.P_MYOLIM] = self.options.myosin_guard * max(1.0, p.M, p.m0, m_abs)
         s.par.from_numpy(par)
         ipar = np.zeros(st.N_IPAR, np.int32)
         ipar[st.I_ACT_BOTH] = 1 if reference else 0

@@ -359,7 +359,8 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
     s.ff_pair[i] = -1
     s.ff_growth[i] = 0.0
     v = s.ff_v[i]
-    if s.ff_born[i] != step:
+    # SPEC §3: a vertex changes once per step; the reference code splits in its collapse's step
+    if s.ff_born[i] != step or s.ipar[I_T1REF] != 0:
         best_g = 0.0
         best_k = -1
         best_dir = ti.Vector([0.0, 0.0])

@@ -20,7 +20,6 @@ from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.errors import SimulationError
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import hex_special_junctions, hexagonal_patch
-from t1taichi.simulation import MYOSIN_GUARD_FACTOR
 
 DT = 0.01
 BASE = dict(noise=0.0)  # f_pull stays at its default 0.15 unless a case changes it
@@ -55,7 +54,7 @@ def _sane(sim, x_box=None):
     sim.tissue.validate()
     _unfolded(sim.tissue)
     p = sim.params
-    assert np.abs(frame["myosin"]).max() < MYOSIN_GUARD_FACTOR * max(1.0, p.M)
+    assert np.abs(frame["myosin"]).max() < sim.options.myosin_guard * max(1.0, p.M)
     if x_box is not None:
         assert np.all(np.abs(frame["x"]) < x_box)
     return frame
