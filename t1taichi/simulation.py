@@ -205,6 +205,7 @@ class Simulation:
         s.v_bnd.from_numpy(_pad(t.vertex_boundary().astype(np.int32), s.vcap))
         s.v_deg.from_numpy(_pad(t.vertex_degree().astype(np.int32), s.vcap))
         s.v_touched.from_numpy(np.full(s.vcap, -1, np.int64))
+        s.v_short.from_numpy(np.full(s.vcap, -1, np.int64))
         s.c_he.from_numpy(_pad(t.cell_hedges(s.maxs).astype(np.int32), s.ccap, -1))
         s.c_ns.from_numpy(_pad(t.cell_nsides().astype(np.int32), s.ccap))
         for name in ("kappa", "gamma", "A0", "P0", "beta"):

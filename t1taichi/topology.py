@@ -17,7 +17,9 @@ restores them; a forward split (a real T1) gives the new junction l0 = its lengt
 both sides, each of the two cells that gain it takes min(m, m0/2) (never below zero) from
 each of its two junctions next to the new one, and each of the two cells that lost the
 junction adds half its stored myosin to each of its two junctions at the vertex.  At most one
-topology change per vertex per step; boundary vertices never split; no degree > 4.
+topology change per vertex per step (the reference rule lets a collapse split in its own
+step); no degree > 4.  Which short junctions collapse, on the boundary too, and what happens
+to the others: :mod:`t1taichi.mesh.rules`.
 """
 
 
@@ -29,6 +31,8 @@ import taichi as ti
 
 from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT, N_C, N_E, N_FF, N_V
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
+from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
+from t1taichi.mesh.rules import short_junction_action
 
 __all__ = ["TopologyPass", "FourFold"]
 
@@ -88,6 +92,7 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
         s.v_bnd[v] = ti.cast(ints[r + 6], ti.i32)
         s.v_pull[v] = ti.cast(ints[r + 7], ti.i32)
         s.v_touched[v] = step
+        s.v_short[v] = -1  # a mark of this step's first attempt may belong to another vertex
     ti.loop_config(serialize=s.serial_copies)
     for i in range(ne):
         r = ie + _EROW * i
@@ -244,16 +249,16 @@ class TopologyPass:
             tissue.validate()
         self._upload_changes()
 
-    def _eligible(self, e: int, touched: set, bnd, deg, ns) -> bool:
-        """Whether junction e may collapse now (SPEC §3.1), given the mesh's vertex boundary
-        flags, vertex degrees and cell side counts."""
+    def _collapsible(self, e: int, touched: set, bnd, deg, ns) -> bool:
+        """Whether junction e collapses now (:mod:`t1taichi.mesh.rules`), given the mesh's
+        vertex boundary flags, vertex degrees and cell side counts."""
         t = self.sim.tissue
         a, b = t.he_origin[2 * e], t.he_origin[2 * e + 1]
-        c0, c1 = t.he_face[2 * e], t.he_face[2 * e + 1]
-        if c0 < 0 or c1 < 0 or a in touched or b in touched:
+        if a in touched or b in touched:
             return False
-        return (not bnd[a] and not bnd[b] and deg[a] == 3 and deg[b] == 3
-                and ns[c0] > 3 and ns[c1] > 3)
+        c0, c1 = t.he_face[2 * e], t.he_face[2 * e + 1]
+        return short_junction_action((c0, c1), (deg[a], deg[b]), (bnd[a], bnd[b]),
+                                     (ns[c0], ns[c1])) == COLLAPSE_ACTION
 
     def _collapses(self, lengths: np.ndarray) -> int:
         """Collapse the short junctions that may collapse, shortest first.
@@ -275,7 +280,7 @@ class TopologyPass:
                 continue
             if flags is None:
                 flags = (t.vertex_boundary(), t.vertex_degree(), t.cell_nsides())
-            if not self._eligible(e, touched, *flags):
+            if not self._collapsible(e, touched, *flags):
                 continue
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             res = collapse_edge(t, e)
@@ -293,8 +298,9 @@ class TopologyPass:
             flags = None
             c0, c1 = res.cells_lost
             mc = res.myosin_by_cell
-            self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
-                                         sim.step, _orientation(d)))
+            if res.degree == 4:  # a merge at a boundary corner leaves nothing to resolve
+                self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
+                                             sim.step, _orientation(d)))
             sim.events.append(step=sim.step, t=sim.t, kind=COLLAPSE, vertex=res.vertex,
                               cells=(c0, c1) + tuple(res.cells_end),
                               angle_junction_lost=_orientation(d),
@@ -338,7 +344,8 @@ class TopologyPass:
                                   angle_junction_lost=np.nan, angle_junction_new=new_angle)
             else:
                 c0, c1 = rec.cells
-                cen = {c: _centroid(t, c) for c in (c0, c1) + gain}
+                cen = {c: _centroid(t, c) if c >= 0 else np.full(2, np.nan)
+                       for c in (c0, c1) + gain}
                 sim.events.append(
                     step=sim.step, t=sim.t, kind=FORWARD, vertex=rec.vertex,
                     cells=(c0, c1) + gain, angle_junction_lost=rec.angle,
@@ -353,10 +360,14 @@ class TopologyPass:
         t = self.sim.tissue
         e = res.edge
         for h in (2 * e, 2 * e + 1):
+            if t.he_face[h] < 0:
+                continue  # the outside carries no myosin
             for nb in (t.he_next[h], _prev(t, h)):
                 take = min(max(t.myosin[nb], 0.0), m0 / 2)
                 t.myosin[nb] -= take
         for c, m in zip(rec.cells, rec.myosin, strict=True):
+            if c < 0:
+                continue
             h_out = _outgoing_in_cell(t, (res.vertex_a, res.vertex_b), c)
             t.myosin[h_out] += m / 2
             t.myosin[_prev(t, h_out)] += m / 2

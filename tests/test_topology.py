@@ -191,22 +191,57 @@ def test_balanced_fourfold_vertex_stays():
     assert len(sim.topology.records) == 1
 
 
-def test_boundary_and_triangle_junctions_never_collapse():
+@pytest.mark.parametrize("ends", [(3, 3), (2, 3)])
+def test_short_boundary_junction_collapses(ends):
+    """On the boundary (t1taichi.mesh.rules): between three-fold ends into a four-fold vertex
+    on the boundary, which the four-fold test then handles; with a two-fold corner end into a
+    plain three-fold vertex (no four-fold record).  The run goes on with a valid mesh."""
     t = hexagonal_patch(7, 7)
-    bnd = np.flatnonzero(t.edge_boundary())
-    _shorten(t, int(bnd[3]))
-    sim = Simulation(t, ModelParams(**FROZEN), options=RunOptions(arch="cpu", max_move=5.0))
-    sim.run(steps=20)
-    assert len(sim.events) == 0
-    # a junction whose ends touch the boundary (interior junction, boundary vertex)
-    t = hexagonal_patch(7, 7)
-    vb = t.vertex_boundary()
-    ev = t.edge_vertices()
-    touching = np.flatnonzero(~t.edge_boundary() & (vb[ev[:, 0]] | vb[ev[:, 1]]))
-    _shorten(t, int(touching[0]))
-    sim = Simulation(t, ModelParams(**FROZEN), options=RunOptions(arch="cpu", max_move=5.0))
-    sim.run(steps=20)
-    assert len(sim.events) == 0
+    ev, deg = t.edge_vertices(), t.vertex_degree()
+    e = [j for j in np.flatnonzero(t.edge_boundary())
+         if sorted(deg[ev[j]].tolist()) == list(ends)][0]
+    _shorten(t, int(e))
+    sim = Simulation(t, ModelParams(**FROZEN),
+                     options=RunOptions(arch="cpu", max_move=5.0, validate_topology=True))
+    sim.run(steps=1)
+    ev = sim.events.array
+    assert list(ev["kind"]) == [COLLAPSE] and -1 in ev["cells"][0][:2]
+    assert len(sim.topology.records) == (1 if ends == (3, 3) else 0)
+    sim.run(steps=200)
+    sim.tissue.validate()
+
+
+def test_short_junction_at_a_fourfold_vertex_resolves_it():
+    """A junction shorter than l_T1 ending at a stable four-fold vertex (t1taichi.mesh.rules
+    RESOLVE): the vertex splits although neither pairing grows, and the short junction then
+    collapses in a later step; no vertex ever has degree > 4 and the run does not stop."""
+    def params(t):
+        e, _ = hex_special_junctions(t)
+        P0 = t.cell_perimeters()
+        ends = [c for c in np.flatnonzero(t.cell_type == 2) if c not in central_pair(t)]
+        P0[ends] -= 1.0
+        ec = t.edge_cells()
+        for j in range(t.n_edges):
+            if j != e and set(ec[j]) & set(ends):
+                t.l0[j] = t.edge_lengths()[j] + 0.5 / (2 * 0.5)
+        return {"P0": P0}
+
+    sim, e = _setup(phase=2, central_myosin=[3.0, 3.0], central_l0=0.01, cell_params=params)
+    sim.run(steps=5)
+    assert list(sim.events.array["kind"]) == [COLLAPSE]  # stable, as in the test above
+    v = sim.topology.records[0].vertex
+    sim.sync_host()
+    t = sim.tissue
+    arm = int(t.vertex_outgoing_rows([v])[0][0])
+    far = int(t.he_origin[arm ^ 1])
+    t.x[far] = t.x[v] + 0.5 * sim.params.l_T1 * (t.x[far] - t.x[v]) / np.linalg.norm(t.x[far] - t.x[v])
+    sim.state.x.from_numpy(np.pad(t.x, ((0, sim.state.vcap - t.n_vertices), (0, 0))))
+    sim.run(steps=1)
+    kinds = list(sim.events.array["kind"][1:])
+    assert kinds[0] in (FORWARD, BACKWARD)  # the forced split
+    sim.run(steps=100)
+    assert sim.tissue.vertex_degree().max() <= 4
+    assert COLLAPSE in list(sim.events.array["kind"][2:])  # the short junction, afterwards
 
 
 def test_one_change_per_vertex_per_step():

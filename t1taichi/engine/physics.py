@@ -128,27 +128,30 @@ def unbinding(s: ti.template(), T):
 
 
 @ti.func
-def collapsible(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
-    """Whether junction e may collapse (SPEC §3.1): interior, both ends three-fold, not
-    touched by a topology change this step, neither adjacent cell a triangle."""
+def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
+    """What junction e does while shorter than l_T1: ``WAIT`` (0), ``COLLAPSE`` (1) or
+    ``RESOLVE`` (2), the rule of :func:`t1taichi.mesh.rules.short_junction_action` (its
+    home and documentation; tests check that the two agree)."""
     h = 2 * e
     a = s.he_org[h]
     b = s.he_org[h + 1]
     c0 = s.he_face[h]
     c1 = s.he_face[h + 1]
-    ok = 0
-    if c0 >= 0 and c1 >= 0:
-        if s.v_bnd[a] == 0 and s.v_bnd[b] == 0 and s.v_deg[a] == 3 and s.v_deg[b] == 3:
-            if s.c_ns[c0] > 3 and s.c_ns[c1] > 3:
-                if s.v_touched[a] != step and s.v_touched[b] != step:
-                    ok = 1
-    return ok
+    action = 1
+    if s.v_deg[a] == 4 or s.v_deg[b] == 4:
+        action = 2
+    elif (c0 >= 0 and s.c_ns[ti.max(c0, 0)] <= 3) or (c1 >= 0 and s.c_ns[ti.max(c1, 0)] <= 3):
+        action = 0
+    elif c0 >= 0 and c1 >= 0 and s.v_bnd[a] != 0 and s.v_bnd[b] != 0:
+        action = 0
+    return action
 
 
 @ti.func
 def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
                      topology: ti.template(), keep: ti.template()):
-    """Length and tension of junction e; flags a due collapse (SPEC §2, §3.1).
+    """Length and tension of junction e; flags a due collapse, or marks a four-fold end that
+    must split first (SPEC §2, §3.1, :mod:`t1taichi.mesh.rules`).
 
     T_e = Σ_sides Γ_s (P_s − P0_s) + k_e (l_e − l0_e) + active term.
     """
@@ -165,8 +168,17 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
         s.tension0[e] = T
     if ti.static(topology):
         if l < s.par[P_LT1]:
-            if collapsible(s, e, step):
-                ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+            action = short_junction_action(s, e)
+            a = s.he_org[h]
+            b = s.he_org[h + 1]
+            if action == 1:
+                if s.v_touched[a] != step and s.v_touched[b] != step:
+                    ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+            elif action == 2:  # the four-fold end(s) must split (fourfold_test reads this)
+                if s.v_deg[a] == 4:
+                    s.v_short[a] = step
+                if s.v_deg[b] == 4:
+                    s.v_short[b] = step
 
 
 @ti.func
@@ -354,7 +366,10 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
     F = F_A − F_B (junction forces of each side's arms), t = tension of the virtual new
     junction at zero length (perimeter terms of the cells it separates, Maxwell term with the
     l0 it would get, active term with the myosin it would get); growth g = |F| − 2t.  The split
-    along F̂ is allowed only if F̂ points towards A's arms and away from B's.
+    along F̂ is allowed only if F̂ points towards A's arms and away from B's.  When a junction
+    shorter than l_T1 ends at the vertex (``v_short``, :mod:`t1taichi.mesh.rules` RESOLVE) and
+    neither pairing grows, the pairing with the larger g splits anyway, along F̂ where allowed,
+    otherwise along the bisector of the two groups of arms.
     """
     s.ff_pair[i] = -1
     s.ff_growth[i] = 0.0
@@ -364,6 +379,10 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
         best_g = 0.0
         best_k = -1
         best_dir = ti.Vector([0.0, 0.0])
+        # a forced resolution (a short junction ends here) takes the more unstable pairing
+        forced_g = -ti.math.inf
+        forced_k = -1
+        forced_dir = ti.Vector([0.0, 0.0])
         for k in ti.static(range(2)):
             fa = ti.Vector([0.0, 0.0])
             fb = ti.Vector([0.0, 0.0])
@@ -407,12 +426,27 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
                 t += active_tension(s, cp, cq, m_p, m_q)
             fn = F.norm()
             g = fn - 2.0 * t
-            if g > best_g and fn > 0.0:
+            d = ti.Vector([0.0, 0.0])
+            along_f = False
+            if fn > 0.0:
                 d = F / fn
-                if d.dot(ua) > 0.0 and d.dot(ub) < 0.0:
-                    best_g = g
-                    best_k = k
-                    best_dir = d
+                along_f = d.dot(ua) > 0.0 and d.dot(ub) < 0.0
+            if g > best_g and along_f:
+                best_g = g
+                best_k = k
+                best_dir = d
+            if g > forced_g:
+                w = ua - ub  # without a usable F̂: A's arms on one side, B's on the other
+                if not along_f and w.norm() > 0.0:
+                    d = w / w.norm()
+                if along_f or w.norm() > 0.0:
+                    forced_g = g
+                    forced_k = k
+                    forced_dir = d
+        if best_k < 0 and s.v_short[v] == step and forced_k >= 0:
+            best_k = forced_k
+            best_dir = forced_dir
+            best_g = forced_g
         if best_k >= 0:
             s.ff_pair[i] = best_k
             s.ff_dir[i] = best_dir

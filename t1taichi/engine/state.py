@@ -6,7 +6,8 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 * vertex dynamics: ``x`` (positions, a), ``force`` (f*), ``x_bak`` (batch-start backup);
 * vertex topology: ``v_out`` (up to 4 outgoing half-edges, CCW), ``v_pull`` (−1/0/+1),
   ``v_bnd`` (1 on the boundary), ``v_deg``, ``v_touched`` (last step a topology change
-  touched the vertex);
+  touched the vertex), ``v_short`` (last step a junction shorter than l_T1 ended at the
+  four-fold vertex);
 * junction state: ``l0`` (a), ``myo`` (per half-edge), their backups, ``length``, ``tension``;
 * junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e);
 * cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
@@ -81,6 +82,7 @@ class DeviceState:
         self.v_bnd = ti.field(ti.i32, vc)
         self.v_deg = ti.field(ti.i32, vc)
         self.v_touched = ti.field(ti.i64, vc)
+        self.v_short = ti.field(ti.i64, vc)  # last step a short junction ended at it (4-fold)
         # junction state
         self.l0 = ti.field(real, ec)
         self.l0_bak = ti.field(real, ec)

@@ -536,7 +536,8 @@ class Tissue:
 class CollapseResult:
     """What :func:`collapse_edge` did (indices after renumbering)."""
 
-    vertex: int                   # the four-fold vertex
+    vertex: int                   # the merged vertex
+    degree: int                   # its degree: 4 (four-fold) or, at a boundary corner, 2-3
     cells_lost: tuple             # (left cell of 2e, left cell of 2e+1): they lost the contact
     cells_end: tuple              # the cells at the junction's two ends
     l0: float
@@ -606,31 +607,31 @@ def _remove_vertex_slot(t: Tissue, v: int) -> dict:
 
 
 def collapse_edge(t: Tissue, e: int) -> CollapseResult:
-    """Collapse interior junction e into a four-fold vertex at its midpoint (SPEC §3.1).
+    """Merge the two ends of junction e at its midpoint (SPEC §3.1; on the boundary too).
 
-    Refused (MeshError, tissue unchanged) when the junction or an end vertex is on the
-    boundary, an end is already four-fold, or an adjacent cell is a triangle.
+    Allowed when :func:`t1taichi.mesh.rules.short_junction_action` says ``COLLAPSE``;
+    otherwise MeshError, tissue unchanged.  The merged vertex keeps a pull if either end had
+    one.  Its degree is ``deg(a) + deg(b) − 2``: 4 (a four-fold vertex, also on the boundary)
+    unless an end was a two-fold boundary corner.
     """
+    from t1taichi.mesh.rules import ACTION_NAMES, COLLAPSE, short_junction_action
+
     if not 0 <= e < t.n_edges:
         raise MeshError(f"junction {e} does not exist ({t.n_edges} junctions)")
     h, g = 2 * e, 2 * e + 1
     a, b = int(t.he_origin[h]), int(t.he_origin[g])
     L, R = int(t.he_face[h]), int(t.he_face[g])
-    if L < 0 or R < 0:
-        raise MeshError(f"junction {e} is on the boundary: boundary junctions never collapse")
-    bnd = t.vertex_boundary()
-    if bnd[a] or bnd[b]:
-        raise MeshError(f"junction {e} ends at boundary vertex {a if bnd[a] else b}: "
-                        "collapses touching the boundary are not allowed")
     deg = t.vertex_degree()
-    if deg[a] != 3 or deg[b] != 3:
-        raise MeshError(f"junction {e} ends at vertex {a if deg[a] != 3 else b} of degree "
-                        f"{max(deg[a], deg[b])}: only junctions between three-fold vertices "
-                        "collapse (no degree > 4)")
+    bnd = t.vertex_boundary()
     ns = t.cell_nsides()
-    if ns[L] <= 3 or ns[R] <= 3:
-        raise MeshError(f"junction {e}: cell {L if ns[L] <= 3 else R} is a triangle and would "
-                        "be left with two sides")
+    action = short_junction_action((L, R), (deg[a], deg[b]), (bnd[a], bnd[b]),
+                                   (ns[L] if L >= 0 else 0, ns[R] if R >= 0 else 0))
+    if action != COLLAPSE:
+        why = {"resolve": f"an end is four-fold (degrees {deg[a]}, {deg[b]}): no degree > 4",
+               "wait": ("a side is a triangle, which would be left with two sides"
+                        if min(ns[c] for c in (L, R) if c >= 0) <= 3 else
+                        "both ends are on the boundary: the patch would be pinched")}
+        raise MeshError(f"junction {e} may not collapse: {why[ACTION_NAMES[action]]}")
     prev = t.he_prev()
     hp, hn, gp, gn = int(prev[h]), int(t.he_next[h]), int(prev[g]), int(t.he_next[g])
     end_a = int(t.he_face[hp ^ 1])
@@ -638,15 +639,17 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     d = t.x[b] - t.x[a]
     angle = float(math.atan2(d[1], d[0]) % math.pi)
     result_l0 = float(t.l0[e])
-    mbc = {L: float(t.myosin[h]), R: float(t.myosin[g])}
+    mbc = {L: float(t.myosin[h]), R: float(t.myosin[g])}  # the outside's is 0
     # unlink the junction, merge b into a at the midpoint
     t.he_next[hp] = hn
     t.he_next[gp] = gn
-    if t.cell_he[L] == h:
+    if L >= 0 and t.cell_he[L] == h:
         t.cell_he[L] = hn
-    if t.cell_he[R] == g:
+    if R >= 0 and t.cell_he[R] == g:
         t.cell_he[R] = gn
     t.x[a] = 0.5 * (t.x[a] + t.x[b])
+    if t.vertex_pull[a] == 0:
+        t.vertex_pull[a] = t.vertex_pull[b]
     t.he_origin[t.he_origin == b] = a
     t.he_origin[h] = a
     t.he_origin[g] = a
@@ -664,8 +667,9 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     for new in moved_v.values():
         if new < t.n_vertices:
             _mark_around(t, new)
-    t.dirty_cells.update((L, R))
-    return CollapseResult(vertex=int(a_new), cells_lost=(L, R), cells_end=(end_a, end_b),
+    t.dirty_cells.update(c for c in (L, R) if c >= 0)
+    return CollapseResult(vertex=int(a_new), degree=int(deg[a] + deg[b] - 2),
+                          cells_lost=(L, R), cells_end=(end_a, end_b),
                           l0=result_l0, myosin_by_cell=mbc, angle=angle, moved_edge=moved_e,
                           moved_vertex=moved_v)
 
@@ -695,12 +699,12 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
 
     A (keeps index v) moves to x_v + length/2 d̂ with arms (k, k+1); B (a new vertex, last
     index) to x_v − length/2 d̂ with arms (k+2, k+3); the new junction (last index) gets
-    ``l0`` and the myosin ``myosin_by_cell[cell]`` on each cell's side.
+    ``l0`` and the myosin ``myosin_by_cell[cell]`` on each cell's side (0 on the outside's).
+    A four-fold vertex on the boundary splits too; a pull it had stays with those of A and B
+    that are still on the boundary.
     """
     if k not in (0, 1):
         raise MeshError(f"pairing {k} is not 0 or 1")
-    if t.vertex_boundary()[v]:
-        raise MeshError(f"vertex {v} is on the boundary: boundary vertices never split")
     arms = fourfold_arms(t, v)
     d = np.asarray(direction, np.float64)
     norm = float(np.hypot(d[0], d[1]))
@@ -710,6 +714,7 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
     a0, a1, a2, a3 = (int(arms[(k + j) % 4]) for j in range(4))
     P, Q = int(t.he_face[a1]), int(t.he_face[a3])
     others = (int(t.he_face[a0]), int(t.he_face[a2]))
+    myosin_by_cell = {**myosin_by_cell, -1: 0.0}
     missing = {P, Q} - set(myosin_by_cell)
     if missing:
         raise MeshError(f"myosin_by_cell lacks cells {sorted(missing)} of the new junction")
@@ -722,7 +727,11 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
     xv = t.x[v].copy()
     t.x = np.vstack([t.x, xv - 0.5 * length * d])
     t.x[v] = xv + 0.5 * length * d
-    t.vertex_pull = np.append(t.vertex_pull, np.int8(0))
+    pull = t.vertex_pull[v]
+    a_out = -1 in (int(t.he_face[a0]), int(t.he_face[a1]), Q)  # faces around A: a0, a1, new
+    b_out = -1 in (int(t.he_face[a2]), int(t.he_face[a3]), P)
+    t.vertex_pull[v] = pull if a_out else 0
+    t.vertex_pull = np.append(t.vertex_pull, np.int8(pull if b_out else 0))
     t.he_origin = np.append(t.he_origin, np.array([v, B], np.int32))
     t.he_face = np.append(t.he_face, np.array([Q, P], np.int32))
     t.he_next = np.append(t.he_next, np.array([a3, a1], np.int32))
