@@ -36,7 +36,7 @@ def timed(make, steps):
     for topo in (True, False):
         sim = make(topo)
         sim.run(steps=200)  # compile
-        sim.topology.warm_up()
+        sim.warm_up_topology()
         events, entries = len(sim.events), sim.topology.host_entries
         t0 = time.perf_counter()
         sim.run(steps=steps)

@@ -136,7 +136,8 @@ class Simulation:
         self._dt = self.protocol.pull_dt
         self.wall_time = 0.0
         self._last_fired: dict[int, int] = {}
-        self.topology = TopologyPass(self)
+        self.topology = TopologyPass(self.params, enabled=self.options.topology,
+                                     validate=self.options.validate_topology)
         self._allocate(max_sides=max(12, int(self.tissue.cell_nsides().max()) + 4),
                        ff_capacity=max(16, self.tissue.n_edges // 16))
         for obs in observers:
@@ -192,6 +193,7 @@ class Simulation:
 
     def _upload_all(self) -> None:
         from t1taichi.engine import state as st
+        from t1taichi.topology import upload_patch
 
         s, t, p = self.state, self.tissue, self.params
         nv, ne, nc = t.n_vertices, t.n_edges, t.n_cells
@@ -245,7 +247,7 @@ class Simulation:
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
         ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
         s.ipar.from_numpy(ipar)
-        self.topology.upload_fourfold()
+        upload_patch(s, t, self.topology.records, self.step)
 
     # --- properties -----------------------------------------------------------------------
     @property
@@ -376,7 +378,21 @@ class Simulation:
             if halt & st.HALT_ERROR:
                 self._handle_error(start, feat)
             if halt & (st.HALT_COLLAPSE | st.HALT_SPLIT):
-                self.topology.apply(halt)
+                self._topology_pass(halt)
+
+    def _topology_pass(self, halt: int) -> None:
+        """One host entry: the device state back, the T1 pass on the host mirror, its patch
+        (or, when the device state is too small for the result, a larger state) uploaded."""
+        from t1taichi.topology import upload_patch
+
+        patch = self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t)
+        for ev in patch.events:
+            self.events.append(**ev)
+        if patch.fits(self.state):
+            upload_patch(self.state, self.tissue, self.topology.records, self.step, patch)
+        else:
+            self._allocate(max_sides=max(self.state.maxs, patch.max_sides + 4),
+                           ff_capacity=max(self.state.ffcap, 2 * patch.n_records))
 
     def _clear_flags(self) -> None:
         from t1taichi.engine import steppers
@@ -518,6 +534,14 @@ class Simulation:
         return stability.dt_limits(self.tissue, self._cell_params, self.params, T,
                                    active=feat.active, visco=feat.visco,
                                    integrator=self.options.integrator)
+
+    def warm_up_topology(self) -> None:
+        """Compile the kernels of a T1 pass now rather than at the first T1 (benchmarks; the
+        patch that compiles the upload is empty: it rewrites what the device already holds)."""
+        from t1taichi.topology import upload_patch
+
+        self.sync_host()
+        upload_patch(self.state, self.tissue, self.topology.records, self.step)
 
     # --- reading the state ----------------------------------------------------------------
     def sync_host(self) -> dict:

@@ -1,10 +1,12 @@
 """The T1 pass: device flags → mesh primitives on the host → patch upload (SPEC §3).
 
-The kernels raise a flag when an interior junction is shorter than l_T1 and may collapse, or
-when a four-fold vertex has become unstable (they also store the chosen pairing and the split
-direction F̂).  Only then does the host enter: it reads the state, performs the collapses (or,
-in a pass without collapses, the splits) on its numpy mirror, uploads the changed rows, and
-the step is redone on the new topology.  Steps without topology change never enter Python.
+The kernels raise a flag when a junction is shorter than l_T1 and may collapse, or when a
+four-fold vertex has become unstable (they also store the chosen pairing and the split
+direction F̂).  Only then does the host enter: the simulation reads the state back,
+:meth:`TopologyPass.apply` performs the collapses (or, in a pass without collapses, the
+splits) on the numpy mirror and returns a :class:`Patch`, which the simulation uploads
+(:func:`upload_patch`), and the step is redone on the new topology.  Steps without topology
+change never enter Python.
 
 A host entry costs two kernel launches besides the restarted step kernel: one brings back the
 dynamic state with the lengths and four-fold decisions (``DeviceState.read_dynamic``), one
@@ -34,7 +36,7 @@ from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
 from t1taichi.mesh.rules import short_junction_action
 
-__all__ = ["TopologyPass", "FourFold"]
+__all__ = ["TopologyPass", "FourFold", "Patch", "upload_patch"]
 
 
 @dataclass
@@ -127,71 +129,103 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
     s.ctrl[N_FF] = nk
 
 
+@dataclass(frozen=True)
+class Patch:
+    """What one T1 pass changed in the host mirror: the rows to upload and the events.
+
+    The simulation applies it: it appends the events to its log and uploads the rows with
+    :func:`upload_patch`, or, when :meth:`fits` is false, reallocates the device state.
+    """
+
+    vertices: np.ndarray          # (n,) int64 vertex rows to upload
+    edges: np.ndarray             # junction rows
+    cells: np.ndarray             # cell rows
+    events: list                  # keyword dicts of :meth:`t1taichi.events.EventLog.append`
+    max_sides: int                # the most sides a cell now has
+    n_records: int                # four-fold records now
+
+    def fits(self, state) -> bool:
+        """Whether the device state has the capacity for the mesh after this pass."""
+        return self.max_sides <= state.maxs and self.n_records <= state.ffcap
+
+
+def upload_patch(state, tissue, records, step: int, patch: Patch | None = None) -> None:
+    """Write the rows of ``patch`` (none: only the four-fold records and the live counts),
+    taken from the host mirror ``tissue``, into the device state: one packed kernel launch
+    (:func:`_apply_patch`).  ``step`` marks the vertices as touched in that step."""
+    s, t, rec = state, tissue, records
+    none = np.zeros(0, np.int64)
+    verts, edges, cells = (none,) * 3 if patch is None else (patch.vertices, patch.edges,
+                                                             patch.cells)
+    nv, ne, nc, nk = len(verts), len(edges), len(cells), len(rec)
+    if nk > s.ffcap:
+        raise RuntimeError("four-fold capacity exceeded")  # the caller reallocates first
+    sizes = ((nv, _VROW, 2), (ne, _EROW, 3), (nc, 2 + s.maxs, 0), (nk, _FROW, 3))
+    ints = np.empty(_HEADER + sum(n * w for n, w, _ in sizes), np.int64)
+    reals = np.empty(sum(n * w for n, _, w in sizes), np.float64)
+    ints[:_HEADER] = (nv, ne, nc, nk, t.n_vertices, t.n_edges, t.n_cells, step)
+    # consecutive (rows, width) views of the two arrays, one pair per section
+    views, at_i, at_r = [], _HEADER, 0
+    for n, wi, wr in sizes:
+        views.append((ints[at_i: at_i + n * wi].reshape(n, wi),
+                      reals[at_r: at_r + n * wr].reshape(n, wr)))
+        at_i, at_r = at_i + n * wi, at_r + n * wr
+    (vi, vr), (ei, er), (ci, _), (ki, kr) = views
+    if nv:
+        out = t.vertex_outgoing_rows(verts)
+        vi[:, 0] = verts
+        vi[:, 1:5] = out
+        vi[:, 5] = (out >= 0).sum(axis=1)
+        vi[:, 6] = t.vertex_boundary()[verts]
+        vi[:, 7] = t.vertex_pull[verts]
+        vr[:] = t.x[verts]
+    if ne:
+        he = 2 * edges[:, None] + np.arange(2)
+        ei[:, 0] = edges
+        ei[:, 1:3] = t.he_origin[he]
+        ei[:, 3:5] = t.he_face[he]
+        er[:, 0] = t.l0[edges]
+        er[:, 1:] = t.myosin[he]
+    if nc:
+        rows = t.cell_hedges_rows(cells, s.maxs)
+        ci[:, 0] = cells
+        ci[:, 1] = (rows >= 0).sum(axis=1)
+        ci[:, 2:] = rows
+    if nk:
+        ki[:] = [(r.vertex, *r.cells, r.born) for r in rec]
+        kr[:] = [(*r.myosin, r.l0) for r in rec]
+    _apply_patch(s, ints, reals)
+
+
 class TopologyPass:
-    """Host side of T1 transitions for one :class:`~t1taichi.simulation.Simulation`.
+    """Host side of T1 transitions: the four-fold records and the surgery of a pass.
+
+    It works on the host mirror of the mesh it is handed and on what the device brought
+    back; it holds no simulation and touches no device state.
+
+    Parameters
+    ----------
+    params : ModelParams
+        l_T1, split_factor, m0, t1_rule.
+    enabled : bool
+        False makes T1s impossible (``RunOptions(topology=False)``), e.g. for benchmarks.
+    validate : bool
+        ``Tissue.validate()`` after every pass (``RunOptions(validate_topology=True)``).
 
     Attributes
     ----------
-    enabled : bool
-        False makes T1s impossible (``RunOptions(topology=False)``), e.g. for benchmarks.
     records : list of FourFold
         The four-fold vertices now in the tissue.
+    host_entries : int
+        Passes performed.
     """
 
-    def __init__(self, sim):
-        self.sim = sim
-        self.enabled = bool(getattr(sim.options, "topology", True))
+    def __init__(self, params, enabled: bool = True, validate: bool = False):
+        self.params = params
+        self.enabled = bool(enabled)
+        self.validate = bool(validate)
         self.records: list[FourFold] = []
         self.host_entries = 0
-
-    # --- device mirror of the four-fold records -------------------------------------------
-    def upload_fourfold(self) -> None:
-        """Write the four-fold records and the live counts into the device (one launch)."""
-        self._send(*(np.zeros(0, np.int64),) * 3)
-
-    def _send(self, verts: np.ndarray, edges: np.ndarray, cells: np.ndarray) -> None:
-        """Upload these rows of the host mirror, the live counts and the four-fold records
-        as one packed patch (one kernel launch, :func:`_apply_patch`)."""
-        sim, t, s = self.sim, self.sim.tissue, self.sim.state
-        rec = self.records
-        nv, ne, nc, nk = len(verts), len(edges), len(cells), len(rec)
-        if nk > s.ffcap:
-            raise RuntimeError("four-fold capacity exceeded")  # _upload_changes grows first
-        sizes = ((nv, _VROW, 2), (ne, _EROW, 3), (nc, 2 + s.maxs, 0), (nk, _FROW, 3))
-        ints = np.empty(_HEADER + sum(n * w for n, w, _ in sizes), np.int64)
-        reals = np.empty(sum(n * w for n, _, w in sizes), np.float64)
-        ints[:_HEADER] = (nv, ne, nc, nk, t.n_vertices, t.n_edges, t.n_cells, sim.step)
-        # consecutive (rows, width) views of the two arrays, one pair per section
-        views, at_i, at_r = [], _HEADER, 0
-        for n, wi, wr in sizes:
-            views.append((ints[at_i: at_i + n * wi].reshape(n, wi),
-                          reals[at_r: at_r + n * wr].reshape(n, wr)))
-            at_i, at_r = at_i + n * wi, at_r + n * wr
-        (vi, vr), (ei, er), (ci, _), (ki, kr) = views
-        if nv:
-            out = t.vertex_outgoing_rows(verts)
-            vi[:, 0] = verts
-            vi[:, 1:5] = out
-            vi[:, 5] = (out >= 0).sum(axis=1)
-            vi[:, 6] = t.vertex_boundary()[verts]
-            vi[:, 7] = t.vertex_pull[verts]
-            vr[:] = t.x[verts]
-        if ne:
-            he = 2 * edges[:, None] + np.arange(2)
-            ei[:, 0] = edges
-            ei[:, 1:3] = t.he_origin[he]
-            ei[:, 3:5] = t.he_face[he]
-            er[:, 0] = t.l0[edges]
-            er[:, 1:] = t.myosin[he]
-        if nc:
-            rows = t.cell_hedges_rows(cells, s.maxs)
-            ci[:, 0] = cells
-            ci[:, 1] = (rows >= 0).sum(axis=1)
-            ci[:, 2:] = rows
-        if nk:
-            ki[:] = [(r.vertex, *r.cells, r.born) for r in rec]
-            kr[:] = [(*r.myosin, r.l0) for r in rec]
-        _apply_patch(s, ints, reals)
 
     def snapshot_records(self) -> dict:
         """The four-fold records as frame arrays (``ff_*`` keys of docs/FORMAT.md)."""
@@ -216,43 +250,54 @@ class TopologyPass:
                      int(born[i]), float(angle[i]))
             for i in range(n)]
 
-    def warm_up(self) -> None:
-        """Compile the kernels of a T1 pass now rather than at the first T1 (the patch that
-        compiles the upload is empty: it rewrites what the device already holds)."""
-        s, t = self.sim.state, self.sim.tissue
-        s.read_dynamic(t.n_vertices, t.n_edges, len(self.records))
-        self.upload_fourfold()
-
     # --- the pass ---------------------------------------------------------------------------
-    def apply(self, halt: int) -> None:
-        """Perform the topology changes the device flagged at the current step.
+    def apply(self, tissue, dyn: dict, halt: int, step: int, t: float) -> Patch:
+        """Perform on ``tissue`` the topology changes the device flagged at ``step``.
 
-        One host entry: one kernel brings the dynamic state back (with the lengths and the
-        four-fold decisions), the primitives change the host mirror, and one kernel uploads
-        the changed rows and the four-fold records.
+        Parameters
+        ----------
+        tissue : Tissue
+            The host mirror, with the device's x, l0 and myosin of this step.
+        dyn : dict
+            What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
+            read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
+            ``ff_pair`` (K,), ``ff_dir`` (K, 2).
+        halt : int
+            The device's halt bits: collapses are done first; splits in a pass without any.
+        step, t : int, float
+            The clock, for the records and the events.
+
+        Returns
+        -------
+        Patch
         """
-        sim = self.sim
         self.host_entries += 1
-        dyn = sim.sync_host()
-        tissue = sim.tissue
         tissue.clear_dirty()
+        events: list[dict] = []
         changed = 0
         if halt & HALT_COLLAPSE:
-            changed = self._collapses(dyn["length"])
+            changed = self._collapses(tissue, dyn["length"], step, t, events)
         elif halt & HALT_SPLIT:
-            changed = self._splits(dyn["ff_pair"], dyn["ff_dir"])
+            changed = self._splits(tissue, dyn["ff_pair"], dyn["ff_dir"], step, t, events)
         if changed == 0:
             raise RuntimeError(
-                f"internal error at step {sim.step}: the device flagged a topology change "
+                f"internal error at step {step}: the device flagged a topology change "
                 f"(halt bits {halt}) that the host found nothing to do for")
-        if sim.options.validate_topology:
+        if self.validate:
             tissue.validate()
-        self._upload_changes()
+        # indices touched by an earlier change of this pass may now lie past the end (their
+        # element moved into a removed slot and is marked there)
+        rows = (np.array(sorted(v for v in tissue.dirty_vertices if v < tissue.n_vertices),
+                         np.int64),
+                np.array(sorted(e for e in tissue.dirty_edges if e < tissue.n_edges), np.int64),
+                np.array(sorted(tissue.dirty_cells), np.int64))
+        tissue.clear_dirty()
+        return Patch(*rows, events=events, max_sides=int(tissue.cell_nsides().max()),
+                     n_records=len(self.records))
 
-    def _collapsible(self, e: int, touched: set, bnd, deg, ns) -> bool:
+    def _collapsible(self, t, e: int, touched: set, bnd, deg, ns) -> bool:
         """Whether junction e collapses now (:mod:`t1taichi.mesh.rules`), given the mesh's
         vertex boundary flags, vertex degrees and cell side counts."""
-        t = self.sim.tissue
         a, b = t.he_origin[2 * e], t.he_origin[2 * e + 1]
         if a in touched or b in touched:
             return False
@@ -260,15 +305,14 @@ class TopologyPass:
         return short_junction_action((c0, c1), (deg[a], deg[b]), (bnd[a], bnd[b]),
                                      (ns[c0], ns[c1])) == COLLAPSE_ACTION
 
-    def _collapses(self, lengths: np.ndarray) -> int:
+    def _collapses(self, t, lengths: np.ndarray, step: int, time: float, events: list) -> int:
         """Collapse the short junctions that may collapse, shortest first.
 
         ``lengths`` (E,): the device's junction lengths at this step, in its precision
         (compared with l_T1 in that precision, as the device does)."""
         from t1taichi.mesh import collapse_edge
 
-        sim, t = self.sim, self.sim.tissue
-        short = np.flatnonzero(lengths < lengths.dtype.type(sim.params.l_T1))
+        short = np.flatnonzero(lengths < lengths.dtype.type(self.params.l_T1))
         order = short[np.lexsort((short, lengths[short]))]
         touched: set[int] = set()
         slot = {int(e): int(e) for e in order}  # candidate -> its current index
@@ -280,7 +324,7 @@ class TopologyPass:
                 continue
             if flags is None:
                 flags = (t.vertex_boundary(), t.vertex_degree(), t.cell_nsides())
-            if not self._collapsible(e, touched, *flags):
+            if not self._collapsible(t, e, touched, *flags):
                 continue
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             res = collapse_edge(t, e)
@@ -300,19 +344,19 @@ class TopologyPass:
             mc = res.myosin_by_cell
             if res.degree == 4:  # a merge at a boundary corner leaves nothing to resolve
                 self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
-                                             sim.step, _orientation(d)))
-            sim.events.append(step=sim.step, t=sim.t, kind=COLLAPSE, vertex=res.vertex,
-                              cells=(c0, c1) + tuple(res.cells_end),
-                              angle_junction_lost=_orientation(d),
-                              angle_link_lost=np.nan)
+                                             step, _orientation(d)))
+            events.append(dict(step=step, t=time, kind=COLLAPSE, vertex=res.vertex,
+                               cells=(c0, c1) + tuple(res.cells_end),
+                               angle_junction_lost=_orientation(d), angle_link_lost=np.nan))
         return done
 
-    def _splits(self, k_all: np.ndarray, dirs: np.ndarray) -> int:
+    def _splits(self, t, k_all: np.ndarray, dirs: np.ndarray, step: int, time: float,
+                events: list) -> int:
         """Split the four-fold vertices the device found unstable: record i with pairing
         ``k_all[i]`` (−1: it stays) along ``dirs[i]`` (K, 2)."""
         from t1taichi.mesh import pairing_cells, split_vertex
 
-        sim, t, p = self.sim, self.sim.tissue, self.sim.params
+        p = self.params
         m0 = p.m0
         length = p.split_factor * p.l_T1
         done = 0
@@ -333,60 +377,44 @@ class TopologyPass:
             else:
                 res = split_vertex(t, rec.vertex, k, dirs[i], length, length,
                                    {gain[0]: m0, gain[1]: m0})
-                self._redistribute(res, rec, m0)
+                _redistribute(t, res, rec, m0)
             done += 1
             touched.update((res.vertex_a, res.vertex_b))
             pa, pb = t.x[res.vertex_a], t.x[res.vertex_b]
             new_angle = _orientation(pa - pb)
             if backward:
-                sim.events.append(step=sim.step, t=sim.t, kind=BACKWARD, vertex=rec.vertex,
-                                  cells=tuple(rec.cells) + tuple(int(c) for c in lose),
-                                  angle_junction_lost=np.nan, angle_junction_new=new_angle)
+                events.append(dict(step=step, t=time, kind=BACKWARD, vertex=rec.vertex,
+                                   cells=tuple(rec.cells) + tuple(int(c) for c in lose),
+                                   angle_junction_lost=np.nan, angle_junction_new=new_angle))
             else:
                 c0, c1 = rec.cells
                 cen = {c: _centroid(t, c) if c >= 0 else np.full(2, np.nan)
                        for c in (c0, c1) + gain}
-                sim.events.append(
-                    step=sim.step, t=sim.t, kind=FORWARD, vertex=rec.vertex,
+                events.append(dict(
+                    step=step, t=time, kind=FORWARD, vertex=rec.vertex,
                     cells=(c0, c1) + gain, angle_junction_lost=rec.angle,
                     angle_junction_new=new_angle,
                     angle_link_lost=_orientation(cen[c1] - cen[c0]),
-                    angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]]))
+                    angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]])))
         self.records = keep
         return done
 
-    def _redistribute(self, res, rec: FourFold, m0: float) -> None:
-        """Myosin after a forward split (SPEC §3.3)."""
-        t = self.sim.tissue
-        e = res.edge
-        for h in (2 * e, 2 * e + 1):
-            if t.he_face[h] < 0:
-                continue  # the outside carries no myosin
-            for nb in (t.he_next[h], _prev(t, h)):
-                take = min(max(t.myosin[nb], 0.0), m0 / 2)
-                t.myosin[nb] -= take
-        for c, m in zip(rec.cells, rec.myosin, strict=True):
-            if c < 0:
-                continue
-            h_out = _outgoing_in_cell(t, (res.vertex_a, res.vertex_b), c)
-            t.myosin[h_out] += m / 2
-            t.myosin[_prev(t, h_out)] += m / 2
 
-    def _upload_changes(self) -> None:
-        sim, t = self.sim, self.sim.tissue
-        s = sim.state
-        need_sides = int(t.cell_nsides().max())
-        if need_sides > s.maxs or len(self.records) > s.ffcap:
-            sim._allocate(max_sides=max(s.maxs, need_sides + 4),
-                          ff_capacity=max(s.ffcap, 2 * len(self.records)))
-        else:
-            # indices touched by an earlier change of this pass may now lie past the end
-            # (their element moved into a removed slot and is marked there)
-            verts = np.array(sorted(v for v in t.dirty_vertices if v < t.n_vertices), np.int64)
-            edges = np.array(sorted(e for e in t.dirty_edges if e < t.n_edges), np.int64)
-            cells = np.array(sorted(t.dirty_cells), np.int64)
-            self._send(verts, edges, cells)
-        t.clear_dirty()
+def _redistribute(t, res, rec: FourFold, m0: float) -> None:
+    """Myosin after a forward split (SPEC §3.3)."""
+    e = res.edge
+    for h in (2 * e, 2 * e + 1):
+        if t.he_face[h] < 0:
+            continue  # the outside carries no myosin
+        for nb in (t.he_next[h], _prev(t, h)):
+            take = min(max(t.myosin[nb], 0.0), m0 / 2)
+            t.myosin[nb] -= take
+    for c, m in zip(rec.cells, rec.myosin, strict=True):
+        if c < 0:
+            continue
+        h_out = _outgoing_in_cell(t, (res.vertex_a, res.vertex_b), c)
+        t.myosin[h_out] += m / 2
+        t.myosin[_prev(t, h_out)] += m / 2
 
 
 def _centroid(t, c: int) -> np.ndarray:

@@ -234,7 +234,8 @@ def test_short_junction_at_a_fourfold_vertex_resolves_it():
     t = sim.tissue
     arm = int(t.vertex_outgoing_rows([v])[0][0])
     far = int(t.he_origin[arm ^ 1])
-    t.x[far] = t.x[v] + 0.5 * sim.params.l_T1 * (t.x[far] - t.x[v]) / np.linalg.norm(t.x[far] - t.x[v])
+    u = (t.x[far] - t.x[v]) / np.linalg.norm(t.x[far] - t.x[v])
+    t.x[far] = t.x[v] + 0.5 * sim.params.l_T1 * u
     sim.state.x.from_numpy(np.pad(t.x, ((0, sim.state.vcap - t.n_vertices), (0, 0))))
     sim.run(steps=1)
     kinds = list(sim.events.array["kind"][1:])

@@ -413,8 +413,11 @@ class Tissue:
         return out
 
     # --- checks ---------------------------------------------------------------------------
-    def validate(self) -> None:
+    def validate(self, unfolded: bool = False) -> None:
         """Check every invariant; raise :class:`MeshError` naming the offender.
+
+        With ``unfolded=True`` also check that no junction has crossed another: the corners
+        of the faces around every vertex (the outside's included) add up to 360°.
 
         Checked: array shapes; twin symmetry (a junction's half-edges run opposite ways
         between two distinct vertices, at most one side outside); next pointers form a
@@ -525,6 +528,23 @@ class Tissue:
                             f"{self.myosin[h]}")
         if not (np.all(np.isfinite(self.l0)) and np.all(np.isfinite(self.myosin))):
             raise MeshError("l0 or myosin holds non-finite values")
+        if unfolded:
+            folded = self.folded_vertices()
+            if len(folded):
+                raise MeshError(f"the mesh is folded at vertex {folded[0]} ({len(folded)} "
+                                "vertices whose corners do not add up to 360°)")
+
+    def folded_vertices(self) -> np.ndarray:
+        """Vertices whose face corners (the turn from each outgoing half-edge to the next one
+        counter-clockwise) do not add up to 2π within 1e-6: where junctions have crossed."""
+        o = self.he_origin
+        d = self.x[self.he_dest()] - self.x[o]
+        dn = d[self.he_prev() ^ 1]
+        turn = np.arctan2(d[:, 0] * dn[:, 1] - d[:, 1] * dn[:, 0],
+                          np.einsum("ij,ij->i", d, dn))
+        turn[turn <= 0] += 2 * np.pi
+        total = np.bincount(o, turn, minlength=self.n_vertices)
+        return np.flatnonzero(np.abs(total - 2 * np.pi) > 1e-6)
 
     def __repr__(self) -> str:
         return (f"Tissue({self.n_cells} cells, {self.n_edges} junctions, {self.n_vertices} "

@@ -34,16 +34,9 @@ def _options(**kw) -> RunOptions:
 
 # --- checks -----------------------------------------------------------------------------------
 def _unfolded(tissue):
-    """The corners of the cells (and of the outside) around every vertex add up to 360°:
-    no junction has crossed another (``Tissue.validate`` does not check this)."""
-    o = tissue.he_origin
-    d = tissue.x[tissue.he_dest()] - tissue.x[o]
-    dn = d[tissue.he_prev() ^ 1]
-    turn = np.arctan2(d[:, 0] * dn[:, 1] - d[:, 1] * dn[:, 0], np.einsum("ij,ij->i", d, dn))
-    turn[turn <= 0] += 2 * np.pi
-    total = np.bincount(o, turn, minlength=tissue.n_vertices)
-    bad = np.flatnonzero(np.abs(total - 2 * np.pi) > 1e-6)
-    assert len(bad) == 0, f"folded mesh at vertices {bad[:5]}"
+    """No junction has crossed another (``Tissue.validate`` checks it on request)."""
+    folded = tissue.folded_vertices()
+    assert len(folded) == 0, f"folded mesh at vertices {folded[:5]}"
 
 
 def _sane(sim, x_box=None):

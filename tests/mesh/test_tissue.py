@@ -161,9 +161,6 @@ def test_random_patch_is_a_converged_cvt():
 def test_collapse_refusals_leave_the_tissue_unchanged():
     t = hexagonal_patch(7, 7)
     snap = t.copy()
-    bnd = int(np.flatnonzero(t.edge_boundary())[0])
-    with pytest.raises(MeshError, match="boundary"):
-        collapse_edge(t, bnd)
     e, shoulders = hex_special_junctions(t)
     pair = set(central_pair(t))
     collapse_edge(t, e)

@@ -1,0 +1,157 @@
+"""Random patches that run to the end: every run of a grid finishes on a mesh that stays valid.
+
+    python benchmarks/bench_random_runs.py                    # the grid below, 8 seeds
+    python benchmarks/bench_random_runs.py --seeds 2 --t-active 200 --n-cells 100
+
+Runs, through the sweep runner (local worker processes), the built-in random patch at 100 and
+600 cells, β ∈ {0.5, 0.7}, f_pull ∈ {0.2, 0.3}, ``--seeds`` random patches each (``mesh.seed``
+1..N, noise seed 1), the scene's protocol and dt (1000 t* of pulling, 1600 t* of activity at
+dt = 0.01), a frame every 100 t*; then the authors' scenes ``demos/scenes/fig6_authors.toml``
+and ``fig7_authors.toml`` with noise seeds 1..N (they need ``../shared``).  Every recorded frame
+of every run is checked with ``Tissue.validate(unfolded=True)`` (the half-edge invariants and no
+crossed junctions) in the worker, by the sweep's analysis hook :func:`check_frames`.
+
+Writes ``benchmarks/results/random_runs.json`` (one row per run: status, the error of a
+failed run, frames checked and invalid, T1 counts, host entries, wall time) and prints a table
+per grid point.  Each sweep resumes where it stopped (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RESULT = ROOT / "benchmarks" / "results" / "random_runs.json"
+SCENES = ROOT / "demos" / "scenes"
+
+
+def check_frames(source, events, scene) -> dict:
+    """Sweep analysis hook: validate every recorded frame (folding included).
+
+    Returns ``frames_checked``, ``frames_invalid``, ``first_invalid`` (the step and the
+    error of the first invalid frame, or None) and the T1 onset ``first_forward_ta`` (t* after
+    activation, None without a forward T1 in the active phase).
+    """
+    import numpy as np
+
+    from t1taichi.events import FORWARD
+    from t1taichi.mesh import MeshError, Tissue
+
+    checked = invalid = 0
+    first = None
+    frames = source if isinstance(source, list) else (source[i] for i in range(len(source)))
+    for f in frames:
+        t = Tissue.from_arrays(f["x"], f["edge_vertices"], f["edge_cells"], f["cell_offsets"],
+                               f["cell_vertices"], f["cell_type"], f["vertex_pull"], f["l0"],
+                               f["myosin"])
+        checked += 1
+        try:
+            t.validate(unfolded=True)
+        except MeshError as err:
+            invalid += 1
+            first = first or f"step {int(f['step'])}: {err}"
+    t_pull = scene.protocol.t_pull
+    fwd = np.sort(events["t"][(events["kind"] == FORWARD) & (events["t"] >= t_pull)])
+    return {"frames_checked": checked, "frames_invalid": invalid, "first_invalid": first,
+            "first_forward_ta": float(fwd[0] - t_pull) if len(fwd) else None,
+            "n_forward_active": int(len(fwd))}
+
+
+def _spec(name, scene, grid, fixed, seeds):
+    from t1taichi.sweep import SweepSpec
+
+    return SweepSpec.from_dict({
+        "sweep": {"name": name, "scene": str(scene), "seeds": list(seeds)},
+        "grid": grid, "fixed": fixed,
+        "output": {"trajectories": True, "analysis": "benchmarks.bench_random_runs:check_frames"},
+    })
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--n-cells", type=int, nargs="+", default=[100, 600])
+    ap.add_argument("--t-active", type=float, default=None, help="default: the scenes' 1600")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--skip-authors", action="store_true")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench_random_runs")
+    args = ap.parse_args(argv)
+
+    from t1taichi.sweep import run_sweep
+
+    every = 10000  # 100 t* at dt = 0.01
+    fixed = {"run.arch": "cpu", "record.every": every, "run.seed": 1}
+    if args.t_active is not None:
+        fixed["protocol.t_active"] = args.t_active
+    seeds = range(1, args.seeds + 1)
+    sweeps = [("random", _spec("random_runs", "random",
+                               {"mesh.n_cells": args.n_cells, "model.beta": [0.5, 0.7],
+                                "model.f_pull": [0.2, 0.3], "mesh.seed": list(seeds)},
+                               fixed, [1]))]
+    if not args.skip_authors and (ROOT.parent / "shared" / "data").exists():
+        for name in ("fig6_authors", "fig7_authors"):
+            authors = {"run.arch": "cpu", "record.every": 2000}  # 100 t* active, 200 pulling
+            if args.t_active is not None:
+                authors["protocol.t_active"] = args.t_active
+            sweeps.append((name, _spec(name, SCENES / f"{name}.toml", {}, authors, seeds)))
+    rows = []
+    t0 = time.perf_counter()
+    for label, spec in sweeps:
+        result = run_sweep(spec, workers=args.workers, out_dir=args.out / label, progress=True)
+        for row in result.rows:
+            rows.append({"sweep": label, **{k: row.get(k) for k in (
+                "mesh.n_cells", "model.beta", "model.f_pull", "mesh.seed", "seed", "status",
+                "error", "t", "n_t1", "n_collapse", "n_backward", "analysis.frames_checked",
+                "analysis.frames_invalid", "analysis.first_invalid",
+                "analysis.first_forward_ta", "analysis.n_forward_active", "run_wall_time_s",
+                "steps")}})
+    from benchmarks._machine import machine
+
+    RESULT.parent.mkdir(parents=True, exist_ok=True)
+    RESULT.write_text(json.dumps({"machine": machine(), "wall_s": time.perf_counter() - t0,
+                                  "rows": rows}, indent=1))
+    _print_table(rows)
+    return 0
+
+
+def _print_table(rows) -> None:
+    from collections import defaultdict
+
+    groups = defaultdict(list)
+    for r in rows:
+        groups[(r["sweep"], r.get("mesh.n_cells"), r.get("model.beta"),
+                r.get("model.f_pull"))].append(r)
+    print("| scene | cells | β | f_pull | finished | frames valid | raw collapses | forward "
+          "T1s (active) | first forward (t* after activation) | run time per run (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for key, rs in groups.items():
+        ok = sum(r["status"] == "ok" for r in rs)
+        frames = sum(r.get("analysis.frames_checked") or 0 for r in rs)
+        bad = sum(r.get("analysis.frames_invalid") or 0 for r in rs)
+        onset = [r["analysis.first_forward_ta"] for r in rs
+                 if r.get("analysis.first_forward_ta") is not None]
+        nfwd = [r.get("analysis.n_forward_active") or 0 for r in rs]
+        ncol = [r.get("n_collapse") or 0 for r in rs]
+        wall = [r.get("run_wall_time_s") or 0 for r in rs]
+        print(f"| {key[0]} | {key[1] or 615} | {key[2] if key[2] is not None else '-'} | "
+              f"{key[3] if key[3] is not None else '-'} | {ok}/{len(rs)} | "
+              f"{frames - bad}/{frames} | {sum(ncol) / len(rs):.0f} | "
+              f"{sum(nfwd) / len(rs):.1f} | "
+              f"{(min(onset) if onset else float('nan')):.0f}–"
+              f"{(max(onset) if onset else float('nan')):.0f} | "
+              f"{sum(wall) / len(rs):.0f} |")
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"failed: {r['sweep']} {r.get('mesh.n_cells')} {r.get('model.beta')} "
+                  f"{r.get('model.f_pull')} seed {r.get('mesh.seed') or r.get('seed')}: "
+                  f"{r.get('error')}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
