@@ -78,6 +78,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--n-cells", type=int, nargs="+", default=[100, 600])
     ap.add_argument("--t-active", type=float, default=None, help="default: the scenes' 1600")
+    ap.add_argument("--t-pull", type=float, default=None, help="default: the scenes' 1000")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-authors", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench_random_runs")
@@ -86,9 +87,10 @@ def main(argv=None) -> int:
     from t1taichi.sweep import run_sweep
 
     every = 10000  # 100 t* at dt = 0.01
-    fixed = {"run.arch": "cpu", "record.every": every, "run.seed": 1}
-    if args.t_active is not None:
-        fixed["protocol.t_active"] = args.t_active
+    fixed = {"run.arch": "cpu", "record.every": every}
+    scale = {f"protocol.{k}": v for k, v in (("t_active", args.t_active),
+                                              ("t_pull", args.t_pull)) if v is not None}
+    fixed.update(scale)
     seeds = range(1, args.seeds + 1)
     sweeps = [("random", _spec("random_runs", "random",
                                {"mesh.n_cells": args.n_cells, "model.beta": [0.5, 0.7],
@@ -96,9 +98,8 @@ def main(argv=None) -> int:
                                fixed, [1]))]
     if not args.skip_authors and (ROOT.parent / "shared" / "data").exists():
         for name in ("fig6_authors", "fig7_authors"):
-            authors = {"run.arch": "cpu", "record.every": 2000}  # 100 t* active, 200 pulling
-            if args.t_active is not None:
-                authors["protocol.t_active"] = args.t_active
+            authors = {"run.arch": "cpu", "record.every": 2000,  # 20 t* active, 200 pulling
+                       **scale}
             sweeps.append((name, _spec(name, SCENES / f"{name}.toml", {}, authors, seeds)))
     rows = []
     t0 = time.perf_counter()
