@@ -434,6 +434,10 @@ class RunOptions(_Config):
         does not act on the mechanics): their scene files raise it (docs/STABILITY.md).
     topology : bool
         T1 transitions on (False makes them impossible, e.g. for benchmarks).
+    device_t1 : bool
+        Collapses of interior junctions and the backward splits that undo them run in the
+        kernels, so flicker never leaves the device (:mod:`t1taichi.engine.flicker`); False
+        makes every topology change a host pass (the same rules; results agree to round-off).
     validate_topology : bool
         Run ``Tissue.validate()`` after every topology change.
     threads : int or None
@@ -450,12 +454,13 @@ class RunOptions(_Config):
     max_move: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
     myosin_guard: float = field(default=10.0, metadata=_num(1.0))
     topology: bool = True
+    device_t1: bool = True
     validate_topology: bool = False
     threads: int | None = field(default=None, metadata=_num(1, 1024, integer=True,
                                                             optional=True))
 
     def _check(self):
-        for name in ("topology", "validate_topology"):
+        for name in ("topology", "device_t1", "validate_topology"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} = {getattr(self, name)!r} has the wrong type: "
                                   "expected true or false")

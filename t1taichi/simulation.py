@@ -193,35 +193,22 @@ class Simulation:
 
     def _upload_all(self) -> None:
         from t1taichi.engine import state as st
-        from t1taichi.topology import upload_patch
 
         s, t, p = self.state, self.tissue, self.params
-        nv, ne, nc = t.n_vertices, t.n_edges, t.n_cells
         s.x.from_numpy(_pad(t.x, s.vcap))
-        s.he_org.from_numpy(_pad(t.he_origin.astype(np.int32), 2 * s.ecap, -1))
-        s.he_face.from_numpy(_pad(t.he_face.astype(np.int32), 2 * s.ecap, -1))
         s.l0.from_numpy(_pad(t.l0, s.ecap))
         s.myo.from_numpy(_pad(t.myosin, 2 * s.ecap))
-        s.v_out.from_numpy(_pad(t.vertex_outgoing().astype(np.int32), s.vcap, -1))
-        s.v_pull.from_numpy(_pad(t.vertex_pull.astype(np.int32), s.vcap))
-        s.v_bnd.from_numpy(_pad(t.vertex_boundary().astype(np.int32), s.vcap))
-        s.v_deg.from_numpy(_pad(t.vertex_degree().astype(np.int32), s.vcap))
         s.v_touched.from_numpy(np.full(s.vcap, -1, np.int64))
         s.v_short.from_numpy(np.full(s.vcap, -1, np.int64))
-        s.c_he.from_numpy(_pad(t.cell_hedges(s.maxs).astype(np.int32), s.ccap, -1))
-        s.c_ns.from_numpy(_pad(t.cell_nsides().astype(np.int32), s.ccap))
+        ctrl64 = np.zeros(st.N_CTRL64, np.int64)
+        ctrl64[st.STEP] = self.step
+        s.ctrl64.from_numpy(ctrl64)
         for name in ("kappa", "gamma", "A0", "P0", "beta"):
             getattr(s, f"c_{name}").from_numpy(_pad(self._cell_params[name], s.ccap))
         cell_copy, offsets, seeds = self._copies
         s.c_copy.from_numpy(_pad(cell_copy, s.ccap))
         s.copy_off.from_numpy(_pad(offsets, s.ccap))
         s.copy_seed.from_numpy(_pad(seeds, s.ccap))
-        ctrl = np.zeros(st.N_CTRL, np.int32)
-        ctrl[[st.N_V, st.N_E, st.N_C]] = nv, ne, nc
-        s.ctrl.from_numpy(ctrl)
-        ctrl64 = np.zeros(st.N_CTRL64, np.int64)
-        ctrl64[st.STEP] = self.step
-        s.ctrl64.from_numpy(ctrl64)
         par = np.zeros(st.N_PAR)
         reference = p.convention == "reference"
         par[st.P_DT] = self._dt
@@ -247,6 +234,30 @@ class Simulation:
         ipar[st.I_ACT_BOTH] = 1 if reference else 0
         ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
         s.ipar.from_numpy(ipar)
+        self._upload_topology()
+
+    def _upload_topology(self) -> None:
+        """Write the host mirror's topology (not x, l0, myosin), its live counts and the
+        four-fold records into the device; no junction parked, no device event pending.
+        (Also what a batch replay starts from: the host mirror is the batch-start topology.)"""
+        from t1taichi.engine import state as st
+        from t1taichi.topology import upload_patch
+
+        s, t = self.state, self.tissue
+        s.he_org.from_numpy(_pad(t.he_origin.astype(np.int32), 2 * s.ecap, -1))
+        s.he_face.from_numpy(_pad(t.he_face.astype(np.int32), 2 * s.ecap, -1))
+        s.v_out.from_numpy(_pad(t.vertex_outgoing().astype(np.int32), s.vcap, -1))
+        s.v_pull.from_numpy(_pad(t.vertex_pull.astype(np.int32), s.vcap))
+        s.v_bnd.from_numpy(_pad(t.vertex_boundary().astype(np.int32), s.vcap))
+        s.v_deg.from_numpy(_pad(t.vertex_degree().astype(np.int32), s.vcap))
+        s.c_he.from_numpy(_pad(t.cell_hedges(s.maxs).astype(np.int32), s.ccap, -1))
+        s.c_ns.from_numpy(_pad(t.cell_nsides().astype(np.int32), s.ccap))
+        for name in ("e_park", "park_cand"):
+            getattr(s, name).from_numpy(np.full(s.ecap, -1, np.int64))
+        s.park_pair.from_numpy(np.full(s.ecap, -1, np.int32))
+        ctrl = np.zeros(st.N_CTRL, np.int32)
+        ctrl[[st.N_V, st.N_E, st.N_C]] = t.n_vertices, t.n_edges, t.n_cells
+        s.ctrl.from_numpy(ctrl)
         upload_patch(s, t, self.topology.records, self.step)
 
     # --- properties -----------------------------------------------------------------------
@@ -272,7 +283,8 @@ class Simulation:
                         topology=self.topology.enabled,
                         exact=self.options.integrator in ("exp", "heun"),
                         heun=self.options.integrator == "heun",
-                        substeps=self.options.noise_substeps)
+                        substeps=self.options.noise_substeps,
+                        device_t1=self.topology.enabled and self.options.device_t1)
 
     def set_phase(self, phase: int, dt: float | None = None) -> None:
         """Switch to phase 1 (pull: β = 0, l0 frozen) or 2 (activity, viscoelasticity)."""
@@ -324,6 +336,7 @@ class Simulation:
                 self._fire_observers()
                 if bar is not None:
                     bar.update_to(self)
+            self._settle()  # the host mirror's topology is the device's again
         finally:
             self.wall_time += time.perf_counter() - start
             if bar is not None:
@@ -361,10 +374,12 @@ class Simulation:
         s = self.state
         goal = self.step + n
         while self.step < goal:
+            # a batch starts from a device topology equal to the host mirror (_handle_error
+            # replays from it), with cleared flags and a backup of x, l0 and myosin
+            self._settle()
             start = self.step
             feat = self.features
             want = goal - self.step
-            # a batch starts with cleared flags and a backup of the state (for _handle_error)
             if self.engine == "serial":
                 steppers.run_serial(s, feat, want)  # one launch, the batch start included
             else:
@@ -377,15 +392,51 @@ class Simulation:
             halt = int(s.ctrl[st.HALT])
             if halt & st.HALT_ERROR:
                 self._handle_error(start, feat)
+            self._drain_events()  # also what fills the buffer up (HALT_EVENTS)
             if halt & (st.HALT_COLLAPSE | st.HALT_SPLIT):
                 self._topology_pass(halt)
 
-    def _topology_pass(self, halt: int) -> None:
-        """One host entry: the device state back, the T1 pass on the host mirror, its patch
-        (or, when the device state is too small for the result, a larger state) uploaded."""
+    def _drain_events(self) -> None:
+        """Append the device's event records (collapses and backward splits it made itself,
+        :mod:`t1taichi.engine.flicker`) to the log and empty the buffer."""
+        from t1taichi.engine import state as st
+
+        s = self.state
+        n = int(s.ctrl[st.N_EV])
+        if n == 0:
+            return
+        ev = s.read_events(n)
+        s.ctrl[st.N_EV] = 0
+        t = self._phase_t0 + (ev["step"] - self._phase_step0) * self._dt
+        for i in range(n):
+            kind, vertex, *cells = (int(v) for v in ev["ints"][i])
+            self.events.append(step=int(ev["step"][i]), t=float(t[i]), kind=kind,
+                               vertex=vertex, cells=tuple(cells),
+                               angle_junction_lost=float(ev["angles"][i, 0]),
+                               angle_junction_new=float(ev["angles"][i, 1]))
+
+    def _settle(self) -> bool:
+        """Make the host mirror the device's mesh: drain the device events, and perform on the
+        host the collapses the device made itself whose four-fold vertices still stand (then
+        upload them: no junction is parked afterwards).  Returns whether there were any."""
+        from t1taichi.engine import state as st
         from t1taichi.topology import upload_patch
 
-        patch = self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t)
+        s = self.state
+        self._drain_events()
+        if int(s.ctrl[st.N_PARK]) == 0:
+            return False
+        parked = s.read_parked()
+        self.sync_host()
+        rows = parked[:, 0]
+        x_merged = self.tissue.x[self.tissue.he_origin[2 * rows]].copy()
+        angles = s.park_angle.to_numpy()[rows]
+        patch = self.topology.materialize(self.tissue, parked, x_merged, angles)
+        self._apply(patch, upload_patch)
+        return True
+
+    def _apply(self, patch, upload_patch) -> None:
+        """Upload a T1 pass's patch, or reallocate when the device state is too small."""
         for ev in patch.events:
             self.events.append(**ev)
         if patch.fits(self.state):
@@ -393,6 +444,18 @@ class Simulation:
         else:
             self._allocate(max_sides=max(self.state.maxs, patch.max_sides + 4),
                            ff_capacity=max(self.state.ffcap, 2 * patch.n_records))
+
+    def _topology_pass(self, halt: int) -> None:
+        """One host entry: the device state back, the T1 pass on the host mirror, its patch
+        (or, when the device state is too small for the result, a larger state) uploaded.
+        Collapses the device made itself are performed on the host first; if there were
+        any, the step is simply redone (the device flags again what is still due)."""
+        from t1taichi.topology import upload_patch
+
+        if self._settle():
+            return
+        patch = self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t)
+        self._apply(patch, upload_patch)
 
     def _clear_flags(self) -> None:
         from t1taichi.engine import steppers
@@ -413,6 +476,9 @@ class Simulation:
         if name in ("nan", "jump", "crossing") and bad == self.step:
             good = self.step  # found before anything moved
         elif bad >= batch_start:
+            # back to the batch start: its topology is the host mirror's (_advance settles
+            # before each batch), its x, l0, myosin the backups; events are made again
+            self._upload_topology()
             steppers.restore(s)
             self.step = batch_start
             s.ctrl64[st.STEP] = batch_start
@@ -483,6 +549,7 @@ class Simulation:
                 elif alt_dt > 2 * suggested:
                     hint += f"; or use integrator='exp' with dt <= {alt_dt:.3g}"
         hint += " (docs/STABILITY.md)"
+        self._settle()
         self._clear_flags()
         for obs in self.observers:
             if self._last_fired.get(id(obs)) != self.step:
@@ -528,7 +595,7 @@ class Simulation:
         """
         from t1taichi.engine import stability
 
-        T = self.tensions()
+        T = self.tensions()  # settles the mesh first
         self.sync_host()
         feat = self.features
         return stability.dt_limits(self.tissue, self._cell_params, self.params, T,
@@ -570,11 +637,13 @@ class Simulation:
 
     def forces(self) -> np.ndarray:
         """Total force on every vertex at the current state, (V, 2) in f*."""
+        self._settle()
         self._refresh()
         return self.state.force.to_numpy()[: self.tissue.n_vertices].astype(np.float64)
 
     def tensions(self) -> np.ndarray:
         """Junction tensions at the current state, (E,) in f*."""
+        self._settle()
         self._refresh()
         return self.state.tension.to_numpy()[: self.tissue.n_edges].astype(np.float64)
 
@@ -585,6 +654,7 @@ class Simulation:
         kernels)."""
         from t1taichi.engine import reference
 
+        self._settle()
         self.sync_host()
         return reference.energy(self.tissue, self._cell_params, self.params,
                                 active=self.features.active)
@@ -599,6 +669,7 @@ class Simulation:
         ``ff_myosin (K,2)``, ``ff_l0 (K,)``, and ``t``, ``step``, ``phase``; a packed ensemble
         (``copies=``) adds ``cell_copy (C,)``, every cell's copy.
         """
+        self._settle()
         self._refresh()
         self.sync_host()
         t = self.tissue

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
-from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT, N_C, N_E, N_FF, N_V
+from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT, N_C, N_E, N_FF, N_PARK, N_V
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
 from t1taichi.mesh.rules import short_junction_action
@@ -123,6 +123,12 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
             s.ff_myo[i, j] = reals[rk + 3 * i + j]
         s.ff_l0[i] = reals[rk + 3 * i + 2]
         s.ff_born[i] = ints[r + 3]
+    # the host materialised every device collapse before this pass (Simulation._settle)
+    ti.loop_config(serialize=s.serial_copies)
+    for e in range(ti.max(s.ctrl[N_E], ti.cast(ints[_H_LIVE_E], ti.i32))):
+        s.e_park[e] = -1
+        s.park_cand[e] = -1
+    s.ctrl[N_PARK] = 0
     s.ctrl[N_V] = ti.cast(ints[_H_LIVE_V], ti.i32)
     s.ctrl[N_E] = ti.cast(ints[_H_LIVE_E], ti.i32)
     s.ctrl[N_C] = ti.cast(ints[_H_LIVE_C], ti.i32)
@@ -251,6 +257,61 @@ class TopologyPass:
             for i in range(n)]
 
     # --- the pass ---------------------------------------------------------------------------
+    def materialize(self, tissue, parked: np.ndarray, x_merged: np.ndarray,
+                    angles: np.ndarray) -> Patch:
+        """Perform on ``tissue`` the collapses the device made itself
+        (:mod:`t1taichi.engine.flicker`), whose four-fold vertices are still there.
+
+        Parameters
+        ----------
+        tissue : Tissue
+            The host mirror: the topology from before those collapses, x, l0 and myosin from
+            the device (the parked junctions' l0 and myosin are the stored values).
+        parked : (n, 2) int64
+            Rows (junction, step of the collapse), by junction.
+        x_merged : (n, 2)
+            The four-fold vertices' positions now (the device moved them since).
+        angles : (n,)
+            The junctions' orientations before the collapses.
+
+        Returns
+        -------
+        Patch
+            No events: the device logged the collapses.
+        """
+        from t1taichi.mesh import collapse_edge
+
+        self.host_entries += 1
+        tissue.clear_dirty()
+        slot = {int(e): int(e) for e, _ in parked}
+        for (cand, born), xm, angle in zip(parked, x_merged, angles, strict=True):
+            res = collapse_edge(tissue, slot[int(cand)])
+            tissue.x[res.vertex] = xm
+            for old, new in res.moved_edge.items():
+                for key, val in slot.items():
+                    if val == old:
+                        slot[key] = new
+            for r in self.records:
+                r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
+            c0, c1 = res.cells_lost
+            mc = res.myosin_by_cell
+            self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
+                                         int(born), float(angle)))
+        return self._patch(tissue, [])
+
+    def _patch(self, tissue, events: list) -> Patch:
+        if self.validate:
+            tissue.validate()
+        # indices touched by an earlier change of this pass may now lie past the end (their
+        # element moved into a removed slot and is marked there)
+        rows = (np.array(sorted(v for v in tissue.dirty_vertices if v < tissue.n_vertices),
+                         np.int64),
+                np.array(sorted(e for e in tissue.dirty_edges if e < tissue.n_edges), np.int64),
+                np.array(sorted(tissue.dirty_cells), np.int64))
+        tissue.clear_dirty()
+        return Patch(*rows, events=events, max_sides=int(tissue.cell_nsides().max()),
+                     n_records=len(self.records))
+
     def apply(self, tissue, dyn: dict, halt: int, step: int, t: float) -> Patch:
         """Perform on ``tissue`` the topology changes the device flagged at ``step``.
 
@@ -283,17 +344,7 @@ class TopologyPass:
             raise RuntimeError(
                 f"internal error at step {step}: the device flagged a topology change "
                 f"(halt bits {halt}) that the host found nothing to do for")
-        if self.validate:
-            tissue.validate()
-        # indices touched by an earlier change of this pass may now lie past the end (their
-        # element moved into a removed slot and is marked there)
-        rows = (np.array(sorted(v for v in tissue.dirty_vertices if v < tissue.n_vertices),
-                         np.int64),
-                np.array(sorted(e for e in tissue.dirty_edges if e < tissue.n_edges), np.int64),
-                np.array(sorted(tissue.dirty_cells), np.int64))
-        tissue.clear_dirty()
-        return Patch(*rows, events=events, max_sides=int(tissue.cell_nsides().max()),
-                     n_records=len(self.records))
+        return self._patch(tissue, events)
 
     def _collapsible(self, t, e: int, touched: set, bnd, deg, ns) -> bool:
         """Whether junction e collapses now (:mod:`t1taichi.mesh.rules`), given the mesh's

@@ -15,6 +15,8 @@ import taichi as ti
 
 from t1taichi.engine import rng
 from t1taichi.engine.state import (
+    DEV,
+    DEV_PARK,
     ERR_CROSS,
     ERR_ELEM,
     ERR_INVERTED,
@@ -149,7 +151,7 @@ def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
 
 @ti.func
 def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
-                     topology: ti.template(), keep: ti.template()):
+                     topology: ti.template(), keep: ti.template(), device: ti.template()):
     """Length and tension of junction e; flags a due collapse, or marks a four-fold end that
     must split first (SPEC §2, §3.1, :mod:`t1taichi.mesh.rules`).
 
@@ -167,13 +169,18 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
         s.tension0[e] = T
     if ti.static(topology):
-        if l < s.par[P_LT1]:
+        if l < s.par[P_LT1] and s.e_park[e] < 0:
             action = short_junction_action(s, e)
             a = s.he_org[h]
             b = s.he_org[h + 1]
             if action == 1:
                 if s.v_touched[a] != step and s.v_touched[b] != step:
-                    ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+                    if ti.static(device) and c0 >= 0 and c1 >= 0 and s.v_bnd[a] == 0 \
+                            and s.v_bnd[b] == 0:
+                        s.park_cand[e] = step  # collapsed on the device (engine.flicker)
+                        ti.atomic_or(s.ctrl[DEV], DEV_PARK)
+                    else:
+                        ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
             elif action == 2:  # the four-fold end(s) must split (fourfold_test reads this)
                 if s.v_deg[a] == 4:
                     s.v_short[a] = step
@@ -207,8 +214,11 @@ def vertex_force(s: ti.template(), v: ti.i32, pull: ti.template()):
 
 @ti.func
 def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template()):
-    """Store the force on v; flag NaN or a move longer than max_move·l_T1 (pre-commit)."""
-    f = vertex_force(s, v, pull)
+    """Store the force on v; flag NaN or a move longer than max_move·l_T1 (pre-commit).  A
+    vertex of degree 0 (parked by a device collapse) has no force."""
+    f = ti.Vector([0.0, 0.0])
+    if s.v_deg[v] > 0:
+        f = vertex_force(s, v, pull)
     s.force[v] = f
     dx = (s.par[P_DT] / s.par[P_ZETA]) * f
     d = dx.norm()
@@ -232,7 +242,7 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64):
     b = s.he_org[2 * e + 1]
     lv = s.x[b] - s.x[a]
     d = (s.par[P_DT] / s.par[P_ZETA]) * (s.force[b] - s.force[a])
-    if lv.dot(lv + d) <= 0.0:
+    if lv.dot(lv + d) <= 0.0 and s.e_park[e] < 0:
         flag_error(s, ERR_CROSS, step, e)
 
 
@@ -309,8 +319,17 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
     at the new positions) of junction e.
 
     ``exact`` selects the exponential integrator: myosin as an exact Ornstein–Uhlenbeck step
-    with frozen tension and pool, l0 as an exact relaxation towards the new length.
+    with frozen tension and pool, l0 as an exact relaxation towards the new length.  A junction
+    parked by a device collapse keeps its values (what the four-fold vertex stores).
     """
+    if s.e_park[e] < 0:
+        _update_junction(s, e, step, noise, visco, exact, substeps, heun)
+
+
+@ti.func
+def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
+                     visco: ti.template(), exact: ti.template(), substeps: ti.template(),
+                     heun: ti.template()):
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
     T = s.tension[e]
@@ -358,97 +377,108 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templat
 
 # --- four-fold vertices (SPEC §3.2) ----------------------------------------------------------
 @ti.func
-def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template()):
-    """Test both pairings of four-fold vertex record i and store the decision.
+def split_decision(s: ti.template(), v: ti.i32, cell0: ti.i32, cell1: ti.i32, myo0, myo1,
+                   l0_lost, forced: ti.i32, active: ti.template()):
+    """Test both pairings of four-fold vertex v, made by collapsing the junction between
+    ``cell0`` and ``cell1`` (myosin ``myo0``, ``myo1`` on their sides, rest length
+    ``l0_lost``); returns (pairing or −1, direction, growth).
 
     For pairing k, arms (k, k+1) of the vertex (CCW) go to new vertex A and arms (k+2, k+3)
     to B; the new junction separates cells ``he_face[arm k+1]`` and ``he_face[arm k+3]``.
     F = F_A − F_B (junction forces of each side's arms), t = tension of the virtual new
     junction at zero length (perimeter terms of the cells it separates, Maxwell term with the
     l0 it would get, active term with the myosin it would get); growth g = |F| − 2t.  The split
-    along F̂ is allowed only if F̂ points towards A's arms and away from B's.  When a junction
-    shorter than l_T1 ends at the vertex (``v_short``, :mod:`t1taichi.mesh.rules` RESOLVE) and
+    along F̂ is allowed only if F̂ points towards A's arms and away from B's.  When ``forced``
+    (a junction shorter than l_T1 ends at the vertex: :mod:`t1taichi.mesh.rules` RESOLVE) and
     neither pairing grows, the pairing with the larger g splits anyway, along F̂ where allowed,
     otherwise along the bisector of the two groups of arms.
     """
+    best_g = 0.0
+    best_k = -1
+    best_dir = ti.Vector([0.0, 0.0])
+    forced_g = -ti.math.inf
+    forced_k = -1
+    forced_dir = ti.Vector([0.0, 0.0])
+    for k in ti.static(range(2)):
+        fa = ti.Vector([0.0, 0.0])
+        fb = ti.Vector([0.0, 0.0])
+        ua = ti.Vector([0.0, 0.0])
+        ub = ti.Vector([0.0, 0.0])
+        for j in ti.static(range(4)):
+            h = s.v_out[v, (k + j) % 4]
+            fj = junction_force(s, h)
+            uj = (s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]) / s.length[h >> 1]
+            if ti.static(j < 2):
+                fa += fj
+                ua += uj
+            else:
+                fb += fj
+                ub += uj
+        F = fa - fb
+        cp = s.he_face[s.v_out[v, (k + 1) % 4]]
+        cq = s.he_face[s.v_out[v, (k + 3) % 4]]
+        backward = (cp == cell0 and cq == cell1) or (cp == cell1 and cq == cell0)
+        l0_new = s.par[P_LSPLIT]
+        m_p = s.par[P_M0]
+        m_q = s.par[P_M0]
+        if backward:
+            l0_new = l0_lost
+            if cp == cell0:
+                m_p = myo0
+                m_q = myo1
+            else:
+                m_p = myo1
+                m_q = myo0
+        if s.ipar[I_T1REF] != 0:  # the reference code's virtual junction
+            l0_new = 0.0
+            m_p = 0.0
+            m_q = 0.0
+            if backward:
+                m_p = 0.5 * (myo0 + myo1)
+                m_q = m_p
+        t = perimeter_tension(s, cp) + perimeter_tension(s, cq) - s.par[P_KE] * l0_new
+        if ti.static(active):
+            t += active_tension(s, cp, cq, m_p, m_q)
+        fn = F.norm()
+        g = fn - 2.0 * t
+        d = ti.Vector([0.0, 0.0])
+        along_f = False
+        if fn > 0.0:
+            d = F / fn
+            along_f = d.dot(ua) > 0.0 and d.dot(ub) < 0.0
+        if g > best_g and along_f:
+            best_g = g
+            best_k = k
+            best_dir = d
+        if g > forced_g:
+            w = ua - ub  # without a usable F̂: A's arms on one side, B's on the other
+            if not along_f and w.norm() > 0.0:
+                d = w / w.norm()
+            if along_f or w.norm() > 0.0:
+                forced_g = g
+                forced_k = k
+                forced_dir = d
+    if best_k < 0 and forced != 0 and forced_k >= 0:
+        best_k = forced_k
+        best_dir = forced_dir
+        best_g = forced_g
+    return best_k, best_dir, best_g
+
+
+@ti.func
+def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template()):
+    """Test four-fold vertex record i (:func:`split_decision`) and store the decision; an
+    unstable one halts the step for the host's split."""
     s.ff_pair[i] = -1
     s.ff_growth[i] = 0.0
     v = s.ff_v[i]
     # SPEC §3: a vertex changes once per step; the reference code splits in its collapse's step
     if s.ff_born[i] != step or s.ipar[I_T1REF] != 0:
-        best_g = 0.0
-        best_k = -1
-        best_dir = ti.Vector([0.0, 0.0])
-        # a forced resolution (a short junction ends here) takes the more unstable pairing
-        forced_g = -ti.math.inf
-        forced_k = -1
-        forced_dir = ti.Vector([0.0, 0.0])
-        for k in ti.static(range(2)):
-            fa = ti.Vector([0.0, 0.0])
-            fb = ti.Vector([0.0, 0.0])
-            ua = ti.Vector([0.0, 0.0])
-            ub = ti.Vector([0.0, 0.0])
-            for j in ti.static(range(4)):
-                h = s.v_out[v, (k + j) % 4]
-                fj = junction_force(s, h)
-                uj = (s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]) / s.length[h >> 1]
-                if ti.static(j < 2):
-                    fa += fj
-                    ua += uj
-                else:
-                    fb += fj
-                    ub += uj
-            F = fa - fb
-            cp = s.he_face[s.v_out[v, (k + 1) % 4]]
-            cq = s.he_face[s.v_out[v, (k + 3) % 4]]
-            backward = (cp == s.ff_cells[i, 0] and cq == s.ff_cells[i, 1]) or (
-                cp == s.ff_cells[i, 1] and cq == s.ff_cells[i, 0])
-            l0_new = s.par[P_LSPLIT]
-            m_p = s.par[P_M0]
-            m_q = s.par[P_M0]
-            if backward:
-                l0_new = s.ff_l0[i]
-                if cp == s.ff_cells[i, 0]:
-                    m_p = s.ff_myo[i, 0]
-                    m_q = s.ff_myo[i, 1]
-                else:
-                    m_p = s.ff_myo[i, 1]
-                    m_q = s.ff_myo[i, 0]
-            if s.ipar[I_T1REF] != 0:  # the reference code's virtual junction
-                l0_new = 0.0
-                m_p = 0.0
-                m_q = 0.0
-                if backward:
-                    m_p = 0.5 * (s.ff_myo[i, 0] + s.ff_myo[i, 1])
-                    m_q = m_p
-            t = perimeter_tension(s, cp) + perimeter_tension(s, cq) - s.par[P_KE] * l0_new
-            if ti.static(active):
-                t += active_tension(s, cp, cq, m_p, m_q)
-            fn = F.norm()
-            g = fn - 2.0 * t
-            d = ti.Vector([0.0, 0.0])
-            along_f = False
-            if fn > 0.0:
-                d = F / fn
-                along_f = d.dot(ua) > 0.0 and d.dot(ub) < 0.0
-            if g > best_g and along_f:
-                best_g = g
-                best_k = k
-                best_dir = d
-            if g > forced_g:
-                w = ua - ub  # without a usable F̂: A's arms on one side, B's on the other
-                if not along_f and w.norm() > 0.0:
-                    d = w / w.norm()
-                if along_f or w.norm() > 0.0:
-                    forced_g = g
-                    forced_k = k
-                    forced_dir = d
-        if best_k < 0 and s.v_short[v] == step and forced_k >= 0:
-            best_k = forced_k
-            best_dir = forced_dir
-            best_g = forced_g
-        if best_k >= 0:
-            s.ff_pair[i] = best_k
-            s.ff_dir[i] = best_dir
-            s.ff_growth[i] = best_g
+        k, d, g = split_decision(s, v, s.ff_cells[i, 0], s.ff_cells[i, 1], s.ff_myo[i, 0],
+                                 s.ff_myo[i, 1], s.ff_l0[i],
+                                 ti.cast(s.v_short[v] == step, ti.i32), active)
+        if k >= 0:
+            s.ff_pair[i] = k
+            s.ff_dir[i] = d
+            s.ff_growth[i] = g
             ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)

@@ -14,6 +14,11 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``;
 * four-fold vertices: ``ff_v``, stored ``ff_cells``, ``ff_myo``, ``ff_l0``, the step each was
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
+* device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
+  parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
+  before), ``park_idx`` (its half-edges' places in their cells' rows), ``park_angle``,
+  ``park_cand`` (this step's candidates), ``park_pair``/``park_dir`` (a backward split due);
+  the event buffer ``ev_int`` (kind, vertex, 4 cells), ``ev_step``, ``ev_angle`` (lost, new);
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
 
@@ -26,12 +31,14 @@ import taichi as ti
 
 from t1taichi.engine import rng, runtime
 
-# ctrl indices
-N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_CTRL = range(8)
+# ctrl indices: live counts, halt and error flags; junctions parked by device collapses, device
+# events waiting for the host, this step's device topology work (DEV_* bits)
+N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, N_CTRL = range(11)
+DEV_PARK, DEV_UNPARK = 1, 2
 # ctrl64 indices
 STEP, ERR_STEP, N_CTRL64 = range(3)
-# HALT bits
-HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT = 1, 2, 4
+# HALT bits (HALT_EVENTS: the device event buffer is full)
+HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT, HALT_EVENTS = 1, 2, 4, 8
 # ERR_KIND bits
 ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN, ERR_CROSS = 1, 2, 4, 8, 16
 ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
@@ -44,6 +51,10 @@ I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 
 #: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
 MAX_DEGREE = 4
+#: Capacity of the device's topology event buffer (drained by the host after every batch).
+EVENT_CAPACITY = 4096
+#: Columns of the device event buffer's integer rows: kind, vertex, four cells.
+EV_INTS = 6
 
 
 @ti.data_oriented
@@ -118,6 +129,17 @@ class DeviceState:
         self.ff_pair = ti.field(ti.i32, fc)
         self.ff_dir = ti.Vector.field(2, real, fc)
         self.ff_growth = ti.field(real, fc)
+        # device-side collapses and backward splits (t1taichi.engine.flicker)
+        self.e_park = ti.field(ti.i64, ec)
+        self.park_row = ti.field(ti.i32, (ec, MAX_DEGREE))
+        self.park_idx = ti.field(ti.i32, (ec, 2))
+        self.park_angle = ti.field(real, ec)
+        self.park_cand = ti.field(ti.i64, ec)
+        self.park_pair = ti.field(ti.i32, ec)
+        self.park_dir = ti.Vector.field(2, real, ec)
+        self.ev_int = ti.field(ti.i32, (EVENT_CAPACITY, EV_INTS))
+        self.ev_step = ti.field(ti.i64, EVENT_CAPACITY)
+        self.ev_angle = ti.field(real, (EVENT_CAPACITY, 2))
         # control and parameters
         self.ctrl = ti.field(ti.i32, N_CTRL)
         self.ctrl64 = ti.field(ti.i64, N_CTRL64)
@@ -165,6 +187,24 @@ class DeviceState:
                 "ff_pair": out[k0: k0 + nk].astype(np.int32),
                 "ff_dir": real[k0 + nk:].reshape(nk, 2)}
 
+    def read_events(self, n: int) -> dict:
+        """The first n records of the device event buffer: ``step`` (n,), ``ints`` (n, 6)
+        (kind, vertex, four cells), ``angles`` (n, 2) (lost, new junction), one launch."""
+        n = int(n)
+        ints = np.empty((n, EV_INTS + 1), np.int64)
+        reals = np.empty((n, 2), np.float64)
+        if n:
+            _pack_events(self, ints, reals, n)
+        return {"step": ints[:, EV_INTS], "ints": ints[:, :EV_INTS], "angles": reals}
+
+    def read_parked(self) -> np.ndarray:
+        """(n, 2) int64 rows (junction, step parked) of the junctions a device collapse holds,
+        by junction; their orientation before the collapse: :attr:`park_angle`."""
+        ne = int(self.ctrl[N_E])
+        e_park = self.e_park.to_numpy()[:ne]
+        live = np.flatnonzero(e_park >= 0)
+        return np.stack([live, e_park[live]], axis=1).astype(np.int64)
+
     def nbytes(self) -> int:
         """Device memory held by all fields (bytes)."""
         total = 0
@@ -198,6 +238,18 @@ def _pack_dynamic(s: ti.template(), out: ti.types.ndarray(), nv: ti.i32, ne: ti.
         out[k0 + i] = ti.cast(s.ff_pair[i], ti.f64)
         for j in ti.static(range(2)):
             out[k0 + nk + 2 * i + j] = s.ff_dir[i][j]
+
+
+@ti.kernel
+def _pack_events(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.ndarray(),
+                 n: ti.i32):
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(n):
+        for j in ti.static(range(EV_INTS)):
+            ints[i, j] = s.ev_int[i, j]
+        ints[i, EV_INTS] = s.ev_step[i]
+        for j in ti.static(range(2)):
+            reals[i, j] = s.ev_angle[i, j]
 
 
 class StatePool:

@@ -28,8 +28,22 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from t1taichi.engine import physics
-from t1taichi.engine.state import ERR_ELEM, ERR_KIND, ERR_STEP, HALT, N_C, N_E, N_FF, N_V, STEP
+from t1taichi.engine import flicker, physics
+from t1taichi.engine.state import (
+    DEV,
+    DEV_PARK,
+    DEV_UNPARK,
+    ERR_ELEM,
+    ERR_KIND,
+    ERR_STEP,
+    HALT,
+    N_C,
+    N_E,
+    N_FF,
+    N_PARK,
+    N_V,
+    STEP,
+)
 
 
 @dataclass(frozen=True)
@@ -44,12 +58,14 @@ class Features:
     exact: bool = False
     heun: bool = False
     substeps: int = 1
+    device_t1: bool = False  # collapses and backward splits on the device (engine.flicker)
 
 
 @ti.func
 def clear_flags_func(s: ti.template()):
     """No halt, no error (the error element and step at their "none" maxima)."""
     s.ctrl[HALT] = 0
+    s.ctrl[DEV] = 0
     s.ctrl[ERR_KIND] = 0
     s.ctrl[ERR_ELEM] = 2**31 - 1
     s.ctrl64[ERR_STEP] = ti.i64(2**62)
@@ -93,12 +109,38 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         if s.ctrl[HALT] != 0:
             break
         for e in range(s.ctrl[N_E]):
-            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun)
+            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun,
+                                     feat.device_t1)
+        if ti.static(feat.device_t1):
+            if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
+                for e in range(s.ctrl[N_E]):
+                    if s.park_cand[e] == step:
+                        flicker.park(s, e, step)
+                s.ctrl[DEV] = 0
+                for c in range(s.ctrl[N_C]):
+                    physics.cell_geometry(s, c, step)
+                for e in range(s.ctrl[N_E]):
+                    physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
+        if ti.static(feat.device_t1):
+            if s.ctrl[N_PARK] > 0:
+                for e in range(s.ctrl[N_E]):
+                    flicker.parked_test(s, e, step, feat.active)
         if s.ctrl[HALT] != 0:
             break
+        if ti.static(feat.device_t1):
+            if s.ctrl[DEV] & DEV_UNPARK != 0:
+                for e in range(s.ctrl[N_E]):
+                    flicker.unpark(s, e, step)
+                s.ctrl[DEV] = 0
+                for c in range(s.ctrl[N_C]):
+                    physics.cell_geometry(s, c, step)
+                for e in range(s.ctrl[N_E]):
+                    physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+            if s.ctrl[HALT] != 0:
+                break
         for v in range(s.ctrl[N_V]):
             physics.force_and_guard(s, v, step, feat.pull)
         for e in range(s.ctrl[N_E]):
@@ -111,7 +153,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
             for c in range(s.ctrl[N_C]):
                 physics.cell_geometry(s, c, step + 1)
             for e in range(s.ctrl[N_E]):
-                physics.junction_tension(s, e, step, feat.active, False, False)
+                physics.junction_tension(s, e, step, feat.active, False, False, False)
             for v in range(s.ctrl[N_V]):
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
             for v in range(s.ctrl[N_V]):
@@ -145,12 +187,48 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     gate = s.ctrl[HALT]
     for e in range(s.ctrl[N_E]):
         if gate == 0:
-            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun)
+            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun,
+                                     feat.device_t1)
+    if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
+        park_gate = 0
+        if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
+            park_gate = 1
+        ti.loop_config(serialize=True)
+        for e in range(s.ctrl[N_E]):
+            if park_gate != 0 and s.park_cand[e] == step:
+                flicker.park(s, e, step)
+        s.ctrl[DEV] = 0
+        for c in range(s.ctrl[N_C]):
+            if park_gate != 0:
+                physics.cell_geometry(s, c, step)
+        for e in range(s.ctrl[N_E]):
+            if park_gate != 0:
+                physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
             if gate == 0:
                 physics.fourfold_test(s, i, step, feat.active)
+    if ti.static(feat.device_t1):
+        for e in range(s.ctrl[N_E]):
+            if gate == 0 and s.ctrl[N_PARK] > 0:
+                flicker.parked_test(s, e, step, feat.active)
     gate = s.ctrl[HALT]
+    if ti.static(feat.device_t1):  # device backward splits, in junction order
+        unpark_gate = 0
+        if gate == 0 and s.ctrl[DEV] & DEV_UNPARK != 0:
+            unpark_gate = 1
+        ti.loop_config(serialize=True)
+        for e in range(s.ctrl[N_E]):
+            if unpark_gate != 0:
+                flicker.unpark(s, e, step)
+        s.ctrl[DEV] = 0
+        for c in range(s.ctrl[N_C]):
+            if unpark_gate != 0:
+                physics.cell_geometry(s, c, step)
+        for e in range(s.ctrl[N_E]):
+            if unpark_gate != 0:
+                physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+        gate = s.ctrl[HALT]
     for v in range(s.ctrl[N_V]):
         if gate == 0:
             physics.force_and_guard(s, v, step, feat.pull)
@@ -167,7 +245,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 physics.cell_geometry(s, c, step + 1)
         for e in range(s.ctrl[N_E]):
             if gate == 0:
-                physics.junction_tension(s, e, step, feat.active, False, False)
+                physics.junction_tension(s, e, step, feat.active, False, False, False)
         for v in range(s.ctrl[N_V]):
             if gate == 0:
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
@@ -193,7 +271,7 @@ def refresh(s: ti.template(), feat: ti.template()):
     for c in range(s.ctrl[N_C]):
         physics.cell_geometry(s, c, step + 1)
     for e in range(s.ctrl[N_E]):
-        physics.junction_tension(s, e, step, feat.active, False, False)
+        physics.junction_tension(s, e, step, feat.active, False, False, False)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
 

@@ -1,0 +1,259 @@
+"""Collapses and backward splits on the device: flicker that never leaves it (SPEC §3, §5).
+
+A four-fold vertex that splits straight back (a backward split restores the junction it came
+from, with its stored myosin and l0) changes no neighbours.  In random patches most collapses
+end that way, every few steps for hundreds of t* (SPEC §5), and each used to cost two host
+entries.  Here the kernels do both halves themselves, for the common case: an interior
+junction between three-fold interior vertices (:mod:`t1taichi.mesh.rules` ``COLLAPSE``, away
+from the boundary).
+
+* **Collapse** (:func:`park`): the junction's slot is kept ("parked"): its l0 and myosin stay
+  in place, frozen (they are what SPEC §3.1 stores); its first end ``a`` moves to the midpoint
+  and takes the other end's arms (its row becomes the four arms, CCW from the arm with the
+  smallest cell id, exactly the row the host would build); the other end ``b`` keeps its row
+  but has degree 0 (no force, no guard); the two cells drop the junction's half-edges from
+  their rows (remembering where).
+* **Test** (:func:`parked_test`): the four-fold test of :func:`~t1taichi.engine.physics.
+  split_decision` with the parked junction's cells, myosin and l0.  A backward decision is
+  done here; a forward one (a real T1, which changes neighbours) halts for the host.
+* **Backward split** (:func:`unpark`): every row is put back as it was before the collapse,
+  the two ends at the four-fold vertex ± l_split/2 along F̂ (the end whose arms are in the
+  pairing's first group at +), l0 back to the stored value (0 with ``t1_rule="reference"``).
+
+So the host mirror, which never saw the collapse, is exact again after the backward split.
+When the host must see the mesh while a junction is parked (a forward split, any other host
+pass, a snapshot, the start of a batch), it first performs the parked collapses on its mirror
+(:meth:`t1taichi.topology.TopologyPass.materialize`) and uploads them, after which the device
+holds no parked junction.  Each collapse and backward split writes an event record into the
+device buffer (``ev_*``), which the host drains after every batch.
+
+Parking and unparking run in serial loops in junction order (``ti.loop_config(serialize=
+True)``), so two junctions of one cell or vertex never race and the result does not depend on
+threads; a candidate that is no longer eligible when its turn comes (an earlier one of the
+same step took its vertex) waits for the next step.
+"""
+
+import taichi as ti
+
+from t1taichi.engine import physics
+from t1taichi.engine.state import (
+    DEV,
+    DEV_UNPARK,
+    EVENT_CAPACITY,
+    HALT,
+    HALT_EVENTS,
+    HALT_SPLIT,
+    I_T1REF,
+    N_EV,
+    N_PARK,
+    P_LSPLIT,
+    P_LT1,
+)
+
+#: Event kinds (as :mod:`t1taichi.events`).
+_COLLAPSE, _BACKWARD = 0, 2
+
+
+@ti.func
+def _orientation(d):
+    """Orientation of d in [0, π)."""
+    ang = ti.atan2(d[1], d[0])
+    if ang < 0.0:
+        ang += ti.math.pi
+    if ang >= ti.math.pi:
+        ang -= ti.math.pi
+    return ang
+
+
+@ti.func
+def _emit(s: ti.template(), step: ti.i64, kind: ti.i32, v: ti.i32, c0: ti.i32, c1: ti.i32,
+          c2: ti.i32, c3: ti.i32, lost, new):
+    i = s.ctrl[N_EV]
+    s.ctrl[N_EV] = i + 1
+    s.ev_step[i] = step
+    s.ev_int[i, 0] = kind
+    s.ev_int[i, 1] = v
+    s.ev_int[i, 2] = c0
+    s.ev_int[i, 3] = c1
+    s.ev_int[i, 4] = c2
+    s.ev_int[i, 5] = c3
+    s.ev_angle[i, 0] = lost
+    s.ev_angle[i, 1] = new
+
+
+@ti.func
+def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
+    """Whether junction e may collapse on the device now: shorter than l_T1, interior, both
+    ends three-fold interior vertices untouched this step, both cells with more than three
+    sides, not parked already."""
+    h = 2 * e
+    a = s.he_org[h]
+    b = s.he_org[h + 1]
+    c0 = s.he_face[h]
+    c1 = s.he_face[h + 1]
+    ok = 0
+    if s.e_park[e] < 0 and c0 >= 0 and c1 >= 0 and s.length[e] < s.par[P_LT1]:
+        if s.v_bnd[a] == 0 and s.v_bnd[b] == 0 and s.v_deg[a] == 3 and s.v_deg[b] == 3:
+            if s.c_ns[c0] > 3 and s.c_ns[c1] > 3:
+                if s.v_touched[a] != step and s.v_touched[b] != step:
+                    ok = 1
+    return ok
+
+
+@ti.func
+def _remove_from_cell(s: ti.template(), c: ti.i32, h: ti.i32) -> ti.i32:
+    """Drop half-edge h from cell c's row; returns where it was."""
+    n = s.c_ns[c]
+    at = 0
+    for j in range(n):
+        if s.c_he[c, j] == h:
+            at = j
+    for j in range(at, n - 1):
+        s.c_he[c, j] = s.c_he[c, j + 1]
+    s.c_he[c, n - 1] = -1
+    s.c_ns[c] = n - 1
+    return at
+
+
+@ti.func
+def _insert_into_cell(s: ti.template(), c: ti.i32, h: ti.i32, at: ti.i32):
+    n = s.c_ns[c]
+    j = n
+    while j > at:
+        s.c_he[c, j] = s.c_he[c, j - 1]
+        j -= 1
+    s.c_he[c, at] = h
+    s.c_ns[c] = n + 1
+
+
+@ti.func
+def _face_other(s: ti.template(), h0: ti.i32, h1: ti.i32, not_this: ti.i32) -> ti.i32:
+    """The left cell of h0 or h1 that is not ``not_this``."""
+    f = s.he_face[h0]
+    if f == not_this:
+        f = s.he_face[h1]
+    return f
+
+
+@ti.func
+def park(s: ti.template(), e: ti.i32, step: ti.i64):
+    """Collapse junction e on the device (see the module docstring)."""
+    if s.ctrl[N_EV] + 2 > EVENT_CAPACITY:
+        ti.atomic_or(s.ctrl[HALT], HALT_EVENTS)  # the host drains the buffer first
+    elif parkable(s, e, step):
+        h = 2 * e
+        g = h + 1
+        a = s.he_org[h]
+        b = s.he_org[g]
+        L = s.he_face[h]
+        R = s.he_face[g]
+        # CCW arms of a after h, and of b after g
+        ja = 0
+        jb = 0
+        for j in range(3):
+            if s.v_out[a, j] == h:
+                ja = j
+            if s.v_out[b, j] == g:
+                jb = j
+        ax = s.v_out[a, (ja + 1) % 3]
+        ay = s.v_out[a, (ja + 2) % 3]
+        bp = s.v_out[b, (jb + 1) % 3]
+        bq = s.v_out[b, (jb + 2) % 3]
+        for j in ti.static(range(4)):
+            s.park_row[e, j] = s.v_out[a, j]
+        # the merged row ax, ay, bp, bq (CCW), from the arm with the smallest cell
+        arms = ti.Vector([ax, ay, bp, bq])
+        first = 0
+        for j in ti.static(range(1, 4)):
+            if s.he_face[arms[j]] < s.he_face[arms[first]]:
+                first = j
+        for j in ti.static(range(4)):
+            s.v_out[a, j] = arms[(first + j) % 4]
+        s.v_deg[a] = 4
+        s.v_deg[b] = 0
+        s.he_org[bp] = a
+        s.he_org[bq] = a
+        d = s.x[b] - s.x[a]
+        s.park_angle[e] = _orientation(d)
+        s.x[a] = 0.5 * (s.x[a] + s.x[b])
+        s.park_idx[e, 0] = _remove_from_cell(s, L, h)
+        s.park_idx[e, 1] = _remove_from_cell(s, R, g)
+        s.e_park[e] = step
+        s.v_touched[a] = step
+        s.v_touched[b] = step
+        s.ctrl[N_PARK] += 1
+        _emit(s, step, _COLLAPSE, a, L, R, _face_other(s, ax, ay, R),
+              _face_other(s, bp, bq, L), s.park_angle[e], ti.math.nan)
+
+
+@ti.func
+def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()):
+    """The four-fold test of parked junction e's vertex: a backward decision is stored for
+    :func:`unpark`, a forward one halts for the host."""
+    s.park_pair[e] = -1
+    if s.e_park[e] >= 0 and (s.e_park[e] != step or s.ipar[I_T1REF] != 0):
+        v = s.he_org[2 * e]
+        L = s.he_face[2 * e]
+        R = s.he_face[2 * e + 1]
+        k, d, g = physics.split_decision(s, v, L, R, s.myo[2 * e], s.myo[2 * e + 1], s.l0[e],
+                                         ti.cast(s.v_short[v] == step, ti.i32), active)
+        if k >= 0:
+            cp = s.he_face[s.v_out[v, (k + 1) % 4]]
+            cq = s.he_face[s.v_out[v, (k + 3) % 4]]
+            if (cp == L and cq == R) or (cp == R and cq == L):
+                s.park_pair[e] = k
+                s.park_dir[e] = d
+                ti.atomic_or(s.ctrl[DEV], DEV_UNPARK)
+            else:
+                ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)
+
+
+@ti.func
+def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
+    """The backward split of parked junction e (see the module docstring)."""
+    k = s.park_pair[e]
+    if k >= 0 and s.e_park[e] >= 0:
+        if s.ctrl[N_EV] + 1 > EVENT_CAPACITY:
+            ti.atomic_or(s.ctrl[HALT], HALT_EVENTS)
+        else:
+            h = 2 * e
+            g = h + 1
+            a = s.he_org[h]
+            b = s.he_org[g]
+            L = s.he_face[h]
+            R = s.he_face[g]
+            # does a's own group (its row before the collapse) go first in pairing k?
+            first = s.v_out[a, k]
+            a_first = 0
+            for j in ti.static(range(4)):
+                if s.park_row[e, j] == first:
+                    a_first = 1
+            lose0 = s.he_face[s.v_out[a, k]]
+            lose1 = s.he_face[s.v_out[a, (k + 2) % 4]]
+            xv = s.x[a]
+            half = 0.5 * s.par[P_LSPLIT] * s.park_dir[e]
+            if a_first:
+                s.x[a] = xv + half
+                s.x[b] = xv - half
+            else:
+                s.x[a] = xv - half
+                s.x[b] = xv + half
+            for j in ti.static(range(4)):
+                s.v_out[a, j] = s.park_row[e, j]
+            for j in ti.static(range(3)):
+                arm = s.v_out[b, j]
+                if arm != g:
+                    s.he_org[arm] = b
+            s.v_deg[a] = 3
+            s.v_deg[b] = 3
+            _insert_into_cell(s, L, h, s.park_idx[e, 0])
+            _insert_into_cell(s, R, g, s.park_idx[e, 1])
+            if s.ipar[I_T1REF] != 0:
+                s.l0[e] = 0.0  # the reference code restores a field it never wrote
+            s.e_park[e] = -1
+            s.park_pair[e] = -1
+            s.v_touched[a] = step
+            s.v_touched[b] = step
+            s.ctrl[N_PARK] -= 1
+            _emit(s, step, _BACKWARD, a, L, R, lose0, lose1, ti.math.nan,
+                  _orientation(s.x[a] - s.x[b]))
