@@ -6,10 +6,12 @@ Hexagonal scene (the authors' Fig. 2 parameters): the first 300 t* after activat
 contain the central junction's collapse, its T1 and the flicker around it.  Random patch (the
 authors' 615-cell mesh with its per-face A0, β = 0.6, f_pull = 0.2, l_T1 = 0.05): 100 t* of
 heavy four-fold flicker.  Both start from the same pulled state; "off" runs with
-``RunOptions(topology=False)`` (detection compiled out).  Events and host entries are counted
-over the timed steps only.  ``host_entry_ms`` is the extra time per host entry, (on − off)
-µs/step × steps / entries: the T1 pass itself, the redone step and the restarted kernel (null
-for the hexagonal scene, whose two entries are lost in the noise).  Writes
+``RunOptions(topology=False)`` (detection compiled out); "on" with T1s handled as shipped
+(collapses and backward splits of interior junctions in the kernels), "on_host" with every
+topology change a host pass (``device_t1=False``), all three in the same process.  Events
+and host entries are counted over the timed steps only.  ``host_entry_ms`` is the extra time
+per host entry of the shipped path, (on − off) µs/step × steps / entries: the T1 pass itself,
+the redone step and the restarted kernel (null below 100 entries: noise).  Writes
 ``benchmarks/results/topology.json``.
 """
 
@@ -33,18 +35,20 @@ MIN_ENTRIES = 100
 
 def timed(make, steps):
     out = {}
-    for topo in (True, False):
-        sim = make(topo)
+    for label, topo, device in (("on", True, True), ("on_host", True, False),
+                                ("off", False, True)):
+        sim = make(topo, device)
         sim.run(steps=200)  # compile
         sim.warm_up_topology()
         events, entries = len(sim.events), sim.topology.host_entries
         t0 = time.perf_counter()
         sim.run(steps=steps)
         dt = time.perf_counter() - t0
-        out["on" if topo else "off"] = {
+        out[label] = {
             "us_per_step": dt / steps * 1e6, "events": len(sim.events) - events,
             "host_entries": sim.topology.host_entries - entries}
     out["overhead"] = out["on"]["us_per_step"] / out["off"]["us_per_step"]
+    out["overhead_host_path"] = out["on_host"]["us_per_step"] / out["off"]["us_per_step"]
     entries = out["on"]["host_entries"]
     extra_us = (out["on"]["us_per_step"] - out["off"]["us_per_step"]) * steps
     # with a handful of entries the difference is timing noise, not their cost
@@ -52,21 +56,21 @@ def timed(make, steps):
     return out
 
 
-def hex_case(topo):
+def hex_case(topo, device):
     scene = load_scene(ROOT / "demos" / "scenes" / "fig2_authors.toml",
-                       overrides={"run.topology": topo})
+                       overrides={"run.topology": topo, "run.device_t1": device})
     sim = scene.simulation()
     sim.run(steps=scene.protocol.n_pull_steps())
     sim.set_phase(2)
     return sim
 
 
-def random_case(topo):
+def random_case(topo, device):
     t, ex = read_ajm_json(ROOT.parent / "shared" / "data" / "ajm_random_40x40.json",
                           return_extras=True)
     t.l0[:] = t.edge_lengths()
     sim = Simulation(t, ModelParams(beta=0.6, f_pull=0.2, l_T1=0.05, k0=5.0),
-                     Protocol(), RunOptions(arch="cpu", seed=1, topology=topo),
+                     Protocol(), RunOptions(arch="cpu", seed=1, topology=topo, device_t1=device),
                      cell_params={"A0": ex["A0"], "P0": ex["P0"]})
     sim.run(t=30.0)
     sim.set_phase(2)

@@ -105,12 +105,18 @@ def main(argv=None):
     topo = load("topology")
     if topo:
         lines += ["## Cost of T1 handling", "",
-                  "| run | µs/step, T1s on | events | host entries | µs/step, T1s off | ratio |",
-                  "|---|---|---|---|---|---|"]
+                  "T1s on as shipped (interior collapses and the backward splits that undo them "
+                  "in the kernels), on with every topology change a host pass "
+                  "(`device_t1=False`), and off, side by side in one process.", "",
+                  "| run | µs/step, T1s on | events | host entries | µs/step, host path | "
+                  "host entries | µs/step, T1s off | on / off | host path / off |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for name, r in topo.items():
+            host = r.get("on_host", {})
             lines.append(f"| {name} | {r['on']['us_per_step']:.1f} | {r['on']['events']} | "
-                         f"{r['on']['host_entries']} | {r['off']['us_per_step']:.1f} | "
-                         f"{r['overhead']:.2f} |")
+                         f"{r['on']['host_entries']} | {host.get('us_per_step', float('nan')):.1f}"
+                         f" | {host.get('host_entries', '-')} | {r['off']['us_per_step']:.1f} | "
+                         f"{r['overhead']:.2f} | {r.get('overhead_host_path', float('nan')):.2f} |")
         lines.append("")
     render = load("render")
     if render:

@@ -145,11 +145,15 @@ class Scene:
                           scene=self.info())
 
 
-#: Built-in scenes: name -> (mesh table, model table, description).
+#: Built-in scenes: name -> (mesh table, model table, run table, description).  The random
+#: patch allows moves of 5 l_T1 per step (0.1 a): at β ≈ 0.7 cables of myosin ≈ 4 pull
+#: vertices by ≈ 2 f*, 0.02 a per step, which the default (1 l_T1) would stop although the
+#: step is stable (docs/STABILITY.md); crossings are caught by their own guard.
 BUILTIN_SCENES = {
-    "hex": ({"source": "hex"}, {"beta": 0.8, "f_pull": 0.15},
+    "hex": ({"source": "hex"}, {"beta": 0.8, "f_pull": 0.15}, {},
             "hexagonal inclusion, 158 cells (paper Figs. 2-5, parameters of the text)"),
     "random": ({"source": "random", "n_cells": 600, "seed": 0}, {"beta": 0.5, "f_pull": 0.2},
+               {"max_move": 5.0},
                "random centroidal-Voronoi patch, 600 cells (paper Figs. 6-7)"),
 }
 
@@ -215,9 +219,9 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
     """
     text = str(name_or_path)
     if text in BUILTIN_SCENES:
-        mesh, model, desc = BUILTIN_SCENES[text]
+        mesh, model, run, desc = BUILTIN_SCENES[text]
         tables = {"scene": {"name": text, "description": desc}, "mesh": dict(mesh),
-                  "model": dict(model)}
+                  "model": dict(model), "run": dict(run)}
         base, where, source = Path.cwd(), f"built-in scene {text!r}", "builtin"
     else:
         path = Path(text)

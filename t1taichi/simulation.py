@@ -392,7 +392,7 @@ class Simulation:
             halt = int(s.ctrl[st.HALT])
             if halt & st.HALT_ERROR:
                 self._handle_error(start, feat)
-            self._drain_events()  # also what fills the buffer up (HALT_EVENTS)
+            self._drain_events()  # HALT_REDO alone: nothing else to do, the step is redone
             if halt & (st.HALT_COLLAPSE | st.HALT_SPLIT):
                 self._topology_pass(halt)
 

@@ -245,6 +245,25 @@ def test_short_junction_at_a_fourfold_vertex_resolves_it():
     assert COLLAPSE in list(sim.events.array["kind"][2:])  # the short junction, afterwards
 
 
+def test_junction_about_to_cross_collapses_whatever_its_length():
+    """A junction longer than l_T1 whose ends would cross within the step (strong frozen
+    myosin: it closes by more than its length) collapses in that step instead of stopping
+    the run on the crossing guard (t1taichi.engine.physics.crossing_guard)."""
+    sim, e = _setup(phase=2, central_myosin=[7.0, 7.0], central_l0=0.0, shorten=False)
+    t = sim.tissue
+    _shorten(t, e, length=1.5 * sim.params.l_T1)
+    sim.state.x.from_numpy(np.pad(t.x, ((0, sim.state.vcap - t.n_vertices), (0, 0))))
+    f = sim.forces()
+    a, b = t.he_origin[2 * e], t.he_origin[2 * e + 1]
+    closing = -(sim.dt * (f[b] - f[a])) @ (t.x[b] - t.x[a]) / np.linalg.norm(t.x[b] - t.x[a])
+    assert closing > 1.5 * sim.params.l_T1  # the move would carry it through zero
+    pair = set(central_pair(t))
+    sim.run(steps=1)
+    ev = sim.events.array
+    assert len(ev) == 1 and ev["kind"][0] == COLLAPSE and ev["step"][0] == 0
+    assert set(ev["cells"][0][:2]) == pair
+
+
 def test_one_change_per_vertex_per_step():
     """Two short junctions sharing a vertex: only one collapses (the other would make a
     five-fold vertex)."""

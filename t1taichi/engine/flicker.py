@@ -41,7 +41,7 @@ from t1taichi.engine.state import (
     DEV_UNPARK,
     EVENT_CAPACITY,
     HALT,
-    HALT_EVENTS,
+    HALT_REDO,
     HALT_SPLIT,
     I_T1REF,
     N_EV,
@@ -139,7 +139,7 @@ def _face_other(s: ti.template(), h0: ti.i32, h1: ti.i32, not_this: ti.i32) -> t
 def park(s: ti.template(), e: ti.i32, step: ti.i64):
     """Collapse junction e on the device (see the module docstring)."""
     if s.ctrl[N_EV] + 2 > EVENT_CAPACITY:
-        ti.atomic_or(s.ctrl[HALT], HALT_EVENTS)  # the host drains the buffer first
+        ti.atomic_or(s.ctrl[HALT], HALT_REDO)  # the host drains the buffer first
     elif parkable(s, e, step):
         h = 2 * e
         g = h + 1
@@ -214,7 +214,7 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
     k = s.park_pair[e]
     if k >= 0 and s.e_park[e] >= 0:
         if s.ctrl[N_EV] + 1 > EVENT_CAPACITY:
-            ti.atomic_or(s.ctrl[HALT], HALT_EVENTS)
+            ti.atomic_or(s.ctrl[HALT], HALT_REDO)
         else:
             h = 2 * e
             g = h + 1

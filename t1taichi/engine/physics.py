@@ -28,6 +28,7 @@ from t1taichi.engine.state import (
     HALT,
     HALT_COLLAPSE,
     HALT_ERROR,
+    HALT_REDO,
     HALT_SPLIT,
     I_ACT_BOTH,
     I_T1REF,
@@ -229,21 +230,40 @@ def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template
 
 
 @ti.func
-def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64):
+def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.template()):
     """Flag junction e if the move about to be made (x += dt F/ζ) would turn it by 90° or
     more: its ends would cross (pre-commit, after all forces are stored).
 
     The move guard alone cannot exclude this: two ends moving towards each other by up to
     ``max_move · l_T1`` each carry a junction shorter than ``2 max_move l_T1`` through zero
-    length, and one shorter than l_T1 that may not collapse (boundary, four-fold end,
-    triangle, topology off) crosses at any move longer than half its length.
+    length, and one shorter than l_T1 that may not collapse crosses at any move longer than
+    half its length.  So a junction about to cross is handled by :mod:`t1taichi.mesh.rules`
+    whatever its length, as if it were shorter than l_T1 (it reaches zero length within the
+    step), whether or not an end already changed in this step: one that may collapse
+    collapses (the step halts for the host, which sees it with length 0); one at a four-fold
+    vertex has that vertex split first (the step is redone with the vertex marked).  Only a
+    side of a triangle, a junction with both ends on the boundary, a four-fold end made in
+    this very step or T1s off still stop the run.
     """
     a = s.he_org[2 * e]
     b = s.he_org[2 * e + 1]
     lv = s.x[b] - s.x[a]
     d = (s.par[P_DT] / s.par[P_ZETA]) * (s.force[b] - s.force[a])
     if lv.dot(lv + d) <= 0.0 and s.e_park[e] < 0:
-        flag_error(s, ERR_CROSS, step, e)
+        action = 0
+        if ti.static(topology):
+            action = short_junction_action(s, e)
+        if action == 1:  # reported to the host as reaching zero length within the step
+            s.length[e] = 0.0
+            ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+        elif action == 2 and s.v_short[a] != step and s.v_short[b] != step:
+            if s.v_deg[a] == 4:  # the redone step splits the four-fold end first
+                s.v_short[a] = step
+            if s.v_deg[b] == 4:
+                s.v_short[b] = step
+            ti.atomic_or(s.ctrl[HALT], HALT_REDO)
+        else:
+            flag_error(s, ERR_CROSS, step, e)
 
 
 @ti.func

@@ -37,8 +37,9 @@ N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, N_CTRL = range
 DEV_PARK, DEV_UNPARK = 1, 2
 # ctrl64 indices
 STEP, ERR_STEP, N_CTRL64 = range(3)
-# HALT bits (HALT_EVENTS: the device event buffer is full)
-HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT, HALT_EVENTS = 1, 2, 4, 8
+# HALT bits (HALT_REDO: nothing for the host but to drain the device events and redo the step:
+# the event buffer is full, or the crossing guard asked a four-fold vertex to split first)
+HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT, HALT_REDO = 1, 2, 4, 8
 # ERR_KIND bits
 ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN, ERR_CROSS = 1, 2, 4, 8, 16
 ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",

@@ -144,7 +144,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         for v in range(s.ctrl[N_V]):
             physics.force_and_guard(s, v, step, feat.pull)
         for e in range(s.ctrl[N_E]):
-            physics.crossing_guard(s, e, step)
+            physics.crossing_guard(s, e, step, feat.topology)
         if s.ctrl[HALT] != 0:
             break
         if ti.static(feat.heun):
@@ -234,7 +234,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
             physics.force_and_guard(s, v, step, feat.pull)
     for e in range(s.ctrl[N_E]):  # reads the forces of the loop above (a loop boundary)
         if gate == 0:
-            physics.crossing_guard(s, e, step)
+            physics.crossing_guard(s, e, step, feat.topology)
     gate = s.ctrl[HALT]
     if ti.static(feat.heun):
         for v in range(s.ctrl[N_V]):
