@@ -1,0 +1,79 @@
+"""Collapses and backward splits on the device (t1taichi.engine.flicker).
+
+The device path must be the host path, only cheaper: the same events at the same steps and the
+same state to round-off, with no host entry for a collapse that splits straight back.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from t1taichi.events import BACKWARD, COLLAPSE
+from t1taichi.scenes import load_scene
+from tests.test_topology import _setup
+
+SCENE = Path(__file__).resolve().parents[2] / "demos" / "scenes" / "fig7_authors.toml"
+MESH = Path(__file__).resolve().parents[3] / "shared" / "data" / "ajm_random_40x40.json"
+
+
+def _events(sim):
+    ev = sim.events.array
+    return [(int(r["step"]), int(r["kind"]), frozenset(int(c) for c in r["cells"][:2]))
+            for r in ev]
+
+
+def _same_state(a, b, tol):
+    fa, fb = a.snapshot(), b.snapshot()
+    assert len(fa["x"]) == len(fb["x"]) and len(fa["l0"]) == len(fb["l0"])
+    dist, _ = cKDTree(fb["x"]).query(fa["x"])
+    assert dist.max() <= tol
+    assert np.allclose(np.sort(fa["l0"]), np.sort(fb["l0"]), atol=tol, rtol=0)
+    assert np.allclose(np.sort(fa["myosin"].ravel()), np.sort(fb["myosin"].ravel()), atol=tol,
+                       rtol=0)
+
+
+def test_collapse_and_backward_split_stay_on_the_device():
+    """Phase 1 with the collapsed junction's l0 = 1: it splits straight back.  The device
+    does both (no host entry) and ends where the host path ends."""
+    dev, _ = _setup(central_myosin=[0.7, 0.9], central_l0=1.0)
+    host = _with_options(dev, device_t1=False)
+    for sim in (dev, host):
+        sim.run(steps=50)
+    assert [k for _, k, _ in _events(dev)][:2] == [COLLAPSE, BACKWARD]
+    assert _events(dev) == _events(host)
+    assert dev.topology.host_entries == 0
+    assert host.topology.host_entries == len(_events(host))
+    _same_state(dev, host, 1e-12)
+
+
+def _with_options(sim, **kw):
+    """A simulation of the same (not yet run) set-up with other run options."""
+    from t1taichi import Simulation
+
+    return Simulation(sim.tissue, sim.params, sim.protocol, sim.options.replace(**kw),
+                      cell_params=dict(sim._cell_params))
+
+
+@pytest.mark.skipif(not MESH.exists(), reason=f"{MESH} is not here (it comes with ../shared)")
+def test_flickering_patch_same_events_and_state_as_the_host_path():
+    """The authors' 615-cell patch without noise under the SPEC §3 T1 test: one four-fold
+    vertex flickers (≈ 390 collapse-backward pairs in 200 t*, docs/MODEL.md).  Device and host
+    paths log the same events and end in the same state; the device path enters the host
+    only for what changes neighbours."""
+    runs = {}
+    for device in (True, False):
+        scene = load_scene(SCENE, overrides={"model.noise": 0.0, "model.t1_rule": "spec",
+                                             "run.device_t1": device, "run.arch": "cpu"})
+        sim = scene.simulation()
+        sim.run(steps=scene.protocol.n_pull_steps())
+        sim.set_phase(2)
+        sim.run(steps=20_000)
+        runs[device] = sim
+    dev, host = runs[True], runs[False]
+    ev = _events(dev)
+    assert sum(k == BACKWARD for _, k, _ in ev) > 300
+    assert ev == _events(host)
+    assert dev.topology.host_entries < 0.05 * host.topology.host_entries
+    _same_state(dev, host, 1e-12)
