@@ -82,6 +82,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-authors", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench_random_runs")
+    ap.add_argument("--result", type=Path, default=RESULT, help="the JSON to write")
     args = ap.parse_args(argv)
 
     from t1taichi.sweep import run_sweep
@@ -114,8 +115,8 @@ def main(argv=None) -> int:
                 "steps")}})
     from benchmarks._machine import machine
 
-    RESULT.parent.mkdir(parents=True, exist_ok=True)
-    RESULT.write_text(json.dumps({"machine": machine(), "wall_s": time.perf_counter() - t0,
+    args.result.parent.mkdir(parents=True, exist_ok=True)
+    args.result.write_text(json.dumps({"machine": machine(), "wall_s": time.perf_counter() - t0,
                                   "rows": rows}, indent=1))
     _print_table(rows)
     return 0

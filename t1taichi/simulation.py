@@ -371,12 +371,12 @@ class Simulation:
         from t1taichi.engine import state as st
         from t1taichi.engine import steppers
 
-        s = self.state
         goal = self.step + n
         while self.step < goal:
             # a batch starts from a device topology equal to the host mirror (_handle_error
             # replays from it), with cleared flags and a backup of x, l0 and myosin
             self._settle()
+            s = self.state  # a T1 pass may have moved the simulation to a larger state
             start = self.step
             feat = self.features
             want = goal - self.step

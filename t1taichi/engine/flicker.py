@@ -49,9 +49,7 @@ from t1taichi.engine.state import (
     P_LSPLIT,
     P_LT1,
 )
-
-#: Event kinds (as :mod:`t1taichi.events`).
-_COLLAPSE, _BACKWARD = 0, 2
+from t1taichi.events import BACKWARD, COLLAPSE
 
 
 @ti.func
@@ -182,7 +180,7 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
         s.v_touched[a] = step
         s.v_touched[b] = step
         s.ctrl[N_PARK] += 1
-        _emit(s, step, _COLLAPSE, a, L, R, _face_other(s, ax, ay, R),
+        _emit(s, step, COLLAPSE, a, L, R, _face_other(s, ax, ay, R),
               _face_other(s, bp, bq, L), s.park_angle[e], ti.math.nan)
 
 
@@ -255,5 +253,5 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
             s.v_touched[a] = step
             s.v_touched[b] = step
             s.ctrl[N_PARK] -= 1
-            _emit(s, step, _BACKWARD, a, L, R, lose0, lose1, ti.math.nan,
+            _emit(s, step, BACKWARD, a, L, R, lose0, lose1, ti.math.nan,
                   _orientation(s.x[a] - s.x[b]))

@@ -237,13 +237,13 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.templ
     The move guard alone cannot exclude this: two ends moving towards each other by up to
     ``max_move · l_T1`` each carry a junction shorter than ``2 max_move l_T1`` through zero
     length, and one shorter than l_T1 that may not collapse crosses at any move longer than
-    half its length.  So a junction about to cross is handled by :mod:`t1taichi.mesh.rules`
-    whatever its length, as if it were shorter than l_T1 (it reaches zero length within the
-    step), whether or not an end already changed in this step: one that may collapse
+    half its length.  So a junction shorter than 2 l_T1 about to cross is handled by
+    :mod:`t1taichi.mesh.rules` as if it were shorter than l_T1 (it reaches zero length within
+    the step), whether or not an end already changed in this step: one that may collapse
     collapses (the step halts for the host, which sees it with length 0); one at a four-fold
     vertex has that vertex split first (the step is redone with the vertex marked).  Only a
     side of a triangle, a junction with both ends on the boundary, a four-fold end made in
-    this very step or T1s off still stop the run.
+    this very step, a longer junction (a step far too large) or T1s off still stop the run.
     """
     a = s.he_org[2 * e]
     b = s.he_org[2 * e + 1]
@@ -252,7 +252,8 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.templ
     if lv.dot(lv + d) <= 0.0 and s.e_park[e] < 0:
         action = 0
         if ti.static(topology):
-            action = short_junction_action(s, e)
+            if s.length[e] < 2.0 * s.par[P_LT1]:  # longer ones cross only when dt is too large
+                action = short_junction_action(s, e)
         if action == 1:  # reported to the host as reaching zero length within the step
             s.length[e] = 0.0
             ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
