@@ -8,7 +8,8 @@ authors' 615-cell mesh with its per-face A0, β = 0.6, f_pull = 0.2, l_T1 = 0.05
 heavy four-fold flicker.  Both start from the same pulled state; "off" runs with
 ``RunOptions(topology=False)`` (detection compiled out); "on" with T1s handled as shipped
 (collapses and backward splits of interior junctions in the kernels), "on_host" with every
-topology change a host pass (``device_t1=False``), all three in the same process.  Events
+topology change a host pass (``device_t1=False``), all three in the same process, timed in
+interleaved chunks of the same steps.  Events
 and host entries are counted over the timed steps only.  ``host_entry_ms`` is the extra time
 per host entry of the shipped path, (on − off) µs/step × steps / entries: the T1 pass itself,
 the redone step and the restarted kernel (null below 100 entries: noise).  Writes
@@ -33,24 +34,32 @@ from t1taichi.scenes import load_scene  # noqa: E402
 MIN_ENTRIES = 100
 
 
-def timed(make, steps):
-    out = {}
-    for label, topo, device in (("on", True, True), ("on_host", True, False),
-                                ("off", False, True)):
+def timed(make, steps, chunks=5):
+    """µs/step of the three configurations over the same ``steps`` from the same state, run
+    in interleaved chunks (so that the machine's load drifts alike for all three)."""
+    configs = (("on", True, True), ("on_host", True, False), ("off", False, True))
+    sims, start, wall = {}, {}, {}
+    for label, topo, device in configs:
         sim = make(topo, device)
         sim.run(steps=200)  # compile
         sim.warm_up_topology()
-        events, entries = len(sim.events), sim.topology.host_entries
-        t0 = time.perf_counter()
-        sim.run(steps=steps)
-        dt = time.perf_counter() - t0
-        out[label] = {
-            "us_per_step": dt / steps * 1e6, "events": len(sim.events) - events,
-            "host_entries": sim.topology.host_entries - entries}
+        sims[label] = sim
+        start[label] = (len(sim.events), sim.topology.host_entries)
+        wall[label] = 0.0
+    for _ in range(chunks):
+        for label, sim in sims.items():
+            t0 = time.perf_counter()
+            sim.run(steps=steps // chunks)
+            wall[label] += time.perf_counter() - t0
+    n = chunks * (steps // chunks)
+    out = {label: {"us_per_step": wall[label] / n * 1e6,
+                   "events": len(sim.events) - start[label][0],
+                   "host_entries": sim.topology.host_entries - start[label][1]}
+           for label, sim in sims.items()}
     out["overhead"] = out["on"]["us_per_step"] / out["off"]["us_per_step"]
     out["overhead_host_path"] = out["on_host"]["us_per_step"] / out["off"]["us_per_step"]
     entries = out["on"]["host_entries"]
-    extra_us = (out["on"]["us_per_step"] - out["off"]["us_per_step"]) * steps
+    extra_us = (out["on"]["us_per_step"] - out["off"]["us_per_step"]) * n
     # with a handful of entries the difference is timing noise, not their cost
     out["host_entry_ms"] = extra_us / entries / 1e3 if entries >= MIN_ENTRIES else None
     return out
