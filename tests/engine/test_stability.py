@@ -19,7 +19,7 @@ import pytest
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.errors import SimulationError
 from t1taichi.events import COLLAPSE
-from t1taichi.mesh import hex_special_junctions, hexagonal_patch
+from t1taichi.mesh import central_pair, hex_special_junctions, hexagonal_patch
 
 DT = 0.01
 BASE = dict(noise=0.0)  # f_pull stays at its default 0.15 unless a case changes it
@@ -203,29 +203,23 @@ def test_high_tension_at_the_t1_threshold_collapses_cleanly():
 
 
 # --- cases that stop with the documented error ----------------------------------------------
-def test_junction_at_threshold_under_higher_tension_stops_before_its_ends_cross():
+def test_junction_at_threshold_under_higher_tension_collapses_before_its_ends_cross():
     """T = 3 f* on a junction of 1.05 l_T1: each end moves less than max_move·l_T1, but
     together they would carry the junction through zero length (a folded mesh for one step,
-    which the move guard alone let through): the crossing guard stops it before anything
-    moves, and the suggested dt lets it collapse cleanly."""
+    which the move guard alone let through).  It reaches zero length within the step, so it
+    collapses in that step (docs/MODEL.md, "Short junctions") instead of moving."""
     t, cp = _tense_short_junction(3.0, 1.05 * 0.02)
     sim = Simulation(t, ModelParams(beta=2.0, **FROZEN), Protocol(dt=DT),
                      _options(validate_topology=True), cell_params=cp)
     sim.set_phase(2)
-    x0 = sim.snapshot()["x"]
-    with pytest.raises(SimulationError) as info:
-        sim.run(steps=20)
-    err = info.value
-    assert err.kind == "crossing" and err.step == 0
-    e, _ = hex_special_junctions(sim.tissue)
-    assert err.element == e and f"junction {e} (length 0.021 a)" in str(err)
-    _documented(err, sim)
-    assert np.array_equal(sim.snapshot()["x"], x0)  # nothing moved
-    sim.set_phase(2, dt=err.suggested_dt)
+    pair = set(central_pair(sim.tissue))
+    sim.run(steps=1)
+    ev = sim.events.array
+    assert ev["kind"][0] == COLLAPSE and ev["step"][0] == 0
+    assert set(ev["cells"][0][:2]) == pair
     for _ in range(5):
         sim.run(steps=1)
         _sane(sim)
-    assert COLLAPSE in list(sim.events.array["kind"])
     sim.close()
 
 
