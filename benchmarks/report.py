@@ -107,7 +107,9 @@ def main(argv=None):
         lines += ["## Cost of T1 handling", "",
                   "T1s on as shipped (interior collapses and the backward splits that undo them "
                   "in the kernels), on with every topology change a host pass "
-                  "(`device_t1=False`), and off, side by side in one process.", "",
+                  "(`device_t1=False`), and off, side by side in one process, timed in "
+                  "interleaved chunks. Measured under a load of ≈ 3 (two background runs): "
+                  "treat ±25 % as noise.", "",
                   "| run | µs/step, T1s on | events | host entries | µs/step, host path | "
                   "host entries | µs/step, T1s off | on / off | host path / off |",
                   "|---|---|---|---|---|---|---|---|---|"]
