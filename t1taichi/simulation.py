@@ -420,7 +420,6 @@ class Simulation:
         host the collapses the device made itself whose four-fold vertices still stand (then
         upload them: no junction is parked afterwards).  Returns whether there were any."""
         from t1taichi.engine import state as st
-        from t1taichi.topology import upload_patch
 
         s = self.state
         self._drain_events()
@@ -428,15 +427,14 @@ class Simulation:
             return False
         parked = s.read_parked()
         self.sync_host()
-        rows = parked[:, 0]
-        x_merged = self.tissue.x[self.tissue.he_origin[2 * rows]].copy()
-        angles = s.park_angle.to_numpy()[rows]
-        patch = self.topology.materialize(self.tissue, parked, x_merged, angles)
-        self._apply(patch, upload_patch)
+        x_merged = self.tissue.x[self.tissue.he_origin[2 * parked["junction"]]].copy()
+        self._apply(self.topology.materialize(self.tissue, parked, x_merged))
         return True
 
-    def _apply(self, patch, upload_patch) -> None:
+    def _apply(self, patch) -> None:
         """Upload a T1 pass's patch, or reallocate when the device state is too small."""
+        from t1taichi.topology import upload_patch
+
         for ev in patch.events:
             self.events.append(**ev)
         if patch.fits(self.state):
@@ -450,12 +448,9 @@ class Simulation:
         (or, when the device state is too small for the result, a larger state) uploaded.
         Collapses the device made itself are performed on the host first; if there were
         any, the step is simply redone (the device flags again what is still due)."""
-        from t1taichi.topology import upload_patch
-
         if self._settle():
             return
-        patch = self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t)
-        self._apply(patch, upload_patch)
+        self._apply(self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t))
 
     def _clear_flags(self) -> None:
         from t1taichi.engine import steppers

@@ -257,8 +257,7 @@ class TopologyPass:
             for i in range(n)]
 
     # --- the pass ---------------------------------------------------------------------------
-    def materialize(self, tissue, parked: np.ndarray, x_merged: np.ndarray,
-                    angles: np.ndarray) -> Patch:
+    def materialize(self, tissue, parked: np.ndarray, x_merged: np.ndarray) -> Patch:
         """Perform on ``tissue`` the collapses the device made itself
         (:mod:`t1taichi.engine.flicker`), whose four-fold vertices are still there.
 
@@ -267,12 +266,11 @@ class TopologyPass:
         tissue : Tissue
             The host mirror: the topology from before those collapses, x, l0 and myosin from
             the device (the parked junctions' l0 and myosin are the stored values).
-        parked : (n, 2) int64
-            Rows (junction, step of the collapse), by junction.
+        parked : (n,) structured
+            ``junction``, ``step`` (of the collapse), ``angle`` (the junction's orientation
+            before it), by junction (:meth:`~t1taichi.engine.state.DeviceState.read_parked`).
         x_merged : (n, 2)
             The four-fold vertices' positions now (the device moved them since).
-        angles : (n,)
-            The junctions' orientations before the collapses.
 
         Returns
         -------
@@ -283,21 +281,27 @@ class TopologyPass:
 
         self.host_entries += 1
         tissue.clear_dirty()
-        slot = {int(e): int(e) for e, _ in parked}
-        for (cand, born), xm, angle in zip(parked, x_merged, angles, strict=True):
+        slot = {int(e): int(e) for e in parked["junction"]}
+        for cand, born, angle, xm in zip(parked["junction"], parked["step"], parked["angle"],
+                                         x_merged, strict=True):
             res = collapse_edge(tissue, slot[int(cand)])
             tissue.x[res.vertex] = xm
-            for old, new in res.moved_edge.items():
-                for key, val in slot.items():
-                    if val == old:
-                        slot[key] = new
-            for r in self.records:
-                r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
+            self._follow(res, slot)
             c0, c1 = res.cells_lost
             mc = res.myosin_by_cell
             self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
                                          int(born), float(angle)))
         return self._patch(tissue, [])
+
+    def _follow(self, res, slot: dict) -> None:
+        """Keep indices held across the collapses of one pass valid after a collapse's
+        swap-removals: the junction of each ``slot`` value, each record's vertex."""
+        for old, new in res.moved_edge.items():
+            for key, val in slot.items():
+                if val == old:
+                    slot[key] = new
+        for r in self.records:
+            r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
 
     def _patch(self, tissue, events: list) -> Patch:
         if self.validate:
@@ -380,14 +384,8 @@ class TopologyPass:
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             res = collapse_edge(t, e)
             done += 1
-            # keep indices held elsewhere valid after the swap-removals
-            for old, new in res.moved_edge.items():
-                for key, val in slot.items():
-                    if val == old:
-                        slot[key] = new
+            self._follow(res, slot)
             slot[int(cand)] = -1
-            for r in self.records:
-                r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
             touched = {res.moved_vertex.get(v, v) for v in touched}
             touched.add(res.vertex)
             flags = None

@@ -81,20 +81,16 @@ def _emit(s: ti.template(), step: ti.i64, kind: ti.i32, v: ti.i32, c0: ti.i32, c
 
 @ti.func
 def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
-    """Whether junction e may collapse on the device now: shorter than l_T1, interior, both
-    ends three-fold interior vertices untouched this step, both cells with more than three
-    sides, not parked already."""
-    h = 2 * e
-    a = s.he_org[h]
-    b = s.he_org[h + 1]
-    c0 = s.he_face[h]
-    c1 = s.he_face[h + 1]
+    """Whether junction e collapses on the device now: not parked already, shorter than l_T1,
+    ``COLLAPSE`` by the rule (:func:`~t1taichi.engine.physics.short_junction_action`), away
+    from the boundary, both ends untouched this step (checked again at its turn: an earlier
+    collapse of the same step may have taken an end)."""
+    a, b, c0, c1 = physics.junction_ends(s, e)
     ok = 0
-    if s.e_park[e] < 0 and c0 >= 0 and c1 >= 0 and s.length[e] < s.par[P_LT1]:
-        if s.v_bnd[a] == 0 and s.v_bnd[b] == 0 and s.v_deg[a] == 3 and s.v_deg[b] == 3:
-            if s.c_ns[c0] > 3 and s.c_ns[c1] > 3:
-                if s.v_touched[a] != step and s.v_touched[b] != step:
-                    ok = 1
+    if s.e_park[e] < 0 and s.length[e] < s.par[P_LT1]:
+        if s.v_touched[a] != step and s.v_touched[b] != step and physics.inside(s, a, b, c0, c1):
+            if physics.short_junction_action(s, e) == 1:
+                ok = 1
     return ok
 
 
@@ -141,10 +137,7 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
     elif parkable(s, e, step):
         h = 2 * e
         g = h + 1
-        a = s.he_org[h]
-        b = s.he_org[g]
-        L = s.he_face[h]
-        R = s.he_face[g]
+        a, b, L, R = physics.junction_ends(s, e)
         # CCW arms of a after h, and of b after g
         ja = 0
         jb = 0
@@ -216,10 +209,7 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
         else:
             h = 2 * e
             g = h + 1
-            a = s.he_org[h]
-            b = s.he_org[g]
-            L = s.he_face[h]
-            R = s.he_face[g]
+            a, b, L, R = physics.junction_ends(s, e)
             # does a's own group (its row before the collapse) go first in pairing k?
             first = s.v_out[a, k]
             a_first = 0

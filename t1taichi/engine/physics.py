@@ -131,15 +131,25 @@ def unbinding(s: ti.template(), T):
 
 
 @ti.func
+def junction_ends(s: ti.template(), e: ti.i32):
+    """(origin of 2e, origin of 2e+1, left cell of 2e, left cell of 2e+1) of junction e."""
+    h = 2 * e
+    return s.he_org[h], s.he_org[h + 1], s.he_face[h], s.he_face[h + 1]
+
+
+@ti.func
+def inside(s: ti.template(), a: ti.i32, b: ti.i32, c0: ti.i32, c1: ti.i32) -> ti.i32:
+    """Whether a junction with ends a, b and cells c0, c1 is away from the boundary (the
+    case :mod:`t1taichi.engine.flicker` collapses on the device)."""
+    return c0 >= 0 and c1 >= 0 and s.v_bnd[a] == 0 and s.v_bnd[b] == 0
+
+
+@ti.func
 def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
     """What junction e does while shorter than l_T1: ``WAIT`` (0), ``COLLAPSE`` (1) or
     ``RESOLVE`` (2), the rule of :func:`t1taichi.mesh.rules.short_junction_action` (its
     home and documentation; tests check that the two agree)."""
-    h = 2 * e
-    a = s.he_org[h]
-    b = s.he_org[h + 1]
-    c0 = s.he_face[h]
-    c1 = s.he_face[h + 1]
+    a, b, c0, c1 = junction_ends(s, e)
     action = 1
     if s.v_deg[a] == 4 or s.v_deg[b] == 4:
         action = 2
@@ -176,8 +186,7 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
             b = s.he_org[h + 1]
             if action == 1:
                 if s.v_touched[a] != step and s.v_touched[b] != step:
-                    if ti.static(device) and c0 >= 0 and c1 >= 0 and s.v_bnd[a] == 0 \
-                            and s.v_bnd[b] == 0:
+                    if ti.static(device) and inside(s, a, b, c0, c1):
                         s.park_cand[e] = step  # collapsed on the device (engine.flicker)
                         ti.atomic_or(s.ctrl[DEV], DEV_PARK)
                     else:

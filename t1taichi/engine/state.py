@@ -199,12 +199,16 @@ class DeviceState:
         return {"step": ints[:, EV_INTS], "ints": ints[:, :EV_INTS], "angles": reals}
 
     def read_parked(self) -> np.ndarray:
-        """(n, 2) int64 rows (junction, step parked) of the junctions a device collapse holds,
-        by junction; their orientation before the collapse: :attr:`park_angle`."""
+        """The junctions a device collapse holds, by junction: (n,) structured ``junction``,
+        ``step`` (of the collapse), ``angle`` (orientation before it, rad)."""
         ne = int(self.ctrl[N_E])
         e_park = self.e_park.to_numpy()[:ne]
         live = np.flatnonzero(e_park >= 0)
-        return np.stack([live, e_park[live]], axis=1).astype(np.int64)
+        out = np.zeros(len(live), [("junction", np.int64), ("step", np.int64),
+                                   ("angle", np.float64)])
+        out["junction"], out["step"] = live, e_park[live]
+        out["angle"] = self.park_angle.to_numpy()[live]
+        return out
 
     def nbytes(self) -> int:
         """Device memory held by all fields (bytes)."""
