@@ -59,7 +59,7 @@ import time
 import weakref
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import h5py
 import numpy as np
@@ -79,6 +79,8 @@ _GZIP_LEVEL = 4
 _MAX_CHUNK_BYTES = 1 << 20   # a frame's array wider than this spans several (own) chunks
 _SMALL_CHUNK = 1024          # rows per chunk of the per-frame scalars and of the event log
 _INDEX_CHUNK = 512           # frames per chunk of /index/<array>
+_BUFFER_FRAMES = 256         # a recorder commits when this many frames wait ...
+_BUFFER_BYTES = 64 << 20     # ... or when their new rows take this much memory
 _RESERVED_ATTRS = frozenset({
     "format", "schema_version", "t1taichi_version", "hdf5_version", "created", "config",
     "seed", "scene", "layout", "every", "resumed_at_steps", "writer_host", "writer_pid",
@@ -690,11 +692,19 @@ class Recorder:
     """Observer that records frames and the event log of a simulation to an HDF5 file.
 
     The simulation calls :meth:`start` once before its first step and the recorder (``rec(sim)``)
-    after every step whose number is a multiple of :attr:`every`; the recorder does not check
-    the trigger, it writes the frame it is given.  :meth:`start` records the initial state as
-    the first frame unless the file already ends at that step (a resumed run).  Each frame is
-    committed before the call returns: a run killed at any later moment leaves a file that
-    :func:`open_trajectory` reads up to that frame.
+    after every step whose number is a multiple of :attr:`every` (and at the end of each phase);
+    the recorder does not check the trigger, it records the frame it is given.  :meth:`start`
+    records the initial state as the first frame (committed before it returns) unless the file
+    already ends at that step (a resumed run).
+
+    Frames are buffered and committed a batch at a time: a frame is committed before the call
+    that records it returns if ``commit_interval`` seconds have passed since the last commit
+    (or the buffer is full), and otherwise with a later frame, by :meth:`flush` or by
+    :meth:`close`.  A run killed at any moment (SIGKILL included) leaves a file that
+    :func:`open_trajectory` reads up to its last committed frame, so it loses at most the frames
+    of the last ``commit_interval`` seconds.  An array equal to the same array of the previous
+    frame (the topology between topology changes, the cell types, the external force within a
+    phase) is not written again: the frame's index points at the rows already on file.
 
     Parameters
     ----------
@@ -712,6 +722,9 @@ class Recorder:
         Filter of the per-element arrays (with byte shuffling and a Fletcher-32 checksum).
     attrs : dict, optional
         More attributes of the root group (str, numbers, arrays; dicts and lists as JSON).
+    commit_interval : float
+        Longest time (s) a recorded frame waits in the buffer while frames keep coming; 0
+        commits every frame before the call returns.
 
     Attributes
     ----------
@@ -719,6 +732,8 @@ class Recorder:
     every : int
     n_frames : int
         Frames committed so far.
+    n_recorded : int
+        Frames recorded so far: committed or waiting in the buffer.
 
     Raises
     ------
@@ -728,7 +743,7 @@ class Recorder:
         written by another live recorder.
     ValueError
         When a frame's layout differs from the first frame's, or its step is not greater than
-        the last stored step.
+        the last recorded step.
 
     Examples
     --------
@@ -738,7 +753,8 @@ class Recorder:
     """
 
     def __init__(self, path: str | os.PathLike, every: int = 100, mode: str = "w",
-                 compression: str | None = "gzip", attrs: Mapping[str, Any] | None = None):
+                 compression: str | None = "gzip", attrs: Mapping[str, Any] | None = None,
+                 commit_interval: float = 1.0):
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
             raise ValueError(f"every must be a positive integer, not {every!r}")
         if mode not in ("w", "a"):
@@ -746,6 +762,10 @@ class Recorder:
         if compression not in _COMPRESSIONS:
             raise ValueError(f"compression must be one of {_COMPRESSIONS}, not "
                              f"{compression!r}")
+        if not (isinstance(commit_interval, (int, float)) and math.isfinite(commit_interval)
+                and commit_interval >= 0):
+            raise ValueError("commit_interval must be a finite number of seconds >= 0, not "
+                             f"{commit_interval!r}")
         attrs = dict(attrs or {})
         clash = sorted(set(attrs) & _RESERVED_ATTRS)
         if clash:
@@ -760,6 +780,10 @@ class Recorder:
         self._n = 0
         self._last_step: int | None = None
         self._n_events = 0
+        self.commit_interval = float(commit_interval)
+        self._pending: list[_Pending] = []
+        self._pending_bytes = 0
+        self._last_commit = time.monotonic()
 
     # -- observer interface --------------------------------------------------------------------
 
@@ -801,7 +825,8 @@ class Recorder:
             self._file.swmr_mode = True
             step = int(snapshot["step"])
             if self._last_step is None or step > self._last_step:
-                self._commit(snapshot, sim.events)
+                self._add(snapshot, sim.events)
+                self.flush()
             try:
                 os.replace(tmp, self.path)
             except OSError as err:
@@ -825,15 +850,25 @@ class Recorder:
         if self._file is None:
             raise RuntimeError("Recorder.start(sim) must be called before recording"
                                if not self._closed else "this Recorder is closed")
-        self._commit(sim.snapshot(), sim.events)
+        self._add(sim.snapshot(), sim.events)
+        if (len(self._pending) >= _BUFFER_FRAMES or self._pending_bytes >= _BUFFER_BYTES
+                or time.monotonic() - self._last_commit >= self.commit_interval):
+            self.flush()
+
+    def flush(self) -> None:
+        """Commit the buffered frames now (a no-op when none waits)."""
+        if self._pending:
+            self._commit()
+        self._last_commit = time.monotonic()
 
     def close(self) -> None:
-        """Close the file (idempotent); every committed frame is already on disk."""
+        """Commit the buffered frames and close the file (idempotent)."""
         self._closed = True
         if self._file is not None:
             try:
-                self._file.close()
+                self.flush()
             finally:
+                self._file.close()
                 self._file = None
 
     def __enter__(self) -> Recorder:
@@ -846,6 +881,11 @@ class Recorder:
     def n_frames(self) -> int:
         """Frames committed so far."""
         return self._n
+
+    @property
+    def n_recorded(self) -> int:
+        """Frames recorded so far: committed, or buffered to be committed."""
+        return self._n + len(self._pending)
 
     def __repr__(self) -> str:
         return f"<Recorder {str(self.path)!r}: every {self.every}, {self._n} frames>"
@@ -903,6 +943,7 @@ class Recorder:
         self._layout = layout
         self._n, self._last_step, self._n_events = 0, None, 0
         self._rows = dict.fromkeys(layout.arrays, 0)
+        self._previous = {}
         return f
 
     def _write_run_attrs(self, f: h5py.File) -> None:
@@ -977,8 +1018,11 @@ class Recorder:
                         ds.resize(n, axis=0)
                 rows = {}
                 for key, ds in f["data"].items():
-                    start, count = old._index[key][n - 1] if n else (0, 0)
-                    rows[key] = _aligned_end(int(start), int(count), ds.chunks[0])
+                    # frames may share rows (an array equal to the previous frame's), so
+                    # the data ends after the highest rows any complete frame uses
+                    index = old._index[key][:n]
+                    ends = -(-index.sum(axis=1) // ds.chunks[0]) * ds.chunks[0]
+                    rows[key] = int(ends.max()) if n else 0
                     ds.resize(rows[key], axis=0)
                 f["event_count"].resize((n,))
                 f["events"].resize((n_events,))
@@ -992,6 +1036,7 @@ class Recorder:
         self._layout = layout
         self._n, self._last_step, self._n_events = n, last_step, n_events
         self._rows = rows
+        self._previous = {}
         return f
 
     # -- frames --------------------------------------------------------------------------------
@@ -1004,38 +1049,83 @@ class Recorder:
         self._frame = {k: f["frame"][k] for k in self._layout.scalars}
         self._log, self._log_count, self._counter = f["events"], f["event_count"], f["n_frames"]
 
-    def _commit(self, snapshot: Mapping[str, Any], events) -> None:
-        """Write one frame, flush, then count it as complete and flush again."""
+    def _add(self, snapshot: Mapping[str, Any], events) -> None:
+        """Check a frame and place it: rows for the arrays that changed, the buffer for all."""
         arrays, scalars = self._layout.split(snapshot)
         step = int(scalars["step"])
         if self._last_step is not None and step <= self._last_step:
-            raise ValueError(f"{self.path}: frame at step {step} refused: the last stored "
+            raise ValueError(f"{self.path}: frame at step {step} refused: the last recorded "
                              f"frame is at step {self._last_step}")
         new_events = (events.since(self._n_events) if events is not None
                       else np.zeros(0, EVENT_DTYPE))
         if new_events.dtype != EVENT_DTYPE:
             raise ValueError(f"events have dtype {new_events.dtype}, expected {EVENT_DTYPE}")
-        i, rows = self._n, {}
+        index, writes = {}, {}
         for key, value in arrays.items():
-            ds, start, n = self._data[key], self._rows[key], len(value)
-            rows[key] = _aligned_end(start, n, self._chunk[key])
-            if ds.shape[0] < rows[key]:
-                ds.resize(rows[key], axis=0)
-            if n:
-                ds[start: start + n] = value
-            _put(self._index[key], i, (start, n))
-        for key, value in scalars.items():
-            _put(self._frame[key], i, value)
-        total = self._n_events + len(new_events)
-        if len(new_events):
-            self._log.resize((total,))
-            self._log[self._n_events: total] = new_events
-        _put(self._log_count, i, total)
-        self._file.flush()          # (1) the frame's data is on disk ...
-        self._counter[0] = i + 1
-        self._file.flush()          # (2) ... before the counter that makes it visible
-        self._n, self._last_step, self._n_events = i + 1, step, total
-        self._rows = rows
+            previous = self._previous.get(key)
+            if previous is not None and np.array_equal(previous[0], value):
+                index[key] = previous[1]
+                continue
+            start = self._rows[key]
+            index[key] = (start, len(value))
+            writes[key] = value
+            self._rows[key] = _aligned_end(start, len(value), self._chunk[key])
+            self._previous[key] = (value, index[key])
+            self._pending_bytes += value.nbytes
+        self._pending.append(_Pending(index, writes, scalars, new_events))
+        self._last_step = step
+        self._n_events += len(new_events)
+
+    def _commit(self) -> None:
+        """Write the buffered frames, flush, then count them as complete and flush again.
+
+        Each dataset takes one write per commit: the rows of an array's frames (each starting
+        on a chunk boundary, fill values between them) as one block, the index rows, scalars
+        and event counts of all frames as one block each.
+        """
+        frames, first = self._pending, self._n
+        last = first + len(frames)
+        for key, ds in self._data.items():
+            written = [(p.index[key][0], p.writes[key]) for p in frames if key in p.writes]
+            if not written:
+                continue
+            begin, end = written[0][0], self._rows[key]
+            if ds.shape[0] < end:
+                ds.resize(end, axis=0)
+            if len(written) == 1 and len(written[0][1]) == end - begin:
+                block = written[0][1]
+            else:
+                block = np.zeros((end - begin, *ds.shape[1:]), ds.dtype)
+                for start, value in written:
+                    block[start - begin: start - begin + len(value)] = value
+            if len(block):
+                ds[begin:end] = block
+        for key, ds in self._index.items():
+            _put_rows(ds, first, np.array([p.index[key] for p in frames], np.int64))
+        for key, ds in self._frame.items():
+            _put_rows(ds, first, np.array([p.scalars[key] for p in frames], ds.dtype))
+        events = [p.events for p in frames if len(p.events)]
+        if events:
+            done = self._log.shape[0]
+            block = np.concatenate(events)
+            self._log.resize((done + len(block),))
+            self._log[done:] = block
+        counts = np.cumsum([len(p.events) for p in frames], dtype=np.int64)
+        _put_rows(self._log_count, first, counts + (self._n_events - counts[-1]))
+        self._file.flush()          # (1) the frames' data is on disk ...
+        self._counter[0] = last
+        self._file.flush()          # (2) ... before the counter that makes them visible
+        self._n = last
+        self._pending, self._pending_bytes = [], 0
+
+
+class _Pending(NamedTuple):
+    """A recorded frame waiting for its commit."""
+
+    index: dict[str, tuple[int, int]]   # every array's rows (start, count) in /data
+    writes: dict[str, np.ndarray]       # the arrays with new rows (the others share rows)
+    scalars: dict[str, Any]
+    events: np.ndarray                  # logged since the previous frame
 
 
 def _tmp_path(path: Path, host: str, pid: int) -> Path:
@@ -1069,11 +1159,12 @@ def _aligned_end(start: int, count: int, chunk: int) -> int:
     return start + -(-count // chunk) * chunk
 
 
-def _put(ds: h5py.Dataset, i: int, value) -> None:
-    """Write row ``i`` of a dataset appended along its first axis, growing it if needed."""
-    if ds.shape[0] != i + 1:
-        ds.resize(i + 1, axis=0)
-    ds[i] = value
+def _put_rows(ds: h5py.Dataset, i: int, rows: np.ndarray) -> None:
+    """Write rows ``i, i + 1, ...`` of a dataset appended along its first axis (resized)."""
+    end = i + len(rows)
+    if ds.shape[0] != end:
+        ds.resize(end, axis=0)
+    ds[i:end] = rows
 
 
 def _same_record(a, b) -> bool:

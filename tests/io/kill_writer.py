@@ -6,10 +6,12 @@ size), so a test can check any frame it reads back without having seen it writte
 As a script::
 
     python kill_writer.py PATH [--cells N] [--resume] [--sleep S] [--frames M]
+                          [--commit-interval S]
 
 writes frames 0, 1, 2, ... of ``make_frame`` to PATH in a loop (``--resume``: continues the
-trajectory already at PATH from its last frame, mode "a"), printing ``committed <n>`` after
-each committed frame, until it is killed or has written ``--frames`` frames.
+trajectory already at PATH from its last frame, mode "a"), printing ``committed <n>`` each time
+the recorder's count of committed frames grows, until it is killed or has written ``--frames``
+frames.  ``--commit-interval``: the recorder's (default: the recorder's default).
 """
 
 from __future__ import annotations
@@ -152,6 +154,7 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--sleep", type=float, default=0.0)
     parser.add_argument("--frames", type=int, default=10**9)
+    parser.add_argument("--commit-interval", type=float)
     args = parser.parse_args(argv)
     sim = FakeSim(args.cells)
     start = 0
@@ -159,12 +162,16 @@ def main(argv=None) -> int:
         with open_trajectory(args.path) as traj:
             start = int(traj.steps[-1]) // EVERY
     sim.goto(start)
-    with Recorder(args.path, every=EVERY, mode="a" if args.resume else "w") as rec:
+    interval = {} if args.commit_interval is None else {"commit_interval": args.commit_interval}
+    with Recorder(args.path, every=EVERY, mode="a" if args.resume else "w", **interval) as rec:
         rec.start(sim)
         print(f"committed {rec.n_frames}", flush=True)
+        reported = rec.n_frames
         for index in range(start + 1, start + args.frames):
             rec(sim.goto(index))
-            print(f"committed {rec.n_frames}", flush=True)
+            if rec.n_frames > reported:
+                reported = rec.n_frames
+                print(f"committed {reported}", flush=True)
             if args.sleep:
                 time.sleep(args.sleep)
     return 0

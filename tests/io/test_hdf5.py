@@ -271,6 +271,64 @@ def test_append_continues_like_an_uninterrupted_run(tmp_path):
         assert list(traj.attrs["resumed_at_steps"]) == [40]
 
 
+class ScriptedSim(kw.FakeSim):
+    """A FakeSim whose frame ``i`` keeps the topology of frame ``topology[i]``: only x, l0,
+    myosin and tension change from frame to frame, as between a real run's T1s."""
+
+    def __init__(self, topology):
+        super().__init__(vary=False)
+        self.topology = topology
+
+    def goto(self, index: int) -> ScriptedSim:
+        super().goto(index)
+        frame = kw.make_frame(self.topology[index], vary=False)
+        for key in ("x", "l0", "myosin", "tension", "t", "step", "phase"):
+            frame[key] = self._frame[key]
+        self._frame = frame
+        return self
+
+
+def test_buffered_frames_are_committed_together(tmp_path):
+    path, sim = tmp_path / "buffered.h5", kw.FakeSim()
+    with Recorder(path, every=kw.EVERY, commit_interval=3600.0) as rec:
+        rec.start(sim.goto(0))
+        assert (rec.n_frames, rec.n_recorded) == (1, 1)   # the first frame is on file at once
+        for i in range(1, 6):
+            rec(sim.goto(i))
+        assert (rec.n_frames, rec.n_recorded) == (1, 6)
+        with open_trajectory(path) as traj:
+            assert len(traj) == 1                          # a reader sees committed frames
+        rec.flush()
+        assert rec.n_frames == 6
+        with open_trajectory(path) as traj:
+            assert len(traj) == 6
+            assert_frame_equal(traj[5], kw.make_frame(5), "frame 5")
+        for i in range(6, 9):
+            rec(sim.goto(i))
+    assert rec.n_frames == 9                               # close() commits the rest
+    assert check_file_against_script(path, 9, sim.n_cells) == 9
+
+
+@pytest.mark.parametrize("interval", [0.0, 3600.0])
+def test_unchanged_arrays_share_rows_and_resume(tmp_path, interval):
+    topology = [0, 0, 0, 1, 1, 0, 0, 0, 2, 2, 2, 2]
+    path = tmp_path / "shared.h5"
+    record(path, range(7), sim=ScriptedSim(topology), commit_interval=interval)
+    record(path, range(6, 12), mode="a", sim=ScriptedSim(topology), commit_interval=interval)
+    with open_trajectory(path) as traj:
+        assert len(traj) == 12
+        for i in range(12):
+            assert_frame_equal(traj[i], ScriptedSim(topology).goto(i).snapshot(), f"frame {i}")
+    with h5py.File(path, "r") as f:
+        starts = f["index/cell_vertices"][:, 0]
+        # the topology is written once per change (and once more after the resume)
+        assert len(np.unique(starts)) == 5
+        assert np.array_equal(starts[:3], [starts[0]] * 3)
+        assert len(np.unique(f["index/x"][:, 0])) == 12    # positions change every frame
+        width = f["data/cell_vertices"].chunks[0]
+        assert f["data/cell_vertices"].shape[0] <= 5 * width * 2
+
+
 def test_append_to_missing_file_writes_a_new_one(tmp_path):
     path = tmp_path / "new.h5"
     record(path, range(3), mode="a")
@@ -487,7 +545,7 @@ def test_sigkill_at_random_moments_leaves_a_readable_file(tmp_path):
 def test_readable_while_being_written(tmp_path):
     path = tmp_path / "live.h5"
     proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.005",
-                             "--frames", "150"],
+                             "--frames", "150", "--commit-interval", "0.02"],
                             stdout=subprocess.PIPE, text=True, env=env_with_repo())
     try:
         for _ in range(3):
