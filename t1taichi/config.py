@@ -163,7 +163,12 @@ class _Config:
         """Build from a mapping; unknown keys raise :class:`ConfigError` with a hint."""
         table = dict(table or {})
         check_keys(table, [f.name for f in dataclasses.fields(cls)], where or cls.__name__)
-        return cls(**table)
+        if where is None:
+            return cls(**table)
+        try:
+            return cls(**table)
+        except ConfigError as err:          # name the file and section the value came from
+            raise ConfigError(f"{where}: {err}") from None
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""

@@ -206,7 +206,8 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
     Parameters
     ----------
     name_or_path : str or Path
-        ``"hex"``, ``"random"``, or a ``.toml`` scene file.
+        ``"hex"``, ``"random"``, a ``.toml`` scene file, or a ``.json`` mesh in the reference
+        code's format (run with the default model and protocol).
     overrides : dict, optional
         Dotted keys (``"model.beta"``, ``"run.seed"``, ``"mesh.n_cells"``) that replace
         values of the scene, e.g. from the command line.
@@ -214,8 +215,9 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
     Raises
     ------
     ConfigError
-        Unknown scene, section or key, a wrong type, an out-of-range value, or a missing mesh
-        file; the message names the file, the key and what is accepted.
+        Unknown scene, section or key, a wrong type, an out-of-range value, an empty scene
+        file, a missing mesh file, or one that is not a mesh or has no cells; the message
+        names the file, the key and what is accepted.
     """
     text = str(name_or_path)
     if text in BUILTIN_SCENES:
@@ -223,13 +225,21 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
         tables = {"scene": {"name": text, "description": desc}, "mesh": dict(mesh),
                   "model": dict(model), "run": dict(run)}
         base, where, source = Path.cwd(), f"built-in scene {text!r}", "builtin"
+    elif Path(text).suffix == ".json":
+        path = Path(text)
+        tables = {"scene": {"name": path.stem, "description": f"the mesh {path}"},
+                  "mesh": {"source": "json", "path": str(path.resolve())}}
+        base, where, source = Path.cwd(), str(path), str(path)
     else:
         path = Path(text)
         if path.suffix != ".toml" and not path.exists():
             hint = ", ".join(repr(n) for n in BUILTIN_SCENES)
-            raise ConfigError(f"scene {text!r} is neither a built-in scene ({hint}) nor a "
-                              ".toml file")
+            raise ConfigError(f"scene {text!r} is neither a built-in scene ({hint}), a .toml "
+                              "scene file nor a .json mesh")
         tables = load_toml(path)
+        if not tables:
+            raise ConfigError(f"{path}: empty scene file (no tables); a scene sets at least "
+                              "its [mesh] (see demos/scenes/ for examples)")
         base, where, source = path.parent, str(path), str(path)
     tables = copy.deepcopy(tables)
     _apply_overrides(tables, overrides)
@@ -246,6 +256,8 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
     render = RenderOptions.from_dict(tables.get("render"), where=f"{where} [render]")
     mesh_table = dict(tables.get("mesh", {"source": "hex"}))
     tissue, cell_params, mesh_info = _build_mesh(mesh_table, base, f"{where} [mesh]", params)
+    if tissue.n_cells == 0:
+        raise ConfigError(f"{where} [mesh]: the mesh has no cells; nothing to simulate")
     return Scene(name=str(sc.get("name", Path(text).stem)), tissue=tissue, params=params,
                  protocol=protocol, options=options, record=record, render=render,
                  mesh=mesh_info, description=str(sc.get("description", "")),
@@ -290,9 +302,13 @@ def _build_mesh(table: dict, base: Path, where: str, params: ModelParams):
         if not path.is_absolute():
             path = (base / path).resolve()
         if not path.exists():
+            hint = mesh.authors_mesh_hint(path)
             raise ConfigError(f"{where}: mesh file {table['path']!r} not found (looked for "
-                              f"{path})")
-        tissue, extras = mesh.read_ajm_json(path, return_extras=True)
+                              f"{path})" + (f"; {hint}" if hint else ""))
+        try:
+            tissue, extras = mesh.read_ajm_json(path, return_extras=True)
+        except mesh.MeshError as err:      # names the file and the record already
+            raise ConfigError(str(err)) from None
         use_a0 = table.get("use_file_A0", False)
         if not isinstance(use_a0, bool):
             raise ConfigError(f"{where}: use_file_A0 = {use_a0!r}: expected true or false")

@@ -343,16 +343,22 @@ class Simulation:
                 bar.close()
 
     def run_protocol(self, progress: bool = False) -> None:
-        """Phase 1 for ``t_pull`` then phase 2 for ``t_active`` (SPEC §4)."""
+        """Phase 1 for ``t_pull`` then phase 2 for ``t_active`` (SPEC §4).
+
+        The last state of each phase is handed to every observer that has not seen it (a
+        phase whose steps are not a multiple of an observer's ``every`` still ends on file).
+        """
         pr = self.protocol
         if self.phase == 1:
             left = pr.n_pull_steps() - (self.step - self._phase_step0)
             if left > 0:
                 self.run(steps=left, progress=progress and _Label("pull"))
+                self._fire_observers(final=True)
             self.set_phase(2)
         left = pr.n_active_steps(self.params) - (self.step - self._phase_step0)
         if left > 0:
             self.run(steps=left, progress=progress and _Label("active"))
+            self._fire_observers(final=True)
 
     def _steps_to_trigger(self) -> int:
         n = 1 << 62
@@ -360,9 +366,11 @@ class Simulation:
             n = min(n, obs.every - self.step % obs.every)
         return n
 
-    def _fire_observers(self) -> None:
+    def _fire_observers(self, final: bool = False) -> None:
+        """Call the observers due at this step (``final``: every one that has not seen it)."""
         for obs in self.observers:
-            if self.step % obs.every == 0 and self._last_fired.get(id(obs)) != self.step:
+            due = final or self.step % obs.every == 0
+            if due and self._last_fired.get(id(obs)) != self.step:
                 self._last_fired[id(obs)] = self.step
                 obs(self)
 

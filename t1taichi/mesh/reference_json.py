@@ -17,9 +17,32 @@ import numpy as np
 
 from t1taichi.mesh.tissue import CELL_TYPE_NAMES, MeshError, Tissue
 
-__all__ = ["read_ajm_json", "write_ajm_json"]
+__all__ = ["read_ajm_json", "write_ajm_json", "AUTHORS_MESHES", "authors_mesh_hint"]
 
 _PULL = {"left": -1, "right": 1}
+
+#: The authors' meshes that scenes and tests read from ``../shared/data``, and where each comes
+#: from in their repository.  They are GPL-2.0 and not shipped with t1taichi.
+AUTHORS_MESHES = {
+    "ajm_honeycomb_14LR.json": "eLife/Figure2/honeycomb_14LR_centered_noconstraint.json",
+    "ajm_random_40x40.json": "eLife/Figure6/random_40x40_patch.json",
+}
+_AUTHORS_REPO = "https://github.com/sknepneklab/ActiveJunctionModel"
+
+
+def authors_mesh_hint(path) -> str | None:
+    """Where to get one of the authors' meshes (:data:`AUTHORS_MESHES`), or ``None``.
+
+    Examples
+    --------
+    >>> authors_mesh_hint("../shared/data/ajm_random_40x40.json").startswith("it is the")
+    True
+    """
+    source = AUTHORS_MESHES.get(Path(path).name)
+    if source is None:
+        return None
+    return (f"it is the authors' {source} from {_AUTHORS_REPO} (GPL-2.0, not shipped with "
+            f"t1taichi): copy it to {path}")
 
 
 def _require(rec, key, where):
@@ -46,10 +69,17 @@ def read_ajm_json(path, return_extras: bool = False, m_init: float = 0.5):
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        text = path.read_text()
+        data = json.loads(text)
     except FileNotFoundError:
-        raise MeshError(f"{path}: no such file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        hint = authors_mesh_hint(path)
+        raise MeshError(f"{path}: no such file" + (f"; {hint}" if hint else "")) from None
+    except UnicodeDecodeError as err:
+        raise MeshError(f"{path}: not valid JSON ({err})") from None
+    except json.JSONDecodeError as err:
+        if not text.strip():
+            raise MeshError(f"{path}: empty file, not a mesh (expected the reference code's "
+                            'JSON, {"mesh": {"vertices": [...], "faces": [...]}})') from None
         raise MeshError(f"{path}: not valid JSON ({err})") from None
     mesh = data.get("mesh") if isinstance(data, dict) else None
     if not isinstance(mesh, dict):
@@ -84,6 +114,9 @@ def read_ajm_json(path, return_extras: bool = False, m_init: float = 0.5):
         ctype.append(CELL_TYPE_NAMES.index(tname))
         A0.append(float(f.get("A0", np.nan)))
         P0.append(float(f.get("P0", np.nan)))
+    if not cells:
+        raise MeshError(f"{path}: the mesh has no cells ({len(faces)} face records, none of "
+                        "them an inner face); a mesh needs at least one")
     used = np.unique(np.concatenate([np.asarray(c) for c in cells]))
     if len(used) != len(x):  # erased or stray vertices: drop them, renumber
         remap = -np.ones(len(x), np.int64)

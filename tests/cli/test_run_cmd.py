@@ -37,6 +37,29 @@ def test_run_json_summary_and_trajectory(tmp_path, capsys):
         assert traj[0]["phase"] == 1 and traj[-1]["phase"] == 2
 
 
+def test_last_state_of_each_phase_is_recorded(tmp_path):
+    """Phases of 150 and 230 steps with a frame every 100 steps still end on file."""
+    out = tmp_path / "ends.h5"
+    assert main(["run", "hex", *SMALL, "--t-pull", "1.5", "--t-active", "2.3", "--every",
+                 "100", "-o", str(out), "--quiet"]) == 0
+    with open_trajectory(out) as traj:
+        assert list(traj.steps) == [0, 100, 150, 200, 300, 380]
+        assert [int(traj[i]["phase"]) for i in range(len(traj))] == [1, 1, 1, 2, 2, 2]
+
+
+def test_a_json_mesh_runs_as_a_scene(tmp_path, capsys):
+    from t1taichi.mesh import hexagonal_patch, write_ajm_json
+
+    mesh = tmp_path / "small.json"
+    write_ajm_json(hexagonal_patch(n_columns=7, n_rows=7), mesh)
+    out = tmp_path / "small.h5"
+    assert main(["run", str(mesh), "--t-pull", "1", "--t-active", "1", "-o", str(out),
+                 "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    with open_trajectory(out) as traj:
+        assert len(traj[-1]["cell_type"]) == 46 and summary["steps"] == 200
+
+
 def _frames(path):
     with open_trajectory(path) as traj:
         return [traj[i] for i in range(len(traj))], traj.events
@@ -116,12 +139,16 @@ def test_bad_scene_files(tmp_path):
         "range.toml": ("[protocol]\ndt = -1\n", "dt = -1.0 is out of range"),
         "mesh.toml": ("[mesh]\nsource = \"json\"\npath = \"missing.json\"\n", "not found"),
         "syntax.toml": ("[model\n", "invalid TOML"),
+        "empty.toml": ("", "empty scene file"),
+        "empty.json": ("", "empty file, not a mesh"),
+        "nocells.json": ('{"mesh": {"vertices": [], "faces": []}}', "the mesh has no cells"),
     }
     for name, (text, words) in cases.items():
         (tmp_path / name).write_text(text)
         res = _cli("run", str(tmp_path / name), "-o", str(tmp_path / "o.h5"))
         assert res.returncode == 2, name
         assert words in res.stderr and "Traceback" not in res.stderr, (name, res.stderr)
+        assert name in res.stderr, (name, res.stderr)
 
 
 def test_corrupt_trajectory_is_refused(tmp_path):
