@@ -327,7 +327,7 @@ class Simulation:
         if steps < 0:
             raise ValueError(f"steps = {steps} is negative")
         bar = _progress(progress, steps, self)
-        target = self.step + steps
+        target, t_start = self.step + steps, self.t
         start = time.perf_counter()
         try:
             while self.step < target:
@@ -335,7 +335,7 @@ class Simulation:
                 self._advance(n)
                 self._fire_observers()
                 if bar is not None:
-                    bar.update_to(self)
+                    bar.update(self.t - t_start, self.step)
             self._settle()  # the host mirror's topology is the device's again
         finally:
             self.wall_time += time.perf_counter() - start
@@ -796,21 +796,10 @@ class _Label(str):
 
 
 def _progress(progress, steps, sim):
+    """A :class:`~t1taichi.progress.PhaseProgress` for ``steps`` steps, or ``None``."""
     if not progress or steps == 0:
         return None
-    from tqdm.auto import tqdm
+    from t1taichi.progress import PhaseProgress
 
     label = progress if isinstance(progress, str) else "run"
-    bar = tqdm(total=round(steps * sim.dt, 6), unit="t*", desc=label, dynamic_ncols=True,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.1f} t* "
-                          "[{elapsed}<{remaining}, {postfix}]")
-    start_step, start_t, t0 = sim.step, sim.t, time.perf_counter()
-
-    def update_to(s):
-        bar.n = round(s.t - start_t, 6)
-        rate = (s.step - start_step) / max(time.perf_counter() - t0, 1e-9)
-        bar.set_postfix_str(f"{rate:,.0f} steps/s", refresh=False)
-        bar.refresh()
-
-    bar.update_to = update_to
-    return bar
+    return PhaseProgress(label, total_t=steps * sim.dt)

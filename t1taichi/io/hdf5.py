@@ -901,6 +901,9 @@ class Recorder:
                              "process; close it first")
         if not self.path.exists():
             return
+        if not self.path.is_file():
+            raise InputError(f"{self.path}: exists and is not a regular file; give the path "
+                             "of a trajectory file to write")
         try:
             if not _check_superblock(self.path):
                 return                      # closed cleanly: nobody is writing it

@@ -406,6 +406,15 @@ def test_append_refuses_another_schema_version(tmp_path):
 # bad files
 
 
+def test_refuses_to_replace_what_is_not_a_regular_file(tmp_path):
+    (tmp_path / "dir.h5").mkdir()
+    for path in (Path("/dev/null"), tmp_path / "dir.h5"):
+        with pytest.raises(InputError) as err:
+            Recorder(path, every=kw.EVERY).start(kw.FakeSim().goto(0))
+        assert_one_line_naming(err, path, "not a regular file")
+    assert Path("/dev/null").is_char_device()
+
+
 def test_missing_directory_and_garbage_files(tmp_path):
     with pytest.raises(InputError) as err:
         open_trajectory(tmp_path / "nope.h5")
