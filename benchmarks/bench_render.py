@@ -1,16 +1,17 @@
-"""Rendering speed: milliseconds per 1024² frame, MP4 encoding included, GGUI vs matplotlib.
+"""Movie speed: frames per second of a 1024² MP4 (rendering and H.264 encoding), per backend.
 
-Synthetic honeycomb frames of about 10³ and 10⁴ cells (types in bands, random myosin and
-tension, pulled vertices on the right edge, every vertex moving smoothly between frames)
-are rendered by both backends in the same run into an H.264 MP4 through imageio-ffmpeg,
-exactly as ``render_frames`` does.  The first frame of each backend (window
-creation, font loading) is timed separately as start-up and excluded from the per-frame time.
-Each case is run ``--repeats`` times, the backends interleaved, and the best run is kept (the
-development machine is shared and noisy).
+Synthetic honeycomb frames of 158 (the hexagonal scene's count), about 10³ and 10⁴ cells (types
+in bands, random myosin and tension, pulled vertices on the right edge, every vertex moving
+smoothly between frames) are made into an MP4 by ``render_frames`` exactly as ``t1taichi
+render`` and ``t1taichi run --movie`` do (fixed bounds, yuv420p frames piped to x264 while
+the next one is drawn).  Start-up (Taichi initialisation and compilation for the raster
+backend, window or figure creation) is timed separately: the first frame is rendered once
+before the clock starts.  The backends are interleaved ``--repeats`` times and the best run
+kept (the development machine is shared and noisy).
 
-Run ``python benchmarks/bench_render.py`` (``--frames N`` to change the count).  Prints a
-table and writes ``benchmarks/results/render.json``.  The target is at most 100 ms per frame
-at 10³ cells.
+Run ``python benchmarks/bench_render.py`` (``--frames N`` per case).  Prints a table and writes
+``benchmarks/results/render.json``.  Targets: ≥ 50 frames/s at 158 cells and ≥ 20 frames/s at
+10⁴ cells on two CPU cores.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -27,8 +27,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for _p in (ROOT, ROOT / "benchmarks"):
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
 
 SIDE = float(np.sqrt(2.0 / (3.0 * np.sqrt(3.0))))  # hexagon of unit area
 
@@ -88,96 +89,97 @@ def moving_frames(base, n):
     return frames
 
 
-def _cpu_model():
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
 def time_backend(backend, frames, size, tmp):
-    """Start-up seconds and per-frame milliseconds (render + encode) for one backend."""
-    from t1taichi.render import FrameRenderer
-    from t1taichi.render.movie import open_mp4_writer
+    """Start-up seconds and frames per second of a movie (render + encode) for one backend."""
+    from t1taichi.render import FrameRenderer, render_frames
     from t1taichi.render.scene import union_bounds
 
     bounds = union_bounds(frames)
-    path = os.path.join(tmp, f"{backend}.mp4")
     t0 = time.perf_counter()
-    renderer = FrameRenderer(size, color="myosin", fill="type", bounds=bounds, backend=backend)
-    writer = open_mp4_writer(path, size, fps=10.0)
-    writer.send(renderer.render(frames[0]))
+    with FrameRenderer(size, bounds=bounds, backend=backend) as r:
+        r.render(frames[0])
     startup = time.perf_counter() - t0
-    render_s = 0.0
+    path = os.path.join(tmp, f"{backend}.mp4")
     t1 = time.perf_counter()
-    for f in frames[1:]:
-        r0 = time.perf_counter()
-        img = renderer.render(f)
-        render_s += time.perf_counter() - r0
-        writer.send(img)
-    writer.close()  # flushing the encoder is part of the cost
+    render_frames(frames, path, size=size, fps=10, backend=backend, bounds=bounds,
+                  progress=False)
     total = time.perf_counter() - t1
-    renderer.close()
-    n = len(frames) - 1
-    return dict(startup_s=startup, ms_per_frame=1e3 * total / n,
-                render_ms_per_frame=1e3 * render_s / n, frames=n,
-                mp4_bytes=os.path.getsize(path))
+    return dict(startup_s=startup, fps=len(frames) / total, ms_per_frame=1e3 * total /
+                len(frames), frames=len(frames), mp4_kb_per_frame=os.path.getsize(path) /
+                len(frames) / 1e3)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=31, help="frames per case (first is "
-                        "start-up)")
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    parser.add_argument("--frames", type=int, default=60, help="frames per case")
+    parser.add_argument("--repeats", type=int, default=2, help="best of this many runs")
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "render.json"))
     args = parser.parse_args(argv)
 
+    from _machine import machine
+
     from t1taichi.render import probe_vulkan
+    from t1taichi.render.encode import CRF, PRESET
 
     probe = probe_vulkan()
-    backends = ["ggui", "mpl"] if probe.available else ["mpl"]
+    backends = ["raster", "mpl"] + (["ggui"] if probe.available else [])
     if not probe.available:
         print(f"GGUI skipped: offscreen Vulkan unavailable ({probe.detail})")
     size = (args.size, args.size)
-    cases = {"1e3": (32, 32), "1e4": (100, 100)}
+    cases = {"158": (13, 13, 11), "1e3": (32, 32, 0), "1e4": (100, 100, 0)}
+    load_before = list(os.getloadavg())
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        for label, (nx, ny) in cases.items():
+        for label, (nx, ny, drop) in cases.items():
             base = honeycomb(nx, ny)
+            if drop:  # 169 - 11 = 158 cells, as the hexagonal scene
+                base = _first_cells(base, nx * ny - drop)
             frames = moving_frames(base, args.frames)
             best = {}
-            for _ in range(args.repeats):  # interleaved, so that both see the same load
+            for _ in range(args.repeats):  # interleaved, so that all see the same load
                 for backend in backends:
                     r = time_backend(backend, frames, size, tmp)
-                    if backend not in best or r["ms_per_frame"] < best[backend]["ms_per_frame"]:
+                    if backend not in best or r["fps"] > best[backend]["fps"]:
                         best[backend] = r
             for backend in backends:
                 best[backend].update(case=label, cells=len(base["cell_type"]), backend=backend,
-                                     repeats=args.repeats)
+                                     repeats=args.repeats,
+                                     vs_mpl=best[backend]["fps"] / best["mpl"]["fps"])
                 results.append(best[backend])
-    print(f"\nms per {size[0]}x{size[1]} frame, MP4 (H.264) encoding included, best of "
-          f"{args.repeats}")
-    print(f"{'cells':>7} {'backend':>8} {'ms/frame':>9} {'render ms':>10} {'start-up s':>11}")
+    print(f"\nframes/s of a {size[0]}x{size[1]} MP4 (H.264 {PRESET}, CRF {CRF}), encoding "
+          f"included, best of {args.repeats}")
+    print(f"{'cells':>7} {'backend':>8} {'frames/s':>9} {'vs mpl':>7} {'kB/frame':>9} "
+          f"{'start-up s':>11}")
     for r in results:
-        print(f"{r['cells']:>7} {r['backend']:>8} {r['ms_per_frame']:>9.1f} "
-              f"{r['render_ms_per_frame']:>10.1f} {r['startup_s']:>11.2f}")
+        print(f"{r['cells']:>7} {r['backend']:>8} {r['fps']:>9.1f} {r['vs_mpl']:>7.2f} "
+              f"{r['mp4_kb_per_frame']:>9.1f} {r['startup_s']:>11.2f}")
     import taichi
 
-    meta = dict(machine=platform.machine(), processor=_cpu_model(),
-                cpus=os.cpu_count(), python=platform.python_version(),
-                taichi=".".join(map(str, taichi.__version__)), numpy=np.__version__,
-                vulkan=probe.detail, size=list(size), target_ms_at_1e3=100.0,
-                load_average_at_end=list(os.getloadavg()))
+    meta = dict(machine(), taichi=".".join(map(str, taichi.__version__)),
+                numpy=np.__version__, vulkan=probe.detail, size=list(size), preset=PRESET,
+                crf=CRF, load_before=load_before, load_after=list(os.getloadavg()))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(dict(meta=meta, results=results), indent=2) + "\n")
     print(f"wrote {out}")
     return 0
+
+
+def _first_cells(frame, n):
+    """The frame restricted to its first ``n`` cells (vertices kept; junctions of dropped
+    cells become boundary junctions or are removed)."""
+    f = dict(frame)
+    f["cell_offsets"] = frame["cell_offsets"][:n + 1]
+    f["cell_vertices"] = frame["cell_vertices"][:frame["cell_offsets"][n]]
+    f["cell_type"] = frame["cell_type"][:n]
+    ec = np.where(frame["edge_cells"] < n, frame["edge_cells"], -1)
+    keep = (ec >= 0).any(axis=1)
+    for k in ("edge_vertices", "l0", "tension"):
+        f[k] = frame[k][keep]
+    f["edge_cells"] = ec[keep]
+    f["myosin"] = np.where(ec[keep] >= 0, frame["myosin"][keep], 0.0)
+    return f
 
 
 if __name__ == "__main__":

@@ -7,8 +7,8 @@ from t1taichi.errors import InputError
 
 def add_parser(sub):
     p = sub.add_parser("render", help="render a trajectory to MP4 / PNG frames / ParaView",
-                       description="Render an HDF5 trajectory offscreen (Taichi GGUI through "
-                       "Vulkan, or matplotlib where Vulkan is missing).")
+                       description="Render an HDF5 trajectory offscreen (Taichi raster kernels "
+                       "on the CPU, GGUI through Vulkan on a GPU, or matplotlib).")
     p.add_argument("trajectory", help="HDF5 trajectory written by 't1taichi run'")
     p.add_argument("-o", "--output", help="movie (.mp4) or directory for PNG frames")
     p.add_argument("--color", choices=("myosin", "tension"), default="myosin",
@@ -17,7 +17,8 @@ def add_parser(sub):
                    help="cell fill: by type or by activated myosin m_act (default: type)")
     p.add_argument("--size", type=int, default=1024, help="frame size in pixels (square)")
     p.add_argument("--fps", type=int, default=10)
-    p.add_argument("--backend", choices=("auto", "ggui", "mpl"), default="auto")
+    p.add_argument("--backend", choices=("auto", "raster", "ggui", "mpl"), default="auto",
+                   help="auto: GGUI when Taichi runs on a GPU and Vulkan works, else raster")
     p.add_argument("--every", type=int, default=1, help="use every N-th recorded frame")
     p.add_argument("--vtk", metavar="DIR", help="also write ParaView VTP files and .pvd series")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -1,5 +1,11 @@
 """Frames to pictures, PNG directories and MP4 movies; backend choice and the Vulkan probe.
 
+Backends: ``"raster"`` (Taichi kernels, :mod:`t1taichi.render.raster`; the fastest on a CPU by
+measurement, ``benchmarks/bench_render.py``), ``"ggui"`` (offscreen Vulkan,
+:mod:`t1taichi.render.ggui`; meant for a GPU) and ``"mpl"`` (matplotlib Agg,
+:mod:`t1taichi.render.mpl`).  ``"auto"`` takes GGUI when the process's Taichi runtime is on a
+GPU and offscreen Vulkan works, else the raster backend.
+
 Examples
 --------
 >>> from t1taichi.render import FrameRenderer, render_frames
@@ -21,17 +27,16 @@ import numpy as np
 
 from t1taichi.errors import InputError
 from t1taichi.render import style
+from t1taichi.render.encode import Mp4Writer, paste_yuv420, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
 from t1taichi.render.scene import Layout, build_scene, frame_bounds, union_bounds
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
-           "render_frames", "open_mp4_writer"]
+           "render_frames"]
 
 COLORS = ("myosin", "tension")
 FILLS = ("type", "myosin")
-BACKENDS = ("auto", "ggui", "mpl")
-#: imageio-ffmpeg quality 6.5 is x264 CRF 17: thin junction lines stay crisp.
-_MP4_QUALITY = 6.5
+BACKENDS = ("auto", "raster", "ggui", "mpl")
 _PROBE_TIMEOUT_S = 120
 
 _probe_result = None
@@ -97,36 +102,48 @@ def vulkan_available():
 
 
 def _fallback_message(detail):
-    return (f"t1taichi: offscreen Vulkan is unavailable ({detail}); rendering with "
-            f"matplotlib instead")
+    return (f"t1taichi: offscreen Vulkan is unavailable ({detail}); rendering with the "
+            f"Taichi raster backend instead")
+
+
+def _gpu_runtime():
+    """Whether the process's Taichi runtime (if any) is on a GPU."""
+    from t1taichi.engine import runtime
+
+    info = runtime.current()
+    return info is not None and info.arch == "gpu"
 
 
 def _make_backend(backend, size):
     """The drawing backend for a name in :data:`BACKENDS`."""
-    from t1taichi.render.mpl import MplBackend
-
     if backend == "mpl":
+        from t1taichi.render.mpl import MplBackend
+
         return MplBackend(size)
-    if backend == "ggui":
+    if backend == "raster":
+        from t1taichi.render.raster import RasterBackend
+
+        return RasterBackend(size)
+    if backend == "ggui" or _gpu_runtime():
         from t1taichi.render.ggui import GGUIBackend
 
         probe = probe_vulkan()
-        if not probe.available:
+        if probe.available:
+            try:
+                return GGUIBackend(size)
+            except RuntimeError as err:
+                if backend == "ggui":
+                    raise
+                detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+        elif backend == "ggui":
             raise RuntimeError(f"offscreen GGUI rendering is unavailable: {probe.detail}; "
-                               "use backend='mpl' (or 'auto' to fall back)")
-        return GGUIBackend(size)
-    probe = probe_vulkan()
-    if probe.available:
-        from t1taichi.render.ggui import GGUIBackend
+                               "use backend='raster' (or 'auto')")
+        else:
+            detail = probe.detail
+        print(_fallback_message(detail), file=sys.stderr)
+    from t1taichi.render.raster import RasterBackend
 
-        try:
-            return GGUIBackend(size)
-        except RuntimeError as err:
-            detail = str(err).splitlines()[0] if str(err) else type(err).__name__
-    else:
-        detail = probe.detail
-    print(_fallback_message(detail), file=sys.stderr)
-    return MplBackend(size)
+    return RasterBackend(size)
 
 
 def _check_size(size):
@@ -154,15 +171,17 @@ class FrameRenderer:
     bounds : (xmin, xmax, ymin, ymax) or None
         View bounds in units of a, fixed for every frame; ``None`` fits each frame on its own
         (vertices and arrow tips).
-    backend : {"auto", "ggui", "mpl"}
-        ``"ggui"`` needs offscreen Vulkan and raises ``RuntimeError`` without it; ``"auto"``
-        uses GGUI when :func:`vulkan_available`, else prints one line saying that Vulkan is
-        unavailable and uses matplotlib.
+    backend : {"auto", "raster", "ggui", "mpl"}
+        ``"raster"``: Taichi kernels on the process's runtime (initialised on the CPU if
+        there is none).  ``"ggui"`` needs offscreen Vulkan and raises ``RuntimeError``
+        without it.  ``"mpl"``: matplotlib.  ``"auto"``: GGUI when the Taichi runtime is on a
+        GPU and :func:`vulkan_available` (else one line on stderr says why not), otherwise
+        the raster backend.
 
     Attributes
     ----------
     backend : str
-        The backend in use, ``"ggui"`` or ``"mpl"``.
+        The backend in use, ``"raster"``, ``"ggui"`` or ``"mpl"``.
 
     Examples
     --------
@@ -188,9 +207,9 @@ class FrameRenderer:
                                         not (self.bounds[1] > self.bounds[0] and
                                              self.bounds[3] > self.bounds[2])):
             raise InputError(f"bounds must be (xmin, xmax, ymin, ymax), not {bounds!r}")
-        scales = [style.SCALES[color]] + ([style.M_ACT] if fill == "myosin" else [])
-        self._panel = Panel(Layout(self.size, (0.0, 1.0, 0.0, 1.0)), scales,
-                            legend_types=fill == "type")
+        self._scales = [style.SCALES[color]] + ([style.M_ACT] if fill == "myosin" else [])
+        self._panels = {}
+        self._backdrops = {}
         self._backend = _make_backend(backend, self.size)
         self.backend = self._backend.name
 
@@ -211,9 +230,53 @@ class FrameRenderer:
         -------
         (height, width, 3) uint8
         """
-        scene = build_scene(frame, self.layout(frame), color=self.color, fill=self.fill)
+        layout = self.layout(frame)
+        scene = build_scene(frame, layout, color=self.color, fill=self.fill)
         image = self._backend.draw(scene)
-        return self._panel.compose(image, scene.time_text)
+        return self._panel(layout).compose(image, scene.time_text)
+
+    def render_yuv(self, frame):
+        """Render one frame as a yuv420p movie frame (see :mod:`t1taichi.render.encode`).
+
+        The raster backend writes it directly; the others convert their RGB picture.
+
+        Parameters
+        ----------
+        frame : dict
+
+        Returns
+        -------
+        (width * height * 3 // 2,) uint8
+        """
+        if self.size[0] % 2 or self.size[1] % 2:
+            raise InputError(f"a yuv420p frame needs even width and height, not "
+                             f"{self.size[0]} x {self.size[1]}")
+        draw_yuv = getattr(self._backend, "draw_yuv", None)
+        if draw_yuv is None:
+            return rgb_to_yuv420(self.render(frame))
+        layout = self.layout(frame)
+        scene = build_scene(frame, layout, color=self.color, fill=self.fill)
+        panel = self._panel(layout)
+        out = draw_yuv(scene, self._backdrop(panel), panel.box)
+        patch, origin = panel.time_patch(scene.time_text)
+        paste_yuv420(out, self.size, patch, origin)
+        return out
+
+    def _backdrop(self, panel):
+        """The yuv420p frame of a panel without the tissue and the time, made once."""
+        if id(panel) not in self._backdrops:
+            w, h = self.size
+            rgb = np.empty((h, w, 3), dtype=np.uint8)
+            rgb[:] = [int(255 * c + 0.5) for c in style.BACKGROUND]
+            self._backdrops[id(panel)] = rgb_to_yuv420(panel.compose(rgb, []))
+        return self._backdrops[id(panel)]
+
+    def _panel(self, layout):
+        """The panel for a layout, made once per panel box."""
+        key = (layout.panel_side, layout.panel_box)
+        if key not in self._panels:
+            self._panels[key] = Panel(layout, self._scales, legend_types=self.fill == "type")
+        return self._panels[key]
 
     def close(self):
         """Release the backend (the GGUI window and buffers)."""
@@ -227,36 +290,6 @@ class FrameRenderer:
     def __exit__(self, *exc):
         self.close()
         return False
-
-
-def open_mp4_writer(path, size, fps):
-    """A started imageio-ffmpeg generator that encodes RGB frames to an H.264 MP4.
-
-    x264 with CRF 17 (:data:`_MP4_QUALITY`) and the ``veryfast`` preset: at a fixed CRF the
-    preset changes the file size, not the picture, and ``veryfast`` encodes a 1024² frame
-    about 2.5× faster than the default ``medium`` at a similar size.  yuv420p (what players
-    expect) needs even dimensions; ``macro_block_size=1`` stops imageio-ffmpeg from resizing.
-
-    Parameters
-    ----------
-    path : path
-    size : (int, int)
-        Width and height, both even.
-    fps : float
-
-    Returns
-    -------
-    generator
-        ``send`` it (height, width, 3) uint8 C-contiguous frames, then ``close`` it.
-    """
-    import imageio_ffmpeg
-
-    writer = imageio_ffmpeg.write_frames(str(path), tuple(size), fps=float(fps),
-                                         codec="libx264", pix_fmt_out="yuv420p",
-                                         quality=_MP4_QUALITY, macro_block_size=1,
-                                         output_params=["-preset", "veryfast"])
-    writer.send(None)
-    return writer
 
 
 def _write_png(path, image):
@@ -276,8 +309,8 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
         are read twice (once for the bounds); a one-shot iterator is first collected into a
         list.
     out : str or path
-        A ``.mp4`` file (H.264, yuv420p, through imageio-ffmpeg; width and height must be
-        even), or a directory (made if missing) that receives ``frame_00000.png``, ….
+        A ``.mp4`` file (H.264, yuv420p, see :mod:`t1taichi.render.encode`; width and height
+        must be even), or a directory (made if missing) that receives ``frame_00000.png``, ….
     color, fill, size, backend
         As for :class:`FrameRenderer`.
     fps : float
@@ -321,17 +354,16 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
     try:
         if movie:
             out.parent.mkdir(parents=True, exist_ok=True)
-            writer = open_mp4_writer(out, (w, h), fps)
+            writer = Mp4Writer(out, (w, h), fps)
         else:
             out.mkdir(parents=True, exist_ok=True)
         with tqdm(total=total, unit="frame", desc=f"render ({renderer.backend})",
                   disable=not progress) as bar:
             for i, frame in enumerate(frames):
-                image = renderer.render(frame)
                 if movie:
-                    writer.send(np.ascontiguousarray(image))
+                    writer.write(renderer.render_yuv(frame))
                 else:
-                    _write_png(out / f"frame_{i:05d}.png", image)
+                    _write_png(out / f"frame_{i:05d}.png", renderer.render(frame))
                 bar.set_postfix_str(f"t*={float(frame.get('t', 0.0)):.2f}", refresh=False)
                 bar.update()
     finally:

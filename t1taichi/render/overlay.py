@@ -1,10 +1,14 @@
-"""The side panel: simulated time and colour bars, composited onto a frame with numpy.
+"""The panel: simulated time, phase, colour bars and cell legend, drawn with Pillow.
 
-GGUI does not draw ImGui widgets offscreen, so neither backend draws text or colour bars
-itself: both render only the tissue, and :class:`Panel` paints the right-hand panel of the
-picture (see :class:`t1taichi.render.scene.Layout`) over the result.  The static part (colour
-bars, ticks, titles) is drawn once per renderer; only the time label is drawn per frame.
-Text is rasterised with Pillow (a matplotlib dependency) in matplotlib's DejaVu Sans.
+GGUI does not draw ImGui widgets offscreen, so no backend draws text or colour bars itself:
+each renders only the tissue, and :class:`Panel` paints the panel box of the picture (beside
+or below the tissue, see :class:`t1taichi.render.scene.Layout`) over the result, or hands it
+to the raster backend to paste while it composes.  The static part (colour bars, ticks,
+titles, legend) is drawn once per panel; only the time label is drawn per frame.
+
+Every text is fitted to its box: a font shrinks until the text fits, so nothing is clipped at
+the picture's edge.  Text is DejaVu Sans (matplotlib's), sized in units of
+:attr:`Layout.unit` (a 1024-pixel picture has 1).
 """
 
 from __future__ import annotations
@@ -18,116 +22,229 @@ from t1taichi.render import style
 
 __all__ = ["Panel"]
 
+#: Font sizes in pixels per :attr:`Layout.unit`.
+TIME_PX, TEXT_PX, TICK_PX = 30, 22, 19
+#: Smallest font drawn, pixels.
+MIN_PX = 6
+_MUTED = (90, 90, 90)
 
-@lru_cache(maxsize=8)
-def _font(px):
+
+@lru_cache(maxsize=64)
+def _font(px, bold=False):
     import matplotlib
     from PIL import ImageFont
 
-    path = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
-    return ImageFont.truetype(str(path), size=int(px))
+    name = "DejaVuSans-Bold.ttf" if bold else "DejaVuSans.ttf"
+    return ImageFont.truetype(str(Path(matplotlib.get_data_path()) / "fonts" / "ttf" / name),
+                              size=int(px))
+
+
+def _fitted(text, px, max_width, bold=False):
+    """The font of at most ``px`` pixels in which ``text`` is at most ``max_width`` wide, or
+    ``None`` if even :data:`MIN_PX` is too wide (the text is then left out, not clipped)."""
+    px = max(int(round(px)), MIN_PX)
+    while px > MIN_PX and _font(px, bold).getlength(text) > max_width:
+        px -= 1
+    font = _font(px, bold)
+    return font if font.getlength(text) <= max_width else None
 
 
 def _fmt_tick(v):
     return f"{v:g}".replace("-", "\u2212")
 
 
+def _rgb8(rgb):
+    return tuple(int(255 * c + 0.5) for c in rgb)
+
+
+def _bar_colours(scale, n):
+    """(n, 3) uint8 colours of a bar from vmin to vmax, uniform in normalised value."""
+    nu = (np.arange(n) + 0.5) / n
+    if scale.vcenter is None:
+        vals = scale.vmin + nu * (scale.vmax - scale.vmin)
+    else:  # two-slope: each half of the bar spans one side of the centre
+        vals = np.where(nu < 0.5, scale.vmin + 2 * nu * (scale.vcenter - scale.vmin),
+                        scale.vcenter + (2 * nu - 1) * (scale.vmax - scale.vcenter))
+    return (scale.rgb(vals) * 255 + 0.5).astype(np.uint8)
+
+
 class Panel:
-    """The right-hand panel of a picture.
+    """The panel of a picture.
 
     Parameters
     ----------
     layout : t1taichi.render.scene.Layout
+        Gives the panel box and side.
     scales : list of t1taichi.render.style.Scale
-        Colour bars, top to bottom (the junction scale, then the cell scale if cells are
-        coloured by m_act).
+        Colour bars (the junction scale, then the cell scale if cells are coloured by m_act).
     legend_types : bool
-        Whether to show the three cell-type greys as a legend (for ``fill="type"``).
+        Whether to show the three cell-type fills as a legend (for ``fill="type"``).
+
+    Attributes
+    ----------
+    origin : (int, int)
+        Column and row of the panel's top left corner in the picture.
+    box : (int, int, int, int)
+        The panel's (x0, y0, x1, y1) in the picture, all even.
     """
 
     def __init__(self, layout, scales, legend_types=True):
         from PIL import Image, ImageDraw
 
-        self.layout = layout
-        self.x0 = layout.plot_width
-        w, h = layout.panel_width, layout.height
-        u = layout.unit
-        self.font_px = max(9, int(round(20 * u)))
-        self.pad = max(3, int(round(12 * u)))
-        font = _font(self.font_px)
-        small = _font(max(8, int(round(17 * u))))
-        img = Image.new("RGB", (w, h), tuple(int(255 * c) for c in style.BACKGROUND))
+        x0, y0, w, h = layout.panel_box
+        self.origin = (x0, y0)
+        self.box = (x0, y0, x0 + w, y0 + h)
+        self.unit = u = layout.unit
+        self.pad = max(4, 2 * int(round(7 * u)))  # even: the time box stays on 2 x 2 blocks
+        img = Image.new("RGB", (w, h), _rgb8(style.BACKGROUND))
         draw = ImageDraw.Draw(img)
-        # separator between plot area and panel
-        draw.line([(0, 0), (0, h)], fill=(200, 200, 200), width=1)
-        self.text_top = self.pad
-        y = self.pad + 3 * int(1.25 * self.font_px) + self.pad
-        bar_w = max(4, int(round(24 * u)))
-        n = len(scales) + (1 if legend_types else 0)
-        avail = h - y - self.pad
-        block = avail / max(n, 1)
-        for scale in scales:
-            title_h = int(1.3 * self.font_px)
-            draw.text((self.pad, y), scale.label, fill=style.TEXT_COLOR, font=font)
-            top = y + title_h + small.size // 2
-            bar_h = int(min(block - title_h - small.size - self.pad, 0.45 * h))
-            bar_h = max(bar_h, 8)
-            # the bar: top = vmax, bottom = vmin; each row shows the colour of its value
-            vals = scale.vmax - (np.arange(bar_h) + 0.5) / bar_h * (scale.vmax - scale.vmin)
-            if scale.vcenter is not None:  # two-slope: rows are uniform in normalised value
-                nu = 1.0 - (np.arange(bar_h) + 0.5) / bar_h
-                vals = np.where(nu < 0.5,
-                                scale.vmin + 2 * nu * (scale.vcenter - scale.vmin),
-                                scale.vcenter + (2 * nu - 1) * (scale.vmax - scale.vcenter))
-            rows = (scale.rgb(vals) * 255 + 0.5).astype(np.uint8)
-            bar = np.repeat(rows[:, None, :], bar_w, axis=1)
-            img.paste(Image.fromarray(bar), (self.pad, top))
-            draw.rectangle([self.pad - 1, top - 1, self.pad + bar_w, top + bar_h],
-                           outline=(0, 0, 0))
-            for tick in scale.ticks:
-                frac = 1.0 - scale.normalize(tick)
-                ty = top + frac * (bar_h - 1)
-                draw.line([(self.pad + bar_w, ty), (self.pad + bar_w + self.pad // 2, ty)],
-                          fill=(0, 0, 0), width=1)
-                draw.text((self.pad + bar_w + self.pad, ty), _fmt_tick(tick),
-                          fill=style.TEXT_COLOR, font=small, anchor="lm")
-            y = top + bar_h + small.size + self.pad
+        pad = self.pad
+        n_time_lines = 3
+        time_h = 2 * int((TIME_PX + (n_time_lines - 1) * TEXT_PX) * u * 0.65)
+        vertical = layout.panel_side == "right"
+        if vertical:  # a column: time, bars, legend
+            legend_h = int(4.6 * TEXT_PX * u) if legend_types else 0
+            bar_top = pad + time_h + pad
+            bar_h = (h - bar_top - legend_h - pad) / max(len(scales), 1)
+            boxes = [(pad, int(bar_top + k * bar_h), w - 2 * pad, int(bar_h) - pad)
+                     for k in range(len(scales))]
+            legend_box = (pad, h - legend_h - pad, w - 2 * pad, legend_h)
+            self.time_box = (pad, pad, w - 2 * pad, time_h)  # (x, y, width, height), even
+        else:  # a row: time, bars, legend
+            time_w = 2 * int(0.125 * w)
+            legend_w = int(0.17 * w) if legend_types else 0
+            bar_w = (w - time_w - legend_w - 2 * pad) / max(len(scales), 1)
+            boxes = [(int(time_w + pad + k * bar_w), pad, int(bar_w) - 2 * pad, h - 2 * pad)
+                     for k in range(len(scales))]
+            legend_box = (w - legend_w, pad, legend_w - pad, h - 2 * pad)
+            self.time_box = (pad, pad, time_w - pad, h - 2 * pad)
+        for scale, box in zip(scales, boxes, strict=True):
+            self._bar(img, draw, scale, box, vertical)
         if legend_types:
-            draw.text((self.pad, y), "cells", fill=style.TEXT_COLOR, font=font)
-            y += int(1.3 * self.font_px)
-            sw = max(4, int(round(22 * u)))
-            for name, rgb in zip(style.TYPE_NAMES, style.TYPE_COLORS, strict=True):
-                if y + sw > h - self.pad:
-                    break
-                draw.rectangle([self.pad, y, self.pad + sw, y + sw],
-                               fill=tuple(int(255 * c + 0.5) for c in rgb), outline=(0, 0, 0))
-                draw.text((self.pad + sw + self.pad // 2, y + sw / 2), name,
-                          fill=style.TEXT_COLOR, font=small, anchor="lm")
-                y += sw + self.pad // 2
+            self._legend(draw, legend_box)
         self._static = np.asarray(img).copy()
-        self._font = font
 
-    def compose(self, image, text_lines):
-        """Paint the panel, with the given time label, onto a picture in place.
+    def _title(self, draw, scale, box, vertical):
+        """Quantity and unit at the top of a box (two lines in a column); returns the height
+        used."""
+        bx, by, bw, _ = box
+        y = by
+        lines = ([(scale.quantity, style.TEXT_COLOR), (f"({scale.unit})", _MUTED)] if vertical
+                 else [(scale.label, style.TEXT_COLOR)])
+        for text, colour in lines:
+            font = _fitted(text, TEXT_PX * self.unit, bw)
+            if font is not None:
+                draw.text((bx, y), text, fill=colour, font=font)
+                y += int(1.25 * font.size)
+        return y - by
+
+    def _bar(self, img, draw, scale, box, vertical):
+        from PIL import Image
+
+        bx, by, bw, bh = box
+        tick = _font(max(MIN_PX, int(round(TICK_PX * self.unit))))
+        thick = max(4, int(round(26 * self.unit)))
+        mark = max(2, self.pad // 2)
+        labels = [_fmt_tick(t) for t in scale.ticks]
+        top = by + self._title(draw, scale, box, vertical) + tick.size // 2
+        if vertical:  # top = vmax, ticks and labels to the right
+            length = max(8, by + bh - top - tick.size // 2)
+            rows = _bar_colours(scale, length)[::-1]
+            img.paste(Image.fromarray(np.repeat(rows[:, None, :], thick, axis=1)), (bx, top))
+            draw.rectangle([bx - 1, top - 1, bx + thick, top + length], outline=(0, 0, 0))
+            for t, label in zip(scale.ticks, labels, strict=True):
+                ty = top + (1.0 - scale.normalize(t)) * (length - 1)
+                draw.line([(bx + thick, ty), (bx + thick + mark, ty)], fill=(0, 0, 0))
+                draw.text((bx + thick + mark + 2, ty), label, fill=style.TEXT_COLOR, font=tick,
+                          anchor="lm")
+        else:  # left = vmin, ticks and labels below
+            half = int(max(tick.getlength(labels[0]), tick.getlength(labels[-1])) / 2) + 1
+            left, length = bx + half, max(8, bw - 2 * half)
+            thick = min(thick, max(4, by + bh - top - tick.size - mark - 2))
+            cols = _bar_colours(scale, length)
+            img.paste(Image.fromarray(np.repeat(cols[None, :, :], thick, axis=0)), (left, top))
+            draw.rectangle([left - 1, top - 1, left + length, top + thick], outline=(0, 0, 0))
+            for t, label in zip(scale.ticks, labels, strict=True):
+                tx = left + scale.normalize(t) * (length - 1)
+                draw.line([(tx, top + thick), (tx, top + thick + mark)], fill=(0, 0, 0))
+                draw.text((tx, top + thick + mark + 1), label, fill=style.TEXT_COLOR, font=tick,
+                          anchor="mt")
+
+    def _legend(self, draw, box):
+        bx, by, bw, bh = box
+        rows = len(style.TYPE_NAMES)
+        sw = max(4, min(int(round(24 * self.unit)), int(bh / (rows * 1.35))))
+        step = bh / rows
+        font = _fitted(max(style.TYPE_NAMES, key=len) + " cells", TEXT_PX * self.unit,
+                       bw - sw - self.pad)
+        for k, (name, rgb) in enumerate(zip(style.TYPE_NAMES, style.TYPE_COLORS, strict=True)):
+            y = int(by + k * step + 0.5 * (step - sw))
+            draw.rectangle([bx, y, bx + sw, y + sw], fill=_rgb8(rgb), outline=(0, 0, 0))
+            if font is not None:
+                draw.text((bx + sw + self.pad // 2, y + sw / 2), f"{name} cells",
+                          fill=style.TEXT_COLOR, font=font, anchor="lm")
+
+    def image(self, text_lines):
+        """The panel with a time label.
 
         Parameters
         ----------
-        image : (height, width, 3) uint8
-            The tissue picture; its panel region is overwritten.
         text_lines : list of str
-            The time label, one string per line.
+            The time label (:func:`t1taichi.render.scene.time_label`): time, phase, step.
+            The first is drawn large and bold, the last muted.
 
         Returns
         -------
-        image : the same array
+        (panel_height, panel_width, 3) uint8
         """
         from PIL import Image, ImageDraw
 
         panel = Image.fromarray(self._static.copy())
         draw = ImageDraw.Draw(panel)
-        y = self.text_top
-        for line in text_lines:
-            draw.text((self.pad, y), line, fill=style.TEXT_COLOR, font=self._font)
-            y += int(1.25 * self.font_px)
-        image[:, self.x0:] = np.asarray(panel)
+        bx, y, bw, _ = self.time_box
+        for k, line in enumerate(text_lines):
+            first = k == 0
+            font = _fitted(line, (TIME_PX if first else TEXT_PX) * self.unit, bw, bold=first)
+            if font is None:
+                continue
+            colour = _MUTED if k == len(text_lines) - 1 and k > 0 else style.TEXT_COLOR
+            draw.text((bx, y), line, fill=colour, font=font)
+            y += int(1.3 * font.size)
+        return np.asarray(panel)
+
+    def time_patch(self, text_lines):
+        """The part of the panel that changes between frames: the time label.
+
+        Parameters
+        ----------
+        text_lines : list of str
+
+        Returns
+        -------
+        patch : (h, w, 3) uint8
+            Even height and width.
+        origin : (int, int)
+            Its top left corner in the picture (even column and row).
+        """
+        x, y, w, h = self.time_box
+        return (self.image(text_lines)[y:y + h, x:x + w],
+                (self.origin[0] + x, self.origin[1] + y))
+
+    def compose(self, image, text_lines):
+        """Paint the panel, with a time label, onto a picture in place.
+
+        Parameters
+        ----------
+        image : (height, width, 3) uint8
+            The tissue picture; the panel box is overwritten.
+        text_lines : list of str
+            As for :meth:`image`.
+
+        Returns
+        -------
+        image : the same array
+        """
+        panel = self.image(text_lines)
+        x0, y0 = self.origin
+        image[y0:y0 + panel.shape[0], x0:x0 + panel.shape[1]] = panel
         return image

@@ -6,10 +6,10 @@ cells ``cell_offsets``/``cell_vertices``, ``cell_type``, ``edge_vertices``, ``ed
 backends draw the same :class:`Scene`, so their pictures agree pixel for pixel up to
 rasterisation.
 
-Picture layout: the tissue is drawn in the *plot area*, the frame minus a panel on the right
-(:attr:`Layout.panel_width` pixels) that holds the simulated time and the colour bar(s).  The
-view bounds are fitted into the plot area with their aspect ratio kept and a margin of
-:data:`MARGIN` of the plot area on each side.
+Picture layout (:class:`Layout`): the tissue is drawn in the *plot area* and a panel that
+holds the simulated time, the phase, the colour bar(s) and the cell-type legend goes to its
+right or below it, whichever leaves the tissue larger.  The view bounds are fitted into the
+plot area with their aspect ratio kept and a margin of :data:`MARGIN` on each side.
 """
 
 from __future__ import annotations
@@ -27,8 +27,17 @@ __all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bo
 
 #: Margin around the view bounds, as a fraction of the plot area on each side.
 MARGIN = 0.03
-#: Panel width as a fraction of min(width, height).
-PANEL_FRACTION = 0.19
+#: Panel width beside the tissue, as a fraction of min(width, height).
+PANEL_FRACTION = 0.2
+#: Panel height below the tissue, as a fraction of min(width, height).
+PANEL_FRACTION_BOTTOM = 0.15
+#: Junction width in units of a (see :attr:`Layout.line_width`).
+LINE_WIDTH = 0.12
+
+
+def _even(v):
+    """The even integer at or below v."""
+    return 2 * (int(v) // 2)
 
 
 def _cell_index(cell_offsets):
@@ -167,12 +176,17 @@ def union_bounds(frames):
 class Layout:
     """Where things go in a picture of ``size = (width, height)`` pixels.
 
+    The panel goes to the right of the tissue or below it, whichever leaves the tissue
+    larger (below for a wide tissue in a square frame), and the tissue with its panel is
+    centred in the picture, so that the panel sits next to the tissue.
+
     Parameters
     ----------
     size : (int, int)
         Width and height in pixels.
     bounds : (xmin, xmax, ymin, ymax)
-        View bounds in units of a, fitted into the plot area.
+        View bounds in units of a, fitted into the plot area with the aspect ratio kept and
+        a margin of :data:`MARGIN` on each side.
     """
 
     size: tuple
@@ -191,21 +205,58 @@ class Layout:
         """The smaller side over 1024: fonts, bars and arrow heads are sized in these units."""
         return min(self.width, self.height) / 1024.0
 
-    @property
-    def panel_width(self):
-        return int(round(PANEL_FRACTION * min(self.width, self.height)))
+    def _extent(self):
+        xmin, xmax, ymin, ymax = self.bounds
+        return max(xmax - xmin, 1e-9), max(ymax - ymin, 1e-9)
+
+    def _scale_beside(self, side):
+        bw, bh = self._extent()
+        free_w = self.width - (self.panel_thickness(side) if side == "right" else 0)
+        free_h = self.height - (self.panel_thickness(side) if side == "bottom" else 0)
+        return min(free_w * (1 - 2 * MARGIN) / bw, free_h * (1 - 2 * MARGIN) / bh)
+
+    def panel_thickness(self, side):
+        """Panel width (``side="right"``) or height (``"bottom"``) in pixels."""
+        fraction = PANEL_FRACTION if side == "right" else PANEL_FRACTION_BOTTOM
+        return int(round(fraction * min(self.width, self.height)))
 
     @property
-    def plot_width(self):
-        return self.width - self.panel_width
+    def panel_side(self):
+        """``"right"`` or ``"bottom"``: where the panel leaves the tissue larger."""
+        return ("right" if self._scale_beside("right") > self._scale_beside("bottom")
+                else "bottom")
 
     @property
     def scale(self):
         """Pixels per unit a."""
-        xmin, xmax, ymin, ymax = self.bounds
-        bw = max(xmax - xmin, 1e-9)
-        bh = max(ymax - ymin, 1e-9)
-        return min(self.plot_width * (1 - 2 * MARGIN) / bw, self.height * (1 - 2 * MARGIN) / bh)
+        return self._scale_beside(self.panel_side)
+
+    @property
+    def plot_box(self):
+        """(x0, y0, width, height) in pixels of the tissue with its margins."""
+        bw, bh = self._extent()
+        s = self.scale / (1 - 2 * MARGIN)
+        p = self.panel_thickness(self.panel_side)
+        if self.panel_side == "right":
+            w = min(bw * s, self.width - p)
+            return (0.5 * (self.width - w - p), 0.0, w, float(self.height))
+        h = min(bh * s, self.height - p)
+        return (0.0, 0.5 * (self.height - h - p), float(self.width), h)
+
+    @property
+    def panel_box(self):
+        """(x0, y0, width, height) in pixels of the panel, next to :attr:`plot_box`.
+
+        All four are even (a movie's 2 × 2 chroma blocks then lie wholly in or out of it),
+        the panel clipped to the picture.
+        """
+        x0, y0, w, h = self.plot_box
+        p = self.panel_thickness(self.panel_side)
+        if self.panel_side == "right":
+            x = _even(x0 + w)
+            return (x, 0, min(_even(p), self.width - x), _even(self.height))
+        y = _even(y0 + h)
+        return (0, y, _even(self.width), min(_even(p), self.height - y))
 
     def to_pixels(self, xy):
         """World coordinates (units of a, y up) to pixels (x right, y down, origin top left).
@@ -219,17 +270,19 @@ class Layout:
         (..., 2) float64
         """
         xmin, xmax, ymin, ymax = self.bounds
+        x0, y0, w, h = self.plot_box
         s = self.scale
         xy = np.asarray(xy, dtype=np.float64)
         out = np.empty_like(xy)
-        out[..., 0] = 0.5 * self.plot_width + s * (xy[..., 0] - 0.5 * (xmin + xmax))
-        out[..., 1] = 0.5 * self.height - s * (xy[..., 1] - 0.5 * (ymin + ymax))
+        out[..., 0] = x0 + 0.5 * w + s * (xy[..., 0] - 0.5 * (xmin + xmax))
+        out[..., 1] = y0 + 0.5 * h - s * (xy[..., 1] - 0.5 * (ymin + ymax))
         return out
 
     @property
     def line_width(self):
-        """Junction line width in pixels: a tenth of a, between 1 and 5 pixels."""
-        return float(np.clip(0.1 * self.scale, 1.0, 5.0))
+        """Junction line width in pixels: :data:`LINE_WIDTH` of a, at least 1.5 pixels per
+        1024 of the picture, at most 8."""
+        return float(np.clip(LINE_WIDTH * self.scale, 1.5 * self.unit, 8.0 * self.unit))
 
 
 @dataclass
@@ -276,37 +329,46 @@ class Scene:
     arrow_width: float
     time_text: list
 
-    def fan_triangles(self):
-        """The cells as fans of triangles around their centroids.
+    def fan_corners(self):
+        """The cells as fans of triangles around their centroids, one per CSR entry.
 
         Returns
         -------
-        xy : (3 n, 2) float64
-            Triangle corners, three per CSR entry (centroid, vertex, next vertex).
-        rgb : (3 n, 3) float64
-            Their colours (each triangle takes its cell's fill).
+        corners : (n, 3, 2) float64
+            Centroid, vertex, next vertex.
+        cell : (n,) int64
+            The cell of each triangle.
         """
         cell, nxt, _ = _cell_index(self.cell_offsets)
         cv = self.cell_vertices
         tri = np.stack([self.centroids[cell], self.vertices[cv], self.vertices[cv[nxt]]], axis=1)
-        rgb = np.repeat(self.cell_rgb[cell], 3, axis=0)
-        return tri.reshape(-1, 2), rgb
+        return tri, cell
+
+    def fan_triangles(self):
+        """The fan triangles of :meth:`fan_corners` as a flat list with colours.
+
+        Returns
+        -------
+        xy : (3 n, 2) float64
+            Triangle corners.
+        rgb : (3 n, 3) float64
+            Their colours (each triangle takes its cell's fill).
+        """
+        tri, cell = self.fan_corners()
+        return tri.reshape(-1, 2), np.repeat(self.cell_rgb[cell], 3, axis=0)
 
 
-PHASE_NAMES = {1: "pull", 2: "active"}
+PHASE_NAMES = {1: "pulling phase", 2: "active phase"}
 
 
 def time_label(frame):
-    """Lines of the time label: ``t* = …`` and, where known, the step and phase."""
-    lines = [f"t* = {float(frame.get('t', 0.0)):.2f}"]
-    extra = []
-    if "step" in frame:
-        extra.append(f"step {int(frame['step'])}")
+    """Lines of the time label: ``t = … t*`` and, where known, the phase and the step."""
+    lines = [f"t = {float(frame.get('t', 0.0)):.1f} t*"]
     if "phase" in frame:
         phase = int(frame["phase"])
-        extra.append(PHASE_NAMES.get(phase, f"phase {phase}"))
-    if extra:
-        lines.append(", ".join(extra))
+        lines.append(PHASE_NAMES.get(phase, f"phase {phase}"))
+    if "step" in frame:
+        lines.append(f"step {int(frame['step'])}")
     return lines
 
 

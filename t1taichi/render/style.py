@@ -71,8 +71,10 @@ class Scale:
     ----------
     name : str
         Short key (``"myosin"``, ``"tension"``, ``"m_act"``).
-    label : str
-        Colour-bar title.
+    quantity : str
+        What is coloured, as the colour bar names it.
+    unit : str
+        Its unit.
     vmin, vmax : float
         Ends of the range; values outside are clipped to them.
     cmap : str
@@ -85,7 +87,8 @@ class Scale:
     """
 
     name: str
-    label: str
+    quantity: str
+    unit: str
     vmin: float
     vmax: float
     cmap: str
@@ -97,6 +100,11 @@ class Scale:
             raise ValueError(f"scale {self.name}: vmax must exceed vmin")
         if self.vcenter is not None and not self.vmin < self.vcenter < self.vmax:
             raise ValueError(f"scale {self.name}: vcenter must lie inside (vmin, vmax)")
+
+    @property
+    def label(self):
+        """``"quantity (unit)"``: the colour-bar title."""
+        return f"{self.quantity} ({self.unit})"
 
     def normalize(self, values):
         """Map values to [0, 1] (clipped), honouring ``vcenter``.
@@ -143,10 +151,12 @@ class Scale:
         return self.lut[idx]
 
 
-MYOSIN = Scale("myosin", "myosin", 0.0, 2.0, "plasma", ticks=(0.0, 0.5, 1.0, 1.5, 2.0))
-TENSION = Scale("tension", "tension / f*", -0.2, 0.8, "RdBu_r", vcenter=0.0,
+MYOSIN = Scale("myosin", "junction myosin m", "dimensionless", 0.0, 2.0, "plasma",
+               ticks=(0.0, 0.5, 1.0, 1.5, 2.0))
+TENSION = Scale("tension", "junction tension T", "f*", -0.2, 0.8, "RdBu_r", vcenter=0.0,
                 ticks=(-0.2, 0.0, 0.2, 0.4, 0.6, 0.8))
-M_ACT = Scale("m_act", "cell m_act", 0.0, 6.0, "viridis", ticks=(0.0, 2.0, 4.0, 6.0))
+M_ACT = Scale("m_act", "cell myosin m_act", "dimensionless", 0.0, 6.0, "viridis",
+              ticks=(0.0, 2.0, 4.0, 6.0))
 #: Scales by name.
 SCALES = {s.name: s for s in (MYOSIN, TENSION, M_ACT)}
 

@@ -1,11 +1,14 @@
-"""Rendering: pixel colours of hand-built honeycomb frames on both backends, movies, fallback."""
+"""Rendering: pixel colours of hand-built honeycomb frames on every backend, layout, movies,
+backend choice."""
 
 import numpy as np
 import pytest
 
 from t1taichi.errors import InputError
 from t1taichi.render import FrameRenderer, movie, render_frames, style, vulkan_available
+from t1taichi.render.encode import rgb_to_yuv420
 from t1taichi.render.movie import VulkanProbe
+from t1taichi.render.scene import Layout, union_bounds
 
 SIDE = float(np.sqrt(2.0 / (3.0 * np.sqrt(3.0))))  # unit-area hexagon
 SIZE = (520, 440)  # not square, so that a transposed picture fails the checks
@@ -60,11 +63,19 @@ def pull_right_edge(frame, force=0.1):
     return right
 
 
-@pytest.fixture(params=["ggui", "mpl"])
+@pytest.fixture(params=["raster", "ggui", "mpl"])
 def backend(request):
     if request.param == "ggui" and not vulkan_available():
         pytest.skip(f"offscreen Vulkan unavailable: {movie.probe_vulkan().detail}")
     return request.param
+
+
+def panel_mask(layout):
+    """True on the panel box of a layout."""
+    mask = np.zeros((layout.height, layout.width), bool)
+    x0, y0, w, h = layout.panel_box
+    mask[y0:y0 + h, x0:x0 + w] = True
+    return mask
 
 
 def colours_at(image, pixels):
@@ -119,11 +130,14 @@ def test_arrows_and_panel_are_drawn(backend):
     # a point along each arrow shaft, a quarter of the way out, is black
     shaft = base + np.array([0.25 * 0.2 * style.ARROW_LENGTH_PER_FORCE * layout.scale, 0.0])
     assert (colours_at(image, shaft) < 0.15).all()
-    panel = image[:, layout.plot_width:]
-    assert (panel < 128).any()  # text and colour bar
+    x0, y0, x1, y1 = r._panel(layout).box
+    panel = (slice(y0, y1), slice(x0, x1))
+    assert (image[panel] < 128).any()  # text and colour bar
     # the time label changes with t; the rest of the picture does not
-    assert not np.array_equal(later[:60, layout.plot_width:], image[:60, layout.plot_width:])
-    np.testing.assert_array_equal(later[:, :layout.plot_width], image[:, :layout.plot_width])
+    assert not np.array_equal(later[panel], image[panel])
+    outside = np.ones(image.shape[:2], bool)
+    outside[panel] = False
+    np.testing.assert_array_equal(later[outside], image[outside])
 
 
 def test_buffers_follow_changing_counts(backend):
@@ -145,13 +159,14 @@ def test_buffers_follow_changing_counts(backend):
     np.testing.assert_allclose(colours_at(image, outside), [style.BACKGROUND], atol=1 / 255)
 
 
-def test_backends_agree():
-    if not vulkan_available():
+@pytest.mark.parametrize("other", ["ggui", "raster"])
+def test_backends_agree(other):
+    if other == "ggui" and not vulkan_available():
         pytest.skip(f"offscreen Vulkan unavailable: {movie.probe_vulkan().detail}")
     frame, _ = honeycomb(7, 6)
     pull_right_edge(frame)
     images = []
-    for name in ("ggui", "mpl"):
+    for name in (other, "mpl"):
         with FrameRenderer(SIZE, color="tension", backend=name) as r:
             images.append(r.render(frame).astype(int))
     differs = np.abs(images[0] - images[1]).max(axis=2) > 40
@@ -168,6 +183,9 @@ def test_scales_are_the_stated_colormaps():
     # tension: the diverging map's centre (white) sits at T = 0, not mid-range
     np.testing.assert_allclose(style.TENSION.rgb([0.0]), [rdbu(0.5)[:3]], atol=0.01)
     np.testing.assert_allclose(style.TENSION.rgb([-0.2, 0.8]), [rdbu(0.0)[:3], rdbu(1.0)[:3]])
+    # equal steps either side of 0 are equally far from white: the scale is centred at 0
+    lo, hi = style.TENSION.normalize([-0.1, 0.4])
+    assert lo == pytest.approx(0.25) and hi == pytest.approx(0.75)
 
 
 def moving_frames(n):
@@ -194,6 +212,35 @@ def test_mp4_decodes_to_frames_of_the_size(tmp_path):
     assert frames[0].mean() < 250
 
 
+@pytest.mark.parametrize("backend", ["raster", "mpl"])
+def test_mp4_colours_decode_as_drawn(tmp_path, backend):
+    """The yuv420p frames (written directly or converted) decode to the rendered colours."""
+    import imageio_ffmpeg
+
+    frames = moving_frames(3)
+    bounds = union_bounds(frames)
+    out = render_frames(frames, tmp_path / "m.mp4", size=(320, 240), backend=backend,
+                        progress=False)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    next(reader)
+    decoded = [np.frombuffer(b, np.uint8).reshape(240, 320, 3).astype(int) for b in reader]
+    assert len(decoded) == 3
+    with FrameRenderer((320, 240), bounds=bounds, backend=backend) as r:
+        drawn = r.render(frames[1]).astype(int)
+    err = np.abs(decoded[1] - drawn).max(axis=2)
+    assert np.median(err) <= 6 and np.mean(err > 40) < 0.05  # lossy only near edges
+
+
+def test_yuv_frame_equals_converted_picture():
+    """The raster backend's direct yuv420p frame is the RGB picture, converted."""
+    frame, _ = honeycomb(7, 6)
+    pull_right_edge(frame)
+    with FrameRenderer(SIZE, color="tension", backend="raster") as r:
+        rgb = r.render(frame)
+        yuv = r.render_yuv(frame).astype(int)
+    assert np.abs(yuv - rgb_to_yuv420(rgb)).max() <= 1
+
+
 def test_png_directory(tmp_path):
     from PIL import Image
 
@@ -212,19 +259,27 @@ def test_fixed_bounds_cover_every_frame(tmp_path):
     first, last = (np.asarray(Image.open(out / f"frame_0000{i}.png")) for i in (0, 2))
     assert not np.array_equal(first, last)  # the same view: the tissue is seen to move
     # the view is the union of all frames, so the first frame leaves room on the right
-    plot = first[:, :200 - round(0.19 * 160)]
-    cols = np.nonzero((plot < 250).any(axis=(0, 2)))[0]
-    assert cols[0] > 1 and cols[-1] < plot.shape[1] - 2
+    tissue = (first < 250).any(axis=2)
+    tissue[:, :] &= ~panel_mask(Layout((200, 160), union_bounds(frames)))
+    cols = np.nonzero(tissue.any(axis=0))[0]
+    assert cols[0] > 1 and cols[-1] < 200 - 2
 
 
-def test_auto_falls_back_with_one_line(monkeypatch, capsys, tmp_path):
+def test_auto_is_raster_on_the_cpu(capsys):
+    with FrameRenderer((64, 64), backend="auto") as r:
+        assert r.backend == ("ggui" if movie._gpu_runtime() and vulkan_available() else "raster")
+    assert capsys.readouterr().err == ""
+
+
+def test_auto_on_a_gpu_falls_back_with_one_line(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(movie, "_gpu_runtime", lambda: True)
     monkeypatch.setattr(movie, "probe_vulkan", lambda: VulkanProbe(False, "forced by a test"))
     with FrameRenderer((64, 64), backend="auto") as r:
-        assert r.backend == "mpl"
+        assert r.backend == "raster"
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
     assert "Vulkan is unavailable" in err[0] and "forced by a test" in err[0]
-    assert "matplotlib" in err[0]
+    assert "raster" in err[0]
     render_frames(moving_frames(2), tmp_path / "pngs", size=(64, 64), progress=False)
     captured = capsys.readouterr()
     assert len((captured.out + captured.err).strip().splitlines()) == 1
@@ -260,3 +315,52 @@ def test_movie_needs_even_size(tmp_path):
         render_frames(moving_frames(1), tmp_path / "m.mp4", size=(101, 100), progress=False)
     with pytest.raises(InputError, match="mp4"):
         render_frames(moving_frames(1), tmp_path / "m.gif", progress=False)
+
+
+def tissue_box(image, layout):
+    """(x0, y0, x1, y1) of the non-background pixels outside the panel."""
+    ink = (image < 250).any(axis=2) & ~panel_mask(layout)
+    rows, cols = np.nonzero(ink.any(axis=1))[0], np.nonzero(ink.any(axis=0))[0]
+    return cols[0], rows[0], cols[-1] + 1, rows[-1] + 1
+
+
+@pytest.mark.parametrize("shape, side", [((14, 4), "bottom"), ((3, 12), "right")])
+def test_tissue_fills_the_frame_beside_its_panel(shape, side):
+    frame, _ = honeycomb(*shape)
+    with FrameRenderer((512, 512), backend="raster") as r:
+        image = r.render(frame)
+        layout = r.layout(frame)
+    assert layout.panel_side == side
+    x0, y0, x1, y1 = tissue_box(image, layout)
+    assert max((x1 - x0) / 512, (y1 - y0) / 512) > 0.9
+    px0, py0, pw, ph = layout.panel_box  # the panel lies beside the tissue, not over it
+    assert (px0 >= x1) if side == "right" else (py0 >= y1)
+
+
+@pytest.mark.parametrize("shape", [(14, 4), (3, 12)])
+@pytest.mark.parametrize("size", [(320, 320), (1024, 1024)])
+def test_text_stays_inside_the_picture(shape, size):
+    frame, _ = honeycomb(*shape)
+    frame.update(t=123456.78, step=123456789, phase=2)
+    with FrameRenderer(size, color="tension", fill="myosin", backend="raster") as r:
+        image = r.render(frame)
+        x0, y0, x1, y1 = r._panel(r.layout(frame)).box
+    ink = (image[y0:y1, x0:x1] < 128).any(axis=2)
+    assert ink.any()
+    # nothing dark on the panel's outer rim: no text runs off its box
+    assert not ink[:, -2:].any() and not ink[-2:, :].any() and not ink[:2, :].any()
+
+
+def test_movie_has_one_frame_per_input(tmp_path):
+    import imageio_ffmpeg
+
+    out = render_frames(moving_frames(7), tmp_path / "m.mp4", size=(96, 64), progress=False)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    assert tuple(next(reader)["size"]) == (96, 64)
+    assert sum(1 for _ in reader) == 7
+
+
+def test_junction_width_scales_with_the_frame():
+    frame, _ = honeycomb(7, 6)
+    widths = [Layout(s, union_bounds([frame])).line_width for s in ((256, 256), (1024, 1024))]
+    assert widths[1] == pytest.approx(4 * widths[0], rel=0.05) and widths[1] >= 3

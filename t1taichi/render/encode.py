@@ -1,0 +1,174 @@
+"""MP4 encoding: yuv420p frames piped to ffmpeg's x264, encoding while the next frame is drawn.
+
+Frames reach ffmpeg already in its output pixel format, planar yuv420p (BT.709 matrix, limited
+range, chroma the mean of each 2 × 2 block), so ffmpeg does not convert colours: converting
+RGB there takes about as long as encoding a 1024² frame.  The raster backend writes this
+format directly (:meth:`t1taichi.render.raster.RasterBackend.draw_yuv`); pictures from the
+other backends are converted by :func:`rgb_to_yuv420`.  The stream is tagged BT.709 so that
+players decode the colours that were meant.
+
+x264 runs with CRF :data:`CRF` and preset :data:`PRESET`: at a fixed CRF the preset trades
+encoding time against file size, not picture quality.  ``superfast`` encodes a 1024² frame of
+the hexagonal run about twice as fast as ``veryfast`` at twice the size (≈ 10 kB a frame);
+``ultrafast`` is faster still but three times larger again.  Frames are handed to a writer
+thread through a queue of :data:`QUEUE_FRAMES`, so that the pipe write (which blocks while
+ffmpeg is busy) overlaps with drawing the next frame.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+
+import numpy as np
+
+__all__ = ["YUV_COEFFICIENTS", "CRF", "PRESET", "rgb_to_yuv420", "paste_yuv420", "Mp4Writer"]
+
+#: BT.709 luma weights of red and blue (green takes the rest).
+YUV_COEFFICIENTS = (0.2126, 0.0722)
+#: x264 constant rate factor: 18 keeps thin junction lines and text crisp.
+CRF = 18
+PRESET = "superfast"
+QUEUE_FRAMES = 2
+
+
+def rgb_to_yuv420(rgb):
+    """Convert a picture to a planar yuv420p frame (BT.709, limited range).
+
+    Parameters
+    ----------
+    rgb : (height, width, 3) uint8
+        Height and width even.
+
+    Returns
+    -------
+    (width * height * 3 // 2,) uint8
+        The Y plane (height, width), then U and V (height / 2, width / 2).
+    """
+    h, w, _ = rgb.shape
+    kr, kb = YUV_COEFFICIENTS
+    c = rgb.astype(np.float32) / 255.0
+    luma = kr * c[..., 0] + (1.0 - kr - kb) * c[..., 1] + kb * c[..., 2]
+    mean = c.reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    y_mean = kr * mean[..., 0] + (1.0 - kr - kb) * mean[..., 1] + kb * mean[..., 2]
+    u = 128.0 + 224.0 * (mean[..., 2] - y_mean) / (2.0 * (1.0 - kb))
+    v = 128.0 + 224.0 * (mean[..., 0] - y_mean) / (2.0 * (1.0 - kr))
+    planes = (16.0 + 219.0 * luma, u, v)
+    return np.concatenate([(p + 0.5).astype(np.uint8).ravel() for p in planes])
+
+
+def _planes(frame, width, height):
+    """Views of the Y, U and V planes of a flat yuv420p frame."""
+    n = width * height
+    return (frame[:n].reshape(height, width),
+            frame[n:n + n // 4].reshape(height // 2, width // 2),
+            frame[n + n // 4:].reshape(height // 2, width // 2))
+
+
+def paste_yuv420(frame, size, rgb, origin):
+    """Paste a picture into a yuv420p frame in place.
+
+    Parameters
+    ----------
+    frame : (width * height * 3 // 2,) uint8
+        The frame, of ``size = (width, height)``.
+    size : (int, int)
+    rgb : (h, w, 3) uint8
+        The picture, even height and width, inside the frame.
+    origin : (int, int)
+        Even column and row of its top left corner.
+    """
+    ph, pw, _ = rgb.shape
+    x0, y0 = origin
+    for dst, src in zip(_planes(frame, *size), _planes(rgb_to_yuv420(rgb), pw, ph),
+                        strict=True):
+        f = src.shape[0] // ph  # 1 for Y, 1/2 for U and V
+        fx, fy = (x0, y0) if f else (x0 // 2, y0 // 2)
+        dst[fy:fy + src.shape[0], fx:fx + src.shape[1]] = src
+
+
+class Mp4Writer:
+    """An H.264 MP4 written from yuv420p frames by ffmpeg (imageio-ffmpeg's binary).
+
+    Parameters
+    ----------
+    path : str or path
+    size : (int, int)
+        Width and height in pixels, both even.
+    fps : float
+        Frames per second.
+
+    Examples
+    --------
+    >>> with Mp4Writer("m.mp4", (64, 48), fps=10) as movie:              # doctest: +SKIP
+    ...     movie.write(rgb_to_yuv420(np.zeros((48, 64, 3), np.uint8)))
+    """
+
+    def __init__(self, path, size, fps):
+        import imageio_ffmpeg
+
+        self.size = (int(size[0]), int(size[1]))
+        self._frame_bytes = self.size[0] * self.size[1] * 3 // 2
+        tags = ["-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+                "-color_range", "tv"]
+        self._ffmpeg = imageio_ffmpeg.write_frames(
+            str(path), self.size, pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=float(fps),
+            codec="libx264", quality=None, macro_block_size=1,
+            output_params=["-preset", PRESET, "-crf", str(CRF), *tags])
+        self._ffmpeg.send(None)
+        self._queue = queue.Queue(maxsize=QUEUE_FRAMES)
+        self._error = None
+        self._thread = threading.Thread(target=self._pump, name="t1taichi-mp4", daemon=True)
+        self._thread.start()
+        self.frames = 0
+
+    def _pump(self):
+        while (frame := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    self._ffmpeg.send(frame)
+                except Exception as err:  # re-raised in the caller's thread
+                    self._error = err
+
+    def _raise_pending(self):
+        if self._error is not None:
+            raise RuntimeError(f"ffmpeg failed while encoding: {self._error}") from self._error
+
+    def write(self, yuv):
+        """Queue one frame for encoding.
+
+        Parameters
+        ----------
+        yuv : (width * height * 3 // 2,) uint8
+            A frame from :func:`rgb_to_yuv420` or the raster backend; not modified afterwards.
+
+        Raises
+        ------
+        ValueError
+            If the frame has the wrong number of bytes.
+        RuntimeError
+            If ffmpeg failed on an earlier frame.
+        """
+        if yuv.nbytes != self._frame_bytes:
+            raise ValueError(f"a {self.size[0]} x {self.size[1]} yuv420p frame has "
+                             f"{self._frame_bytes} bytes, not {yuv.nbytes}")
+        self._raise_pending()
+        self._queue.put(yuv)
+        self.frames += 1
+
+    def close(self):
+        """Encode the queued frames, finish the file and wait for ffmpeg."""
+        if self._thread is None:
+            return
+        self._queue.put(None)
+        self._thread.join()
+        self._thread = None
+        self._ffmpeg.close()
+        self._raise_pending()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
