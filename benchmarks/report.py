@@ -32,8 +32,8 @@ def _load(res) -> str:
     return f"{res['load_before'][0]:.1f} → {res['load_after'][0]:.1f}"
 
 
-BENCHES = ("bench_step.py", "bench_topology.py", "bench_render.py", "bench_sweep.py",
-           "bench_ensemble.py", "bench_large.py")
+BENCHES = ("bench_step.py", "bench_frames.py", "bench_topology.py", "bench_render.py",
+           "bench_sweep.py", "bench_ensemble.py", "bench_large.py")
 
 
 def scaling_plot(step, large, path: Path) -> bool:
@@ -102,6 +102,30 @@ def main(argv=None):
         lines += ["", f"Start-up (import, init, compile with a warm offline cache, one step of "
                   f"the hexagonal scene) in a fresh process: {step['startup_s_warm_cache']:.2f} "
                   "s.", ""]
+    frames = load("frames")
+    if frames:
+        job = frames["main_job"]
+        lines += ["## Recording frames", "",
+                  "`python benchmarks/bench_frames.py`: one `Recorder` call (the snapshot from the "
+                  "device, the frame placed in the buffer, and the commits that fall in it), a "
+                  "hexagonal patch in the active phase 10 steps apart; the mean includes the "
+                  "final commit. As shipped (frames buffered, committed at most 1 s apart) and "
+                  "with `commit_interval=0` (each frame committed before the call returns), "
+                  f"interleaved in one process; load average {_load(frames)}.", "",
+                  "| cells | snapshot ms | ms/frame median | mean | p90 | every frame "
+                  "committed: median | mean | bytes/frame |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in frames["rows"]:
+            b, e = r["buffered"], r["every_frame"]
+            lines.append(f"| {r['cells']} | {r['snapshot_ms_median']:.2f} | "
+                         f"{b['ms_median']:.2f} | {b['ms_mean']:.2f} | {b['ms_p90']:.2f} | "
+                         f"{e['ms_median']:.2f} | {e['ms_mean']:.2f} | "
+                         f"{b['bytes_per_frame'] / 1e3:.1f} kB |")
+        lines += ["", f"Main job (README command 1's scene, `fig2_authors`, {job['frames']} "
+                  f"frames): stepping {job['no_frames_s']:.2f} s without frames, "
+                  f"{job['frames_s']:.2f} s with them (best of {len(job['wall_s']['frames'])} "
+                  f"alternating runs each): recording adds "
+                  f"{100 * job['recording_overhead']:.0f} %.", ""]
     topo = load("topology")
     if topo:
         lines += ["## Cost of T1 handling", "",
@@ -122,10 +146,19 @@ def main(argv=None):
         lines.append("")
     render = load("render")
     if render:
-        lines += ["## Rendering (1024² frames, MP4 encoding included)", "",
-                  "| cells | backend | ms/frame |", "|---|---|---|"]
+        m = render["meta"]
+        lines += [f"## Movies ({m['size'][0]}×{m['size'][1]} MP4, rendering and H.264 encoding)",
+                  "", f"`benchmarks/bench_render.py`: frames/s of `render_frames` into an MP4 "
+                  f"(x264 {m['preset']}, CRF {m['crf']}), backends interleaved in one run, "
+                  f"start-up excluded; {m['cpu']}, {m['cores']} cores, Vulkan: {m['vulkan']}; "
+                  f"load average {_load(m)}. Targets: ≥ 50 frames/s at 158 cells, ≥ 20 at "
+                  "10⁴.", "",
+                  "| cells | backend | frames/s | vs mpl | kB/frame | start-up s |",
+                  "|---|---|---|---|---|---|"]
         for r in render["results"]:
-            lines.append(f"| {r['cells']} | {r['backend']} | {r['ms_per_frame']:.0f} |")
+            lines.append(f"| {r['cells']} | {r['backend']} | {r['fps']:.1f} | "
+                         f"{r['vs_mpl']:.2f}× | {r['mp4_kb_per_frame']:.0f} | "
+                         f"{r['startup_s']:.2f} |")
         lines.append("")
     sweep = load("sweep")
     if sweep:
