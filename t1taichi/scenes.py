@@ -81,12 +81,14 @@ class RecordOptions(_Config):
         Steps between frames.
     path : str or None
         Output file (the command line's ``-o`` takes precedence).
-    compression : {"gzip", "lzf", "none"}
+    compression : {"auto", "gzip", "lzf", "none"}
+        Filter of the recorded arrays (:class:`t1taichi.io.Recorder`): "auto" compresses the
+        topology and stores the floating-point state raw.
     """
 
     every: int = field(default=1000, metadata=_num(1, integer=True))
     path: str | None = None
-    compression: str = field(default="gzip", metadata=_choice("gzip", "lzf", "none"))
+    compression: str = field(default="auto", metadata=_choice("auto", "gzip", "lzf", "none"))
 
 
 @dataclass(frozen=True)
@@ -104,7 +106,7 @@ class RenderOptions(_Config):
     size : int
         Frame width and height in pixels.
     fps : int
-    backend : {"auto", "ggui", "mpl"}
+    backend : {"auto", "raster", "ggui", "mpl"}
     """
 
     movie: str | None = None
@@ -112,7 +114,7 @@ class RenderOptions(_Config):
     fill: str = field(default="type", metadata=_choice("type", "myosin"))
     size: int = field(default=1024, metadata=_num(16, 8192, integer=True))
     fps: int = field(default=10, metadata=_num(1, 240, integer=True))
-    backend: str = field(default="auto", metadata=_choice("auto", "ggui", "mpl"))
+    backend: str = field(default="auto", metadata=_choice("auto", "raster", "ggui", "mpl"))
 
 
 @dataclass

@@ -126,6 +126,7 @@ class Simulation:
             self.engine = self.options.engine
         self._cell_params = self._resolve_cell_params(cell_params)
         self._packed = copies is not None
+        self._topology_cache = None   # see _topology_arrays
         self._copies = self._resolve_copies(copies)
         self.events = EventLog()
         self.observers: list[Observer] = []
@@ -627,7 +628,23 @@ class Simulation:
             decisions ``ff_pair`` (K,), ``ff_dir`` (K, 2), which the T1 pass uses.
         """
         t = self.tissue
-        dyn = self.state.read_dynamic(t.n_vertices, t.n_edges, len(self.topology.records))
+        return self._mirror(self.state.read_dynamic(t.n_vertices, t.n_edges,
+                                                    len(self.topology.records)))
+
+    def _refresh_and_sync(self) -> dict:
+        """:meth:`_refresh` and :meth:`sync_host` in one kernel launch."""
+        from t1taichi.engine import steppers
+
+        s, feat, t = self.state, self.features, self.tissue
+
+        def pack(out, nv, ne, nk):
+            steppers.refresh_and_pack(s, feat, out, nv, ne, nk)
+
+        return self._mirror(s.read_dynamic(t.n_vertices, t.n_edges, len(self.topology.records),
+                                           pack=pack))
+
+    def _mirror(self, dyn: dict) -> dict:
+        t = self.tissue
         t.x[:] = dyn["x"]
         t.l0[:] = dyn["l0"]
         t.myosin[:] = dyn["myosin"]
@@ -636,8 +653,7 @@ class Simulation:
     def _refresh(self) -> None:
         from t1taichi.engine import steppers
 
-        steppers.refresh(self.state, self.features)
-        self._clear_flags()
+        steppers.refresh(self.state, self.features)  # clears the flags as well
 
     def forces(self) -> np.ndarray:
         """Total force on every vertex at the current state, (V, 2) in f*."""
@@ -674,10 +690,9 @@ class Simulation:
         (``copies=``) adds ``cell_copy (C,)``, every cell's copy.
         """
         self._settle()
-        self._refresh()
-        self.sync_host()
+        dyn = self._refresh_and_sync()
         t = self.tissue
-        offsets, verts = t.cell_csr()
+        offsets, verts, edge_vertices, edge_cells = self._topology_arrays()
         f_ext = np.zeros((t.n_vertices, 2))
         if self.features.pull:
             f_ext[:, 0] = t.vertex_pull * self.params.f_pull
@@ -685,14 +700,14 @@ class Simulation:
             "x": t.x.copy(),
             "f_ext": f_ext,
             "vertex_pull": t.vertex_pull.astype(np.int8),
-            "cell_offsets": offsets.astype(np.int64),
-            "cell_vertices": verts.astype(np.int32),
+            "cell_offsets": offsets.copy(),
+            "cell_vertices": verts.copy(),
             "cell_type": t.cell_type.astype(np.int8),
-            "edge_vertices": t.edge_vertices().astype(np.int32),
-            "edge_cells": t.edge_cells().astype(np.int32),
+            "edge_vertices": edge_vertices.copy(),
+            "edge_cells": edge_cells.copy(),
             "l0": t.l0.copy(),
             "myosin": t.myosin.reshape(-1, 2).copy(),
-            "tension": self.state.tension.to_numpy()[: t.n_edges].astype(np.float64),
+            "tension": dyn["tension"].astype(np.float64),
             "t": float(self.t),
             "step": int(self.step),
             "phase": int(self.phase),
@@ -701,6 +716,21 @@ class Simulation:
         if self._packed:
             frame["cell_copy"] = self._copies[0].copy()
         return frame
+
+    def _topology_arrays(self) -> tuple[np.ndarray, ...]:
+        """The frame's cell CSR (offsets int64, vertices int32) and edge arrays (int32), kept
+        while the half-edge arrays they come from are unchanged (comparing them costs a
+        fraction of rebuilding the CSR)."""
+        t = self.tissue
+        key = (t.cell_he, t.he_next, t.he_origin, t.he_face)
+        cached = self._topology_cache
+        if cached is None or not all(np.array_equal(a, b)
+                                     for a, b in zip(cached[0], key, strict=True)):
+            offsets, verts = t.cell_csr()
+            arrays = (offsets.astype(np.int64), verts.astype(np.int32),
+                      t.edge_vertices().astype(np.int32), t.edge_cells().astype(np.int32))
+            self._topology_cache = cached = (tuple(a.copy() for a in key), arrays)
+        return cached[1]
 
     def restore(self, frame: dict, events=None) -> None:
         """Continue from a recorded frame of this scene's protocol (``--resume``).

@@ -16,6 +16,7 @@ from t1taichi.events import FORWARD
 from t1taichi.io import Recorder, open_trajectory
 from t1taichi.scenes import load_scene
 from t1taichi.summary import run_summary
+from tests.shared_data import need
 
 pytestmark = pytest.mark.slow
 SCENES = Path(__file__).resolve().parents[1] / "demos" / "scenes"
@@ -85,9 +86,7 @@ def test_many_topology_changes_keep_the_mesh_valid():
     about a thousand collapses and splits with validate() after every change."""
     from t1taichi.mesh import read_ajm_json
 
-    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "ajm_random_40x40.json"
-    if not data.exists():
-        pytest.skip(f"{data} not present")
+    data = need("ajm_random_40x40.json")
     t, extras = read_ajm_json(data, return_extras=True)
     t.l0[:] = t.edge_lengths()
     sim = Simulation(t, ModelParams(beta=0.6, f_pull=0.2, l_T1=0.05, k0=5.0),

@@ -32,7 +32,8 @@ SCENE = ROOT / "demos" / "scenes" / "fig7_authors.toml"
 
 pytestmark = pytest.mark.skipif(
     not (REF / "state_t0.npz").exists(),
-    reason=f"the reference run is not here ({REF} missing: it comes with ../shared)")
+    reason=f"needs {REF}, which is not here: the states and T1 log of the authors' code on "
+           "their 615-cell mesh (their ActiveJunctionModel, GPL-2.0), provided with ../shared")
 
 #: (state label, phase, steps into the phase, tolerance on positions in a)
 STATES = [("t0", 1, 0, 1e-12), ("t100", 1, 1000, 1e-12), ("t1000", 1, 10000, 1e-12),

@@ -14,6 +14,7 @@ import pytest
 
 from t1taichi.config import load_toml
 from t1taichi.scenes import load_scene
+from tests.shared_data import need
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "demos" / "scenes").glob("*.toml"))
 #: Steps of each phase: enough for the first pull-phase steps of the authors' random patch,
@@ -36,7 +37,7 @@ def test_every_scene_file_is_tested():
 def test_scene_runs_both_phases_as_shipped(path):
     needed = _needs(path)
     if needed is not None and not needed.exists():
-        pytest.skip(f"{path.name} reads {needed}, which is not here (it comes with ../shared)")
+        need(needed.name)
     scene = load_scene(path, overrides={"run.arch": "cpu"})
     sim = scene.simulation()
     sim.run(steps=STEPS)

@@ -161,30 +161,38 @@ class DeviceState:
         c = self.ctrl.to_numpy()
         return int(c[N_V]), int(c[N_E]), int(c[N_C]), int(c[N_FF])
 
-    def read_dynamic(self, n_vertices: int, n_edges: int, n_fourfold: int) -> dict:
+    def read_dynamic(self, n_vertices: int, n_edges: int, n_fourfold: int,
+                     pack=None) -> dict:
         """The dynamic state as numpy arrays, copied in one kernel launch.
 
         Parameters
         ----------
         n_vertices, n_edges, n_fourfold : int
             The live counts (those of the host mirror, equal to ``ctrl``'s).
+        pack : callable, optional
+            ``pack(out, nv, ne, nk)``, a kernel that fills ``out`` with
+            :func:`pack_dynamic_func` (after other work of its own); default: the copy alone.
 
         Returns
         -------
         dict
-            ``x`` (V, 2), ``l0`` (E,), ``myosin`` (2E,), ``length`` (E,) from the last
-            tension evaluation, and the four-fold decisions of the last test, ``ff_pair`` (K,)
-            int32 (−1: stays four-fold) and ``ff_dir`` (K, 2); floats in the device's
-            precision (as ``to_numpy`` gives them).
+            ``x`` (V, 2), ``l0`` (E,), ``myosin`` (2E,), ``length`` (E,) and ``tension`` (E,)
+            from the last tension evaluation, and the four-fold decisions of the last test,
+            ``ff_pair`` (K,) int32 (−1: stays four-fold) and ``ff_dir`` (K, 2); floats in the
+            device's precision (as ``to_numpy`` gives them).
         """
         nv, ne, nk = int(n_vertices), int(n_edges), int(n_fourfold)
-        out = np.empty(2 * nv + 4 * ne + 3 * nk, np.float64)
-        _pack_dynamic(self, out, nv, ne, nk)
+        out = np.empty(2 * nv + 5 * ne + 3 * nk, np.float64)
+        if pack is None:
+            _pack_dynamic(self, out, nv, ne, nk)
+        else:
+            pack(out, nv, ne, nk)
         real = out if self.real_dtype == np.float64 else out.astype(self.real_dtype)
         e0 = 2 * nv
-        k0 = e0 + 4 * ne
+        k0 = e0 + 5 * ne
         return {"x": real[:e0].reshape(nv, 2), "l0": real[e0: e0 + ne],
-                "myosin": real[e0 + ne: e0 + 3 * ne], "length": real[e0 + 3 * ne: k0],
+                "myosin": real[e0 + ne: e0 + 3 * ne], "length": real[e0 + 3 * ne: e0 + 4 * ne],
+                "tension": real[e0 + 4 * ne: k0],
                 "ff_pair": out[k0: k0 + nk].astype(np.int32),
                 "ff_dir": real[k0 + nk:].reshape(nk, 2)}
 
@@ -224,8 +232,14 @@ class DeviceState:
 @ti.kernel
 def _pack_dynamic(s: ti.template(), out: ti.types.ndarray(), nv: ti.i32, ne: ti.i32,
                   nk: ti.i32):
-    """x, l0, myosin, lengths, four-fold pairings and directions into one flat f64 array
-    (the layout :meth:`DeviceState.read_dynamic` unpacks)."""
+    pack_dynamic_func(s, out, nv, ne, nk)
+
+
+@ti.func
+def pack_dynamic_func(s: ti.template(), out: ti.template(), nv: ti.i32, ne: ti.i32,
+                      nk: ti.i32):
+    """x, l0, myosin, lengths, tensions, four-fold pairings and directions into one flat f64
+    array (the layout :meth:`DeviceState.read_dynamic` unpacks)."""
     ti.loop_config(serialize=s.serial_copies)
     for v in range(nv):
         for j in ti.static(range(2)):
@@ -237,9 +251,10 @@ def _pack_dynamic(s: ti.template(), out: ti.types.ndarray(), nv: ti.i32, ne: ti.
         for j in ti.static(range(2)):
             out[e0 + ne + 2 * e + j] = s.myo[2 * e + j]
         out[e0 + 3 * ne + e] = s.length[e]
+        out[e0 + 4 * ne + e] = s.tension[e]
     ti.loop_config(serialize=s.serial_copies)
     for i in range(nk):
-        k0 = 2 * nv + 4 * ne
+        k0 = 2 * nv + 5 * ne
         out[k0 + i] = ti.cast(s.ff_pair[i], ti.f64)
         for j in ti.static(range(2)):
             out[k0 + nk + 2 * i + j] = s.ff_dir[i][j]

@@ -43,6 +43,7 @@ from t1taichi.engine.state import (
     N_PARK,
     N_V,
     STEP,
+    pack_dynamic_func,
 )
 
 
@@ -266,14 +267,33 @@ def step_parallel(s: ti.template(), feat: ti.template()):
 
 @ti.kernel
 def refresh(s: ti.template(), feat: ti.template()):
-    """Geometry, tensions and forces at the current state, without moving anything."""
+    """Geometry, tensions and forces at the current state, without moving anything; the halt
+    and error flags cleared."""
+    refresh_func(s, feat)
+
+
+@ti.kernel
+def refresh_and_pack(s: ti.template(), feat: ti.template(), out: ti.types.ndarray(),
+                     nv: ti.i32, ne: ti.i32, nk: ti.i32):
+    """:func:`refresh`, then the dynamic state into ``out`` (``DeviceState.read_dynamic``'s
+    layout): what a snapshot needs from the device, in one launch."""
+    refresh_func(s, feat)
+    pack_dynamic_func(s, out, nv, ne, nk)
+
+
+@ti.func
+def refresh_func(s: ti.template(), feat: ti.template()):
     step = s.ctrl64[STEP]
+    ti.loop_config(serialize=s.serial_copies)
     for c in range(s.ctrl[N_C]):
         physics.cell_geometry(s, c, step + 1)
+    ti.loop_config(serialize=s.serial_copies)
     for e in range(s.ctrl[N_E]):
         physics.junction_tension(s, e, step, feat.active, False, False, False)
+    ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
+    clear_flags_func(s)
 
 
 @ti.kernel

@@ -74,7 +74,7 @@ SCHEMA_VERSION = 1
 #: Value of the ``format`` attribute of the root group.
 FORMAT_NAME = "t1taichi-trajectory"
 
-_COMPRESSIONS = ("gzip", "lzf", None)
+_COMPRESSIONS = ("auto", "gzip", "lzf", None)
 _GZIP_LEVEL = 4
 _MAX_CHUNK_BYTES = 1 << 20   # a frame's array wider than this spans several (own) chunks
 _SMALL_CHUNK = 1024          # rows per chunk of the per-frame scalars and of the event log
@@ -718,8 +718,12 @@ class Recorder:
         layout and configuration against the simulation, and dropping whatever a killed run
         left after its last complete frame (the complete frames are copied into a new file,
         renamed into place).  With no file at ``path``, "a" is "w".
-    compression : {"gzip", "lzf", None}
-        Filter of the per-element arrays (with byte shuffling and a Fletcher-32 checksum).
+    compression : {"auto", "gzip", "lzf", None}
+        Filter of the per-element arrays (with byte shuffling; every one has a Fletcher-32
+        checksum).  "auto": gzip for the integer and boolean arrays (the topology, which
+        compresses well and is written once per topology change), none for the floating-point
+        ones (positions, rest lengths, myosin, tensions change every frame and gzip makes them
+        only ≈ 10 % smaller, at several times the cost of the frame; docs/FORMAT.md).
     attrs : dict, optional
         More attributes of the root group (str, numbers, arrays; dicts and lists as JSON).
     commit_interval : float
@@ -753,7 +757,7 @@ class Recorder:
     """
 
     def __init__(self, path: str | os.PathLike, every: int = 100, mode: str = "w",
-                 compression: str | None = "gzip", attrs: Mapping[str, Any] | None = None,
+                 compression: str | None = "auto", attrs: Mapping[str, Any] | None = None,
                  commit_interval: float = 1.0):
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
             raise ValueError(f"every must be a positive integer, not {every!r}")
@@ -969,19 +973,26 @@ class Recorder:
         for key, dtype in layout.scalars.items():
             group.create_dataset(key, shape=(0,), dtype=dtype, **small)
         data, index = f.create_group("data"), f.create_group("index")
-        filters = {"fletcher32": True}
-        if self.compression is not None:
-            filters.update(compression=self.compression, shuffle=True)
-            if self.compression == "gzip":
-                filters["compression_opts"] = _GZIP_LEVEL
         for key, (dtype, trailing) in layout.arrays.items():
             row_bytes = dtype.itemsize * int(np.prod(trailing, dtype=np.int64))
             width = _chunk_width(len(snapshot[key]), row_bytes)
             data.create_dataset(key, shape=(0, *trailing), dtype=dtype,
                                 chunks=(width, *trailing), maxshape=(None, *trailing),
-                                **filters)
+                                **self._filters(dtype))
             index.create_dataset(key, shape=(0, 2), dtype=np.int64,
                                  chunks=(_INDEX_CHUNK, 2), maxshape=(None, 2))
+
+    def _filters(self, dtype: np.dtype) -> dict:
+        """h5py filter arguments of a per-element array of ``dtype``."""
+        method = self.compression
+        if method == "auto":
+            method = None if dtype.kind in "fc" else "gzip"
+        filters = {"fletcher32": True}
+        if method is not None:
+            filters.update(compression=method, shuffle=True)
+            if method == "gzip":
+                filters["compression_opts"] = _GZIP_LEVEL
+        return filters
 
     def _resumed_copy(self, tmp: Path, sim, snapshot, layout: _Layout, config) -> h5py.File:
         """Check that ``sim`` continues the file; copy its complete frames into ``tmp``."""

@@ -140,6 +140,9 @@ def test_bad_scene_files(tmp_path):
         "mesh.toml": ("[mesh]\nsource = \"json\"\npath = \"missing.json\"\n", "not found"),
         "syntax.toml": ("[model\n", "invalid TOML"),
         "empty.toml": ("", "empty scene file"),
+        "authors.toml": ("[mesh]\nsource = \"json\"\npath = \"data/ajm_random_40x40.json\"\n",
+                         "eLife/Figure6/random_40x40_patch.json from "
+                         "https://github.com/sknepneklab/ActiveJunctionModel (GPL-2.0"),
         "empty.json": ("", "empty file, not a mesh"),
         "nocells.json": ('{"mesh": {"vertices": [], "faces": []}}', "the mesh has no cells"),
     }

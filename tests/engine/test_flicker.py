@@ -7,15 +7,14 @@ same state to round-off, with no host entry for a collapse that splits straight 
 from pathlib import Path
 
 import numpy as np
-import pytest
 from scipy.spatial import cKDTree
 
 from t1taichi.events import BACKWARD, COLLAPSE
 from t1taichi.scenes import load_scene
+from tests.shared_data import need
 from tests.test_topology import _setup
 
 SCENE = Path(__file__).resolve().parents[2] / "demos" / "scenes" / "fig7_authors.toml"
-MESH = Path(__file__).resolve().parents[3] / "shared" / "data" / "ajm_random_40x40.json"
 
 
 def _events(sim):
@@ -56,12 +55,12 @@ def _with_options(sim, **kw):
                       cell_params=dict(sim._cell_params))
 
 
-@pytest.mark.skipif(not MESH.exists(), reason=f"{MESH} is not here (it comes with ../shared)")
 def test_flickering_patch_same_events_and_state_as_the_host_path():
     """The authors' 615-cell patch without noise under the SPEC §3 T1 test: one four-fold
     vertex flickers (≈ 390 collapse-backward pairs in 200 t*, docs/MODEL.md).  Device and host
     paths log the same events and end in the same state; the device path enters the host
     only for what changes neighbours."""
+    need("ajm_random_40x40.json")
     runs = {}
     for device in (True, False):
         scene = load_scene(SCENE, overrides={"model.noise": 0.0, "model.t1_rule": "spec",

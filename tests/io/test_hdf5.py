@@ -81,11 +81,17 @@ def assert_one_line_naming(err: pytest.ExceptionInfo, path: Path, *words: str) -
 # round trip
 
 
-@pytest.mark.parametrize("compression", ["gzip", "lzf", None])
+@pytest.mark.parametrize("compression", ["auto", "gzip", "lzf", None])
 def test_round_trip_exact_with_changing_sizes(tmp_path, compression):
     path = tmp_path / "run.h5"
     sim = kw.FakeSim(n_cells=25, copies=True)
     record(path, range(12), sim=sim, compression=compression)
+    with h5py.File(path, "r") as f:
+        filters = {key: f["data"][key].compression for key in ("x", "edge_cells")}
+    assert filters == {"auto": {"x": None, "edge_cells": "gzip"},
+                       "gzip": {"x": "gzip", "edge_cells": "gzip"},
+                       "lzf": {"x": "lzf", "edge_cells": "lzf"},
+                       None: {"x": None, "edge_cells": None}}[compression]
     sizes = {kw.frame_sizes(i, 25) for i in range(12)}
     assert len({s[0] for s in sizes}) > 1 and {s[3] for s in sizes} >= {0, 1, 2}  # V, K vary
 

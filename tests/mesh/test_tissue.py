@@ -18,17 +18,7 @@ from t1taichi.mesh import (
     split_vertex,
     write_ajm_json,
 )
-
-SHARED = "../shared/data"
-
-
-def _shared(name):
-    from pathlib import Path
-
-    p = Path(__file__).resolve().parents[2] / SHARED / name
-    if not p.exists():
-        pytest.skip(f"{p} not present")
-    return p
+from tests.shared_data import need
 
 
 def _square_grid(n=3):
@@ -110,7 +100,7 @@ def test_from_arrays_round_trip_is_exact():
 
 
 def test_hexagonal_patch_matches_the_authors_input():
-    ref = read_ajm_json(_shared("ajm_honeycomb_14LR.json"))
+    ref = read_ajm_json(need("ajm_honeycomb_14LR.json"))
     t = hexagonal_patch()
     assert (t.n_cells, t.n_vertices, t.n_edges) == (ref.n_cells, ref.n_vertices, ref.n_edges)
 
@@ -133,7 +123,7 @@ def test_hexagonal_patch_matches_the_authors_input():
 
 
 def test_random_json_and_writer_round_trip(tmp_path):
-    t, extras = read_ajm_json(_shared("ajm_random_40x40.json"), return_extras=True)
+    t, extras = read_ajm_json(need("ajm_random_40x40.json"), return_extras=True)
     assert t.n_cells == 615 and np.bincount(t.cell_type).tolist() == [95, 0, 520]
     assert extras["A0"].shape == (615,)
     h = hexagonal_patch(7, 7)
