@@ -108,19 +108,23 @@ def main(argv=None):
         lines += ["## Recording frames", "",
                   "`python benchmarks/bench_frames.py`: one `Recorder` call (the snapshot from the "
                   "device, the frame placed in the buffer, and the commits that fall in it), a "
-                  "hexagonal patch in the active phase 10 steps apart; the mean includes the "
-                  "final commit. As shipped (frames buffered, committed at most 1 s apart) and "
-                  "with `commit_interval=0` (each frame committed before the call returns), "
-                  f"interleaved in one process; load average {_load(frames)}.", "",
-                  "| cells | snapshot ms | ms/frame median | mean | p90 | every frame "
-                  "committed: median | mean | bytes/frame |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "hexagonal patch in the active phase 10 steps apart (positions still close to "
+                  "the regular lattice: they compress better than a long run's); the mean "
+                  "includes the final commit. As shipped (frames buffered, committed at most "
+                  "1 s apart, compression `auto`), with `commit_interval=0` (each frame "
+                  "committed before the call returns) and with `compression=\"gzip\"` (floats "
+                  f"compressed too), interleaved in one process; load average {_load(frames)}.",
+                  "", "| cells | snapshot ms | shipped: ms/frame median | mean | p90 | kB/frame | "
+                  "every frame committed: median | mean | gzip: median | mean | kB/frame |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in frames["rows"]:
-            b, e = r["buffered"], r["every_frame"]
+            b, e, g = r["buffered"], r["every_frame"], r["gzip"]
             lines.append(f"| {r['cells']} | {r['snapshot_ms_median']:.2f} | "
                          f"{b['ms_median']:.2f} | {b['ms_mean']:.2f} | {b['ms_p90']:.2f} | "
+                         f"{b['bytes_per_frame'] / 1e3:.1f} | "
                          f"{e['ms_median']:.2f} | {e['ms_mean']:.2f} | "
-                         f"{b['bytes_per_frame'] / 1e3:.1f} kB |")
+                         f"{g['ms_median']:.2f} | {g['ms_mean']:.2f} | "
+                         f"{g['bytes_per_frame'] / 1e3:.1f} |")
         lines += ["", f"Main job (README command 1's scene, `fig2_authors`, {job['frames']} "
                   f"frames): stepping {job['no_frames_s']:.2f} s without frames, "
                   f"{job['frames_s']:.2f} s with them (best of {len(job['wall_s']['frames'])} "
