@@ -272,6 +272,12 @@ def _pack_events(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
             reals[i, j] = s.ev_angle[i, j]
 
 
+#: Smallest capacity (vertices, junctions, cells) of a pooled device state: every kernel compiles
+#: once per state object, and a few thousand rows cost nothing per step (the loops run over the
+#: live counts).  Side capacities are rounded up to a multiple of 8 for the same reason.
+MIN_CAPACITY = 1 << 11
+
+
 class StatePool:
     """Reuses device states between simulations of one process.
 
@@ -279,7 +285,9 @@ class StatePool:
     fresh state per simulation would recompile every kernel (seconds) for every run of a sweep
     or a test.  The pool hands out a free state whose capacities suffice (capacities are
     rounded up to powers of two, so nearby sizes share one) and takes it back when its
-    simulation is garbage-collected or closed.
+    simulation is garbage-collected or closed.  Capacities start at :data:`MIN_CAPACITY`, so
+    that all small meshes (the hexagonal scenes, test meshes) share one size class, and the
+    four-fold capacity is rounded up the same way.
     """
 
     def __init__(self):
@@ -287,7 +295,7 @@ class StatePool:
 
     @staticmethod
     def _round(n: int) -> int:
-        return 1 << max(4, int(n - 1).bit_length())
+        return max(MIN_CAPACITY, 1 << int(n - 1).bit_length())
 
     def acquire(self, n_vertices, n_edges, n_cells, max_sides, ff_capacity) -> DeviceState:
         """A free state with at least these capacities (a new one if none fits)."""
@@ -300,7 +308,7 @@ class StatePool:
             self._free.remove(st)
             return st
         return DeviceState(self._round(n_vertices), self._round(n_edges), self._round(n_cells),
-                           max_sides, ff_capacity)
+                           -(-max_sides // 8) * 8, 1 << int(ff_capacity - 1).bit_length())
 
     def release(self, state: DeviceState) -> None:
         """Return a state to the pool."""
