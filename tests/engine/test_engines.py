@@ -1,6 +1,7 @@
 """Both step engines, thread counts, the protocol, and the stability guards."""
 
 import hashlib
+import os
 import subprocess
 import sys
 import textwrap
@@ -54,6 +55,41 @@ _THREAD_SCRIPT = textwrap.dedent("""
         h.update(np.ascontiguousarray(f[key]).tobytes())
     print(h.hexdigest())
 """)
+
+
+_ENGINES_SCRIPT = textwrap.dedent("""
+    import hashlib
+    import numpy as np
+    from t1taichi import ModelParams, RunOptions, Simulation
+    from t1taichi.mesh import random_patch
+    h = hashlib.sha256()
+    for engine in ("serial", "parallel"):
+        sim = Simulation(random_patch(n_cells=60, seed=1), ModelParams(beta=0.8, f_pull=0.1),
+                         options=RunOptions(arch="cpu", seed=11, engine=engine))
+        sim.run(steps=100)
+        sim.set_phase(2)
+        sim.run(steps=200)
+        f = sim.snapshot()
+        for key in ("x", "l0", "myosin", "tension"):
+            h.update(np.ascontiguousarray(f[key]).tobytes())
+    print(h.hexdigest())
+""")
+
+
+def test_fast_compile_gives_the_same_bits(tmp_path):
+    """The suite compiles with T1TAICHI_FAST_COMPILE (tests/conftest.py); runs compiled with
+    Taichi's full optimisation, as users run by default, give the same bits (both engines,
+    both phases, noise on)."""
+    script = tmp_path / "engines.py"
+    script.write_text(_ENGINES_SCRIPT)
+    out = []
+    for flag in ("0", "1"):
+        env = dict(os.environ, T1TAICHI_FAST_COMPILE=flag)
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True,
+                              text=True, timeout=900, env=env)
+        assert proc.returncode == 0, proc.stderr
+        out.append(proc.stdout.strip().splitlines()[-1])
+    assert out[0] == out[1]
 
 
 def test_same_seed_same_bits_on_one_and_two_threads(tmp_path):
