@@ -45,6 +45,7 @@ def test_junction_heun_is_second_order_when_only_the_length_moves():
     assert r["orders"]["heun"]["l"] >= 1.7
 
 
+@pytest.mark.slow
 def test_hex_pull_phase_vertex_orders():
     """A small hexagonal patch pulled with β = 0: myosin does not act on the vertices, so the
     vertex error is the vertex integrator's — Euler first order, Heun second order."""

@@ -60,6 +60,7 @@ def _reference_t1s():
     return collapses, forwards
 
 
+@pytest.mark.slow
 def test_fig7_authors_follows_the_reference_code():
     scene = load_scene(SCENE, overrides={"model.noise": 0.0, "run.arch": "cpu"})
     sim = scene.simulation()

@@ -76,6 +76,7 @@ _ENGINES_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_fast_compile_gives_the_same_bits(tmp_path):
     """The suite compiles with T1TAICHI_FAST_COMPILE (tests/conftest.py); runs compiled with
     Taichi's full optimisation, as users run by default, give the same bits (both engines,
@@ -92,6 +93,7 @@ def test_fast_compile_gives_the_same_bits(tmp_path):
     assert out[0] == out[1]
 
 
+@pytest.mark.slow
 def test_same_seed_same_bits_on_one_and_two_threads(tmp_path):
     script = tmp_path / "threads.py"
     script.write_text(_THREAD_SCRIPT)

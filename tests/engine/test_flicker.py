@@ -7,6 +7,7 @@ same state to round-off, with no host entry for a collapse that splits straight 
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
 
 from t1taichi.events import BACKWARD, COLLAPSE
@@ -55,6 +56,7 @@ def _with_options(sim, **kw):
                       cell_params=dict(sim._cell_params))
 
 
+@pytest.mark.slow
 def test_flickering_patch_same_events_and_state_as_the_host_path():
     """The authors' 615-cell patch without noise under the SPEC §3 T1 test: one four-fold
     vertex flickers (≈ 390 collapse-backward pairs in 200 t*, docs/MODEL.md).  Device and host

@@ -12,6 +12,7 @@ distributed = pytest.importorskip(
     "distributed", reason="dask[distributed] is not installed (pip install 't1taichi[dask]')")
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_local_table(local_sweep, tmp_path):
     from t1taichi.sweep.dask import run_sweep_dask
 

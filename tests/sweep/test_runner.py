@@ -75,6 +75,7 @@ def _rows(path):
         return [json.loads(line) for line in fh if line.strip()]
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
     # three quick points, then three slow ones (100 000 steps, ≈ 1 s each, no T1 at this low
     # activity and pull): the kill lands mid-sweep
