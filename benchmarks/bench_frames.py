@@ -119,7 +119,7 @@ def main(argv=None) -> int:
             row = frame_cost(columns, rows, n_frames[cells], tmp)
             print(json.dumps(row), flush=True)
             result["rows"].append(row)
-        result["main_job"] = main_job(tmp, repeats=1 if args.quick else 2)
+        result["main_job"] = main_job(tmp, repeats=1 if args.quick else 4)
         print(json.dumps(result["main_job"]), flush=True)
     result["load_after"] = os.getloadavg()
     out = ROOT / "benchmarks" / "results" / "frames.json"
