@@ -49,7 +49,8 @@ def rgb_to_yuv420(rgb):
     kr, kb = YUV_COEFFICIENTS
     c = rgb.astype(np.float32) / 255.0
     luma = kr * c[..., 0] + (1.0 - kr - kb) * c[..., 1] + kb * c[..., 2]
-    mean = c.reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    # the mean of each 2 x 2 block (four strided views: much faster than a 5-d mean)
+    mean = 0.25 * (c[0::2, 0::2] + c[0::2, 1::2] + c[1::2, 0::2] + c[1::2, 1::2])
     y_mean = kr * mean[..., 0] + (1.0 - kr - kb) * mean[..., 1] + kb * mean[..., 2]
     u = 128.0 + 224.0 * (mean[..., 2] - y_mean) / (2.0 * (1.0 - kb))
     v = 128.0 + 224.0 * (mean[..., 0] - y_mean) / (2.0 * (1.0 - kr))

@@ -197,19 +197,10 @@ class Panel:
         -------
         (panel_height, panel_width, 3) uint8
         """
-        from PIL import Image, ImageDraw
+        from PIL import Image
 
         panel = Image.fromarray(self._static.copy())
-        draw = ImageDraw.Draw(panel)
-        bx, y, bw, _ = self.time_box
-        for k, line in enumerate(text_lines):
-            first = k == 0
-            font = _fitted(line, (TIME_PX if first else TEXT_PX) * self.unit, bw, bold=first)
-            if font is None:
-                continue
-            colour = _MUTED if k == len(text_lines) - 1 and k > 0 else style.TEXT_COLOR
-            draw.text((bx, y), line, fill=colour, font=font)
-            y += int(1.3 * font.size)
+        self._draw_time(panel, text_lines, (0, 0))
         return np.asarray(panel)
 
     def time_patch(self, text_lines):
@@ -226,9 +217,29 @@ class Panel:
         origin : (int, int)
             Its top left corner in the picture (even column and row).
         """
+        from PIL import Image
+
         x, y, w, h = self.time_box
-        return (self.image(text_lines)[y:y + h, x:x + w],
-                (self.origin[0] + x, self.origin[1] + y))
+        patch = Image.fromarray(np.ascontiguousarray(self._static[y:y + h, x:x + w]))
+        self._draw_time(patch, text_lines, (x, y))
+        return np.asarray(patch), (self.origin[0] + x, self.origin[1] + y)
+
+    def _draw_time(self, image, text_lines, corner):
+        """Draw the time label on a PIL image of the panel whose top left is panel pixel
+        ``corner`` (the whole panel, or just the time box)."""
+        from PIL import ImageDraw
+
+        draw = ImageDraw.Draw(image)
+        bx, y, bw, _ = self.time_box
+        bx, y = bx - corner[0], y - corner[1]
+        for k, line in enumerate(text_lines):
+            first = k == 0
+            font = _fitted(line, (TIME_PX if first else TEXT_PX) * self.unit, bw, bold=first)
+            if font is None:
+                continue
+            colour = _MUTED if k == len(text_lines) - 1 and k > 0 else style.TEXT_COLOR
+            draw.text((bx, y), line, fill=colour, font=font)
+            y += int(1.3 * font.size)
 
     def compose(self, image, text_lines):
         """Paint the panel, with a time label, onto a picture in place.
