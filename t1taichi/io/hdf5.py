@@ -1035,7 +1035,7 @@ class Recorder:
                     # frames may share rows (an array equal to the previous frame's), so
                     # the data ends after the highest rows any complete frame uses
                     index = old._index[key][:n]
-                    ends = -(-index.sum(axis=1) // ds.chunks[0]) * ds.chunks[0]
+                    ends = _aligned_end(index[:, 0], index[:, 1], ds.chunks[0])
                     rows[key] = int(ends.max()) if n else 0
                     ds.resize(rows[key], axis=0)
                 f["event_count"].resize((n,))
@@ -1168,8 +1168,9 @@ def _create(tmp: Path, path: Path) -> h5py.File:
         raise InputError(f"{path}: cannot create the file ({_hdf5_reason(err)})") from None
 
 
-def _aligned_end(start: int, count: int, chunk: int) -> int:
-    """First row after a frame's rows ``[start, start + count)``, rounded up to a chunk."""
+def _aligned_end(start, count, chunk: int):
+    """First row after a frame's rows ``[start, start + count)``, rounded up to a chunk
+    (ints, or arrays of frames' starts and counts)."""
     return start + -(-count // chunk) * chunk
 
 
