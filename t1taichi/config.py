@@ -279,6 +279,10 @@ class ModelParams(_Config):
         Collapse threshold of a junction (a).
     split_factor : float
         Length of a new junction after a split, in units of ``l_T1`` (1.1 in the paper).
+    min_corner : float
+        A cell corner narrower than this (degrees) is pinched: the shorter of its two sides
+        collapses onto the far end of that side (:mod:`t1taichi.mesh.rules`, docs/MODEL.md
+        "Pinched corners"); 0 switches the rule off.
     convention : {"reference", "paper"}
         Tension form: the reference code's per-side form (default, SPEC §2) or the printed
         eq. (S12) (full β on each side, k_e = k).
@@ -311,6 +315,7 @@ class ModelParams(_Config):
     alpha: float = field(default=0.1, metadata=_num(0.0))
     l_T1: float = field(default=0.02, metadata=_num(0.0, lo_open=True, units="a"))
     split_factor: float = field(default=1.1, metadata=_num(1.0, lo_open=True))
+    min_corner: float = field(default=5.0, metadata=_num(0.0, 45.0, units="deg"))
     convention: str = field(default="reference", metadata=_choice("reference", "paper"))
     t1_rule: str = field(default="spec", metadata=_choice("spec", "reference"))
     type_overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)

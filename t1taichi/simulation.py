@@ -228,6 +228,7 @@ class Simulation:
         par[st.P_MAXMOVE] = self.options.max_move
         par[st.P_ACT_HALF] = 0.5 if reference else 1.0
         par[st.P_LSPLIT] = p.split_factor * p.l_T1
+        par[st.P_TANCORNER] = math.tan(math.radians(p.min_corner))
         m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
         par[st.P_MYOLIM] = self.options.myosin_guard * max(1.0, p.M, p.m0, m_abs)
         s.par.from_numpy(par)
@@ -457,9 +458,14 @@ class Simulation:
         (or, when the device state is too small for the result, a larger state) uploaded.
         Collapses the device made itself are performed on the host first; if there were
         any, the step is simply redone (the device flags again what is still due)."""
+        from t1taichi.engine import state as st
+
         if self._settle():
             return
-        self._apply(self.topology.apply(self.tissue, self.sync_host(), halt, self.step, self.t))
+        dyn = self.sync_host()
+        if halt & st.HALT_COLLAPSE:
+            dyn["keep"] = self.state.e_keep.to_numpy()[:self.tissue.n_edges]
+        self._apply(self.topology.apply(self.tissue, dyn, halt, self.step, self.t))
 
     def _clear_flags(self) -> None:
         from t1taichi.engine import steppers

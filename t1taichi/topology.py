@@ -326,7 +326,8 @@ class TopologyPass:
         dyn : dict
             What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
             read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
-            ``ff_pair`` (K,), ``ff_dir`` (K, 2).
+            ``ff_pair`` (K,), ``ff_dir`` (K, 2); with collapses, ``keep`` (E,): the
+            pinched-corner sides' ends to keep (``DeviceState.e_keep``).
         halt : int
             The device's halt bits: collapses are done first; splits in a pass without any.
         step, t : int, float
@@ -341,7 +342,7 @@ class TopologyPass:
         events: list[dict] = []
         changed = 0
         if halt & HALT_COLLAPSE:
-            changed = self._collapses(tissue, dyn["length"], step, t, events)
+            changed = self._collapses(tissue, dyn["length"], dyn.get("keep"), step, t, events)
         elif halt & HALT_SPLIT:
             changed = self._splits(tissue, dyn["ff_pair"], dyn["ff_dir"], step, t, events)
         if changed == 0:
@@ -360,14 +361,23 @@ class TopologyPass:
         return short_junction_action((c0, c1), (deg[a], deg[b]), (bnd[a], bnd[b]),
                                      (ns[c0], ns[c1])) == COLLAPSE_ACTION
 
-    def _collapses(self, t, lengths: np.ndarray, step: int, time: float, events: list) -> int:
+    def _collapses(self, t, lengths: np.ndarray, keep, step: int, time: float,
+                   events: list) -> int:
         """Collapse the short junctions that may collapse, shortest first.
 
         ``lengths`` (E,): the device's junction lengths at this step, in its precision
-        (compared with l_T1 in that precision, as the device does)."""
+        (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
+        the device's pinched-corner sides (:func:`t1taichi.mesh.rules.pinched_corners`), the
+        end whose position a collapse keeps, −1 for the others."""
         from t1taichi.mesh import collapse_edge
 
-        short = np.flatnonzero(lengths < lengths.dtype.type(self.params.l_T1))
+        due = lengths < lengths.dtype.type(self.params.l_T1)
+        side = {}  # pinched-corner side -> which end (0: he_origin[2e], 1: the other) to keep
+        if keep is not None:
+            for e in np.flatnonzero(keep >= 0):
+                side[int(e)] = int(keep[e] != t.he_origin[2 * e])
+            due[keep >= 0] = True
+        short = np.flatnonzero(due)
         order = short[np.lexsort((short, lengths[short]))]
         touched: set[int] = set()
         slot = {int(e): int(e) for e in order}  # candidate -> its current index
@@ -382,7 +392,11 @@ class TopologyPass:
             if not self._collapsible(t, e, touched, *flags):
                 continue
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
+            x_keep = t.x[t.he_origin[2 * e + side[int(cand)]]].copy() \
+                if int(cand) in side else None
             res = collapse_edge(t, e)
+            if x_keep is not None:
+                t.x[res.vertex] = x_keep
             done += 1
             self._follow(res, slot)
             slot[int(cand)] = -1

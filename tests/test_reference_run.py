@@ -2,7 +2,9 @@
 
 ``../shared/data/ajm_ref_random/`` holds states and the T1 log of the reference code
 (sknepneklab/ActiveJunctionModel) on its 615-cell mesh, noise-free, with the parameters of
-``demos/scenes/fig7_authors.toml``.  Run as shipped with ``--noise 0``, the scene must follow it:
+``demos/scenes/fig7_authors.toml``.  Run as shipped with ``--noise 0`` and the pinched-corner
+rule off (``model.min_corner = 0``: the reference code has none, and a corner of this run
+pinches before t_a = 200, docs/MODEL.md), the scene must follow it:
 
 * vertex positions equal to round-off (1e-12 a; measured ≤ 1.1e-14) at every stored state
   until the first active T1 (t_a = 55.18) — the pull-phase T1 at step 0 included, since the
@@ -62,7 +64,8 @@ def _reference_t1s():
 
 @pytest.mark.slow
 def test_fig7_authors_follows_the_reference_code():
-    scene = load_scene(SCENE, overrides={"model.noise": 0.0, "run.arch": "cpu"})
+    scene = load_scene(SCENE, overrides={"model.noise": 0.0, "model.min_corner": 0.0,
+                                            "run.arch": "cpu"})
     sim = scene.simulation()
     errors = {}
     for label, phase, steps, tol in STATES:

@@ -81,13 +81,13 @@ def _emit(s: ti.template(), step: ti.i64, kind: ti.i32, v: ti.i32, c0: ti.i32, c
 
 @ti.func
 def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
-    """Whether junction e collapses on the device now: not parked already, shorter than l_T1,
-    ``COLLAPSE`` by the rule (:func:`~t1taichi.engine.physics.short_junction_action`), away
+    """Whether junction e collapses on the device now: not parked already, shorter than l_T1
+    or the shorter side of a pinched corner (``e_keep``), ``COLLAPSE`` by the rule (:func:`~t1taichi.engine.physics.short_junction_action`), away
     from the boundary, both ends untouched this step (checked again at its turn: an earlier
     collapse of the same step may have taken an end)."""
     a, b, c0, c1 = physics.junction_ends(s, e)
     ok = 0
-    if s.e_park[e] < 0 and s.length[e] < s.par[P_LT1]:
+    if s.e_park[e] < 0 and (s.length[e] < s.par[P_LT1] or s.e_keep[e] >= 0):
         if s.v_touched[a] != step and s.v_touched[b] != step and physics.inside(s, a, b, c0, c1):
             if physics.short_junction_action(s, e) == 1:
                 ok = 1
@@ -166,7 +166,11 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
         s.he_org[bq] = a
         d = s.x[b] - s.x[a]
         s.park_angle[e] = _orientation(d)
-        s.x[a] = 0.5 * (s.x[a] + s.x[b])
+        keep = s.e_keep[e]  # a pinched corner's side collapses onto its far end
+        if keep == b:
+            s.x[a] = s.x[b]
+        elif keep != a:
+            s.x[a] = 0.5 * (s.x[a] + s.x[b])
         s.park_idx[e, 0] = _remove_from_cell(s, L, h)
         s.park_idx[e, 1] = _remove_from_cell(s, R, g)
         s.e_park[e] = step

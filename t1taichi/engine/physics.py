@@ -40,6 +40,7 @@ from t1taichi.engine.state import (
     P_KE,
     P_LSPLIT,
     P_LT1,
+    P_TANCORNER,
     P_M0,
     P_MAXMOVE,
     P_MPOOL,
@@ -83,6 +84,41 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
     s.c_mact[c] = mact
     if not area > 0.0:  # also catches NaN
         flag_error(s, ERR_INVERTED if area == area else ERR_NAN, step - 1, c)
+    pinched_corner(s, c)
+
+
+@ti.func
+def pinched_corner(s: ti.template(), c: ti.i32):
+    """The narrowest corner of cell c below ``min_corner``: its shorter side's half-edge in
+    ``c_pinch[c]`` and that side's far end in ``c_pinch_far[c]`` (−1 if none); the device copy
+    of :func:`t1taichi.mesh.rules.pinched_corners` (its home and documentation)."""
+    n = s.c_ns[c]
+    tan_min = s.par[P_TANCORNER]
+    pin = -1
+    far = -1
+    if tan_min > 0.0:
+        best = tan_min
+        hp = s.c_he[c, n - 1]
+        e_in = s.x[s.he_org[hp ^ 1]] - s.x[s.he_org[hp]]
+        for j in range(n):
+            h = s.c_he[c, j]
+            e_out = s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]
+            # the corner at h's origin, from e_out counter-clockwise to −e_in
+            cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
+            dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
+            if cross > 0.0 and dot > 0.0 and cross < best * dot:
+                best = cross / dot
+                if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
+                        e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+                    pin = h
+                    far = s.he_org[h ^ 1]
+                else:
+                    pin = hp
+                    far = s.he_org[hp]
+            e_in = e_out
+            hp = h
+    s.c_pinch[c] = pin
+    s.c_pinch_far[c] = far
 
 
 @ti.func
@@ -180,7 +216,14 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
         s.tension0[e] = T
     if ti.static(topology):
-        if l < s.par[P_LT1] and s.e_park[e] < 0:
+        far = -1  # a pinched corner's shorter side (not shorter than l_T1) collapses too
+        if l >= s.par[P_LT1]:
+            if c0 >= 0 and s.c_pinch[ti.max(c0, 0)] == h:
+                far = s.c_pinch_far[c0]
+            elif c1 >= 0 and s.c_pinch[ti.max(c1, 0)] == h + 1:
+                far = s.c_pinch_far[c1]
+        s.e_keep[e] = far
+        if (l < s.par[P_LT1] or far >= 0) and s.e_park[e] < 0:
             action = short_junction_action(s, e)
             a = s.he_org[h]
             b = s.he_org[h + 1]

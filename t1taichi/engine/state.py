@@ -11,13 +11,15 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 * junction state: ``l0`` (a), ``myo`` (per half-edge), their backups, ``length``, ``tension``;
 * junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e);
 * cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
-  ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``;
+  ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``,
+  ``c_pinch``/``c_pinch_far`` (a pinched corner's shorter side and its far end);
 * four-fold vertices: ``ff_v``, stored ``ff_cells``, ``ff_myo``, ``ff_l0``, the step each was
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
 * device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
   parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
   before), ``park_idx`` (its half-edges' places in their cells' rows), ``park_angle``,
-  ``park_cand`` (this step's candidates), ``park_pair``/``park_dir`` (a backward split due);
+  ``park_cand`` (this step's candidates), ``e_keep`` (this step's collapse of a pinched
+  corner's side keeps this end's position, −1 otherwise), ``park_pair``/``park_dir`` (a backward split due);
   the event buffer ``ev_int`` (kind, vertex, 4 cells), ``ev_step``, ``ev_angle`` (lost, new);
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
@@ -46,7 +48,7 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
              ERR_MYOSIN: "myosin", ERR_CROSS: "crossing"}
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
- P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, N_PAR) = range(18)
+ P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, N_PAR) = range(19)
 # ipar indices (integer parameters)
 I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 
@@ -117,6 +119,10 @@ class DeviceState:
         self.c_area = ti.field(real, cc)
         self.c_perim = ti.field(real, cc)
         self.c_mact = ti.field(real, cc)
+        # a pinched corner of the cell (mesh.rules.pinched_corners): the shorter side's
+        # half-edge and its far end, −1 if none
+        self.c_pinch = ti.field(ti.i32, cc)
+        self.c_pinch_far = ti.field(ti.i32, cc)
         # ensembles packed in one mesh: each cell's copy, each copy's first cell and seed
         self.c_copy = ti.field(ti.i32, cc)
         self.copy_off = ti.field(ti.i32, cc)
@@ -136,6 +142,7 @@ class DeviceState:
         self.park_idx = ti.field(ti.i32, (ec, 2))
         self.park_angle = ti.field(real, ec)
         self.park_cand = ti.field(ti.i64, ec)
+        self.e_keep = ti.field(ti.i32, ec)  # a pinched corner's side: the end to keep, or −1
         self.park_pair = ti.field(ti.i32, ec)
         self.park_dir = ti.Vector.field(2, real, ec)
         self.ev_int = ti.field(ti.i32, (EVENT_CAPACITY, EV_INTS))

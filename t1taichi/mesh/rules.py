@@ -28,6 +28,18 @@ A junction shorter than l_T1 gets one of these actions, tried in this order:
     four-fold record is kept.
 
 A vertex touched by a topology change in the current step is left for the next step.
+
+Pinched corners
+    A cell corner narrower than ``ModelParams.min_corner`` (5° by default) is about to fold:
+    its two sides would swing past each other and turn the corner inside out while the cell's
+    area stays positive (strong cables do this in random patches).  The shorter of the two
+    sides is then treated as a junction shorter than l_T1 — the same actions, in the same
+    order — except that a collapse puts the merged vertex on that side's far end, which is
+    where the longer side touches it when the corner closes (the vertex meets the other
+    junction; the pinched vertex, left between two cells, is removed).  So a pinched corner
+    resolves as a collapse and then the four-fold test, like any other T1.
+    :func:`pinched_corners` finds them; the device's copy is
+    :func:`t1taichi.engine.physics.pinched_corner`.
 """
 
 from __future__ import annotations
@@ -35,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["WAIT", "COLLAPSE", "RESOLVE", "ACTION_NAMES", "short_junction_action",
-           "short_junction_actions"]
+           "short_junction_actions", "pinched_corners"]
 
 WAIT, COLLAPSE, RESOLVE = 0, 1, 2
 ACTION_NAMES = ("wait", "collapse", "resolve")
@@ -81,3 +93,55 @@ def short_junction_actions(tissue, edges=None) -> np.ndarray:
     ns = tissue.cell_nsides()[np.maximum(cells, 0)]
     return np.array([short_junction_action(cells[i], deg[i], bnd[i], ns[i])
                      for i in range(len(edges))], np.int8)
+
+
+def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pinched corner of each cell: its corner narrowest below ``min_corner``.
+
+    A corner of cell c at vertex v lies between its sides v→next (``e_out``) and v→prev
+    (``−e_in``); it is narrower than θ when ``e_in × e_out > 0``, ``−e_in · e_out > 0`` and
+    ``(e_in × e_out) / (−e_in · e_out) < tan θ`` (the device's arithmetic, in its order).
+
+    Parameters
+    ----------
+    tissue : Tissue
+    min_corner : float
+        θ in degrees (0: no corner is pinched).
+
+    Returns
+    -------
+    half_edge, far : (C,) int64
+        Per cell: the half-edge (of that cell) of the corner's shorter side (the outgoing one
+        on a tie) and that side's far end (the vertex a collapse keeps), −1 without a
+        pinched corner.
+    """
+    nc = tissue.n_cells
+    pin = np.full(nc, -1, np.int64)
+    far = np.full(nc, -1, np.int64)
+    tan_min = np.tan(np.radians(min_corner))
+    if not tan_min > 0:
+        return pin, far
+    hs = tissue.cell_hedges_rows(np.arange(nc), int(tissue.cell_nsides().max()))
+    org = tissue.he_origin
+    dest = tissue.he_dest()
+    x = tissue.x
+    for c in range(nc):
+        row = hs[c][hs[c] >= 0]
+        best = tan_min
+        hp = int(row[-1])
+        e_in = x[dest[hp]] - x[org[hp]]
+        for h in row:
+            h = int(h)
+            e_out = x[dest[h]] - x[org[h]]
+            cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
+            dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
+            if cross > 0.0 and dot > 0.0 and cross < best * dot:
+                best = cross / dot
+                if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
+                        e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+                    pin[c], far[c] = h, dest[h]
+                else:
+                    pin[c], far[c] = hp, org[hp]
+            e_in = e_out
+            hp = h
+    return pin, far
