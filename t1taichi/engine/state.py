@@ -19,7 +19,8 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
   before), ``park_idx`` (its half-edges' places in their cells' rows), ``park_angle``,
   ``park_cand`` (this step's candidates), ``e_keep`` (this step's collapse of a pinched
-  corner's side keeps this end's position, −1 otherwise), ``park_pair``/``park_dir`` (a backward split due);
+  corner's side keeps this end's position, −1 otherwise), ``park_pair``/``park_dir`` (a
+  backward split due);
   the event buffer ``ev_int`` (kind, vertex, 4 cells), ``ev_step``, ``ev_angle`` (lost, new);
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
