@@ -83,8 +83,9 @@ def _emit(s: ti.template(), step: ti.i64, kind: ti.i32, v: ti.i32, c0: ti.i32, c
 def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
     """Whether junction e collapses on the device now: not parked already, shorter than l_T1
     or the shorter side of a pinched corner (``e_keep``), ``COLLAPSE`` by the rule
-    (:func:`~t1taichi.engine.physics.short_junction_action`), away from the boundary, both ends untouched this step (checked again at its turn: an earlier
-    collapse of the same step may have taken an end)."""
+    (:func:`~t1taichi.engine.physics.short_junction_action`), away from the boundary, both
+    ends untouched this step (checked again at its turn: an earlier collapse of the same step
+    may have taken an end)."""
     a, b, c0, c1 = physics.junction_ends(s, e)
     ok = 0
     if s.e_park[e] < 0 and (s.length[e] < s.par[P_LT1] or s.e_keep[e] >= 0):
