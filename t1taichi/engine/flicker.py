@@ -12,7 +12,7 @@ from the boundary).
   and takes the other end's arms (its row becomes the four arms, CCW from the arm with the
   smallest cell id, exactly the row the host would build); the other end ``b`` keeps its row
   but has degree 0 (no force, no guard); the two cells drop the junction's half-edges from
-  their rows (remembering where).
+  their rows.
 * **Test** (:func:`parked_test`): the four-fold test of :func:`~t1taichi.engine.physics.
   split_decision` with the parked junction's cells, myosin and l0.  A backward decision is
   done here; a forward one (a real T1, which changes neighbours) halts for the host.
@@ -96,23 +96,32 @@ def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
 
 
 @ti.func
-def _remove_from_cell(s: ti.template(), c: ti.i32, h: ti.i32) -> ti.i32:
-    """Drop half-edge h from cell c's row; returns where it was."""
+def _remove_from_cell(s: ti.template(), c: ti.i32, h: ti.i32):
+    """Drop half-edge h from cell c's row."""
     n = s.c_ns[c]
-    at = 0
+    at = n
     for j in range(n):
         if s.c_he[c, j] == h:
             at = j
-    for j in range(at, n - 1):
-        s.c_he[c, j] = s.c_he[c, j + 1]
-    s.c_he[c, n - 1] = -1
-    s.c_ns[c] = n - 1
-    return at
+    if at < n:
+        for j in range(at, n - 1):
+            s.c_he[c, j] = s.c_he[c, j + 1]
+        s.c_he[c, n - 1] = -1
+        s.c_ns[c] = n - 1
 
 
 @ti.func
-def _insert_into_cell(s: ti.template(), c: ti.i32, h: ti.i32, at: ti.i32):
+def _insert_into_cell(s: ti.template(), c: ti.i32, h: ti.i32):
+    """Put half-edge h back into cell c's row, after the half-edge that ends where h starts.
+
+    Found by the topology rather than a remembered place: other junctions of the cell may
+    have been parked or unparked since, in any order, shifting the places."""
     n = s.c_ns[c]
+    o = s.he_org[h]
+    at = n
+    for j in range(n):
+        if s.he_org[s.c_he[c, j] ^ 1] == o:
+            at = j + 1
     j = n
     while j > at:
         s.c_he[c, j] = s.c_he[c, j - 1]
@@ -172,8 +181,8 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
             s.x[a] = s.x[b]
         elif keep != a:
             s.x[a] = 0.5 * (s.x[a] + s.x[b])
-        s.park_idx[e, 0] = _remove_from_cell(s, L, h)
-        s.park_idx[e, 1] = _remove_from_cell(s, R, g)
+        _remove_from_cell(s, L, h)
+        _remove_from_cell(s, R, g)
         s.e_park[e] = step
         s.v_touched[a] = step
         s.v_touched[b] = step
@@ -239,8 +248,8 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
                     s.he_org[arm] = b
             s.v_deg[a] = 3
             s.v_deg[b] = 3
-            _insert_into_cell(s, L, h, s.park_idx[e, 0])
-            _insert_into_cell(s, R, g, s.park_idx[e, 1])
+            _insert_into_cell(s, L, h)
+            _insert_into_cell(s, R, g)
             if s.ipar[I_T1REF] != 0:
                 s.l0[e] = 0.0  # the reference code restores a field it never wrote
             s.e_park[e] = -1

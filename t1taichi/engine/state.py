@@ -17,7 +17,7 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
 * device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
   parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
-  before), ``park_idx`` (its half-edges' places in their cells' rows), ``park_angle``,
+  before), ``park_angle``,
   ``park_cand`` (this step's candidates), ``e_keep`` (this step's collapse of a pinched
   corner's side keeps this end's position, −1 otherwise), ``park_pair``/``park_dir`` (a
   backward split due);
@@ -140,7 +140,6 @@ class DeviceState:
         # device-side collapses and backward splits (t1taichi.engine.flicker)
         self.e_park = ti.field(ti.i64, ec)
         self.park_row = ti.field(ti.i32, (ec, MAX_DEGREE))
-        self.park_idx = ti.field(ti.i32, (ec, 2))
         self.park_angle = ti.field(real, ec)
         self.park_cand = ti.field(ti.i64, ec)
         self.e_keep = ti.field(ti.i32, ec)  # a pinched corner's side: the end to keep, or −1

@@ -8,8 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import taichi as ti
 from scipy.spatial import cKDTree
 
+from t1taichi.engine import flicker
+from t1taichi.engine.state import N_PARK
 from t1taichi.events import BACKWARD, COLLAPSE
 from t1taichi.scenes import load_scene
 from tests.shared_data import need
@@ -78,3 +81,53 @@ def test_flickering_patch_same_events_and_state_as_the_host_path():
     assert ev == _events(host)
     assert dev.topology.host_entries < 0.05 * host.topology.host_entries
     _same_state(dev, host, 1e-12)
+
+
+@ti.kernel
+def _park_both_unpark(s: ti.template(), e1: ti.i32, e2: ti.i32, first_back: ti.i32):
+    """Park junctions e1 then e2 (each collapsing onto its first end: no move), then split
+    both back, ``first_back`` first."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        for e in ti.static((e1, e2)):
+            s.e_keep[e] = s.he_org[2 * e]
+            flicker.park(s, e, 10)
+        for e in ti.static((e1, e2)):
+            s.park_pair[e] = 0
+            s.park_dir[e] = ti.Vector([1.0, 0.0])
+        if first_back == e1:
+            flicker.unpark(s, e1, 11)
+            flicker.unpark(s, e2, 11)
+        else:
+            flicker.unpark(s, e2, 11)
+            flicker.unpark(s, e1, 11)
+
+
+@pytest.mark.parametrize("park_order", ["ascending", "descending"])
+@pytest.mark.parametrize("back", ["first parked first", "last parked first"])
+def test_two_sides_of_a_cell_parked_and_split_back_in_any_order(park_order, back):
+    """A cell's row is whole and in order again whatever the order of the two backward
+    splits (a remembered place in the row goes stale when another side leaves first)."""
+    from t1taichi import ModelParams, RunOptions, Simulation
+    from t1taichi.mesh import hexagonal_patch
+
+    t = hexagonal_patch(7, 7)
+    bnd = t.vertex_boundary()
+    ev = t.edge_vertices()
+    c = 24  # an inner cell: two opposite sides, away from the boundary, share no vertex
+    sides = [int(h) >> 1 for h in t.cell_hedges_rows([c], 8)[0] if h >= 0]
+    e1, e2 = sides[0], sides[3]
+    assert not bnd[ev[[e1, e2]]].any() and not set(ev[e1]) & set(ev[e2])
+    if park_order == "descending":
+        e1, e2 = e2, e1
+    sim = Simulation(t, ModelParams(noise=0.0), options=RunOptions(arch="cpu"))
+    s = sim.state
+    _park_both_unpark(s, e1, e2, e1 if back == "first parked first" else e2)
+    assert int(s.ctrl[N_PARK]) == 0
+    dev = s.c_he.to_numpy()[:t.n_cells]
+    ns = s.c_ns.to_numpy()[:t.n_cells]
+    host = t.cell_hedges_rows(np.arange(t.n_cells), s.maxs)
+    for k in range(t.n_cells):
+        a, b = dev[k][:ns[k]].tolist(), host[k][host[k] >= 0].tolist()
+        assert any(a[i:] + a[:i] == b for i in range(len(a))), f"cell {k}: {a} vs {b}"
+    sim.close()
