@@ -136,6 +136,7 @@ class Simulation:
         self._phase_t0 = 0.0
         self._dt = self.protocol.pull_dt
         self.wall_time = 0.0
+        self._parked_at_start = None  # read_parked() at the start of the batch, if any
         self._last_fired: dict[int, int] = {}
         self.topology = TopologyPass(self.params, enabled=self.options.topology,
                                      validate=self.options.validate_topology)
@@ -383,10 +384,12 @@ class Simulation:
 
         goal = self.step + n
         while self.step < goal:
-            # a batch starts from a device topology equal to the host mirror (_handle_error
-            # replays from it), with cleared flags and a backup of x, l0 and myosin
-            self._settle()
+            # a batch starts with cleared flags and a backup of x, l0 and myosin; its topology
+            # is the host mirror's plus the junctions the device holds collapsed, which
+            # _handle_error parks again to replay from it
+            self._drain_events()
             s = self.state  # a T1 pass may have moved the simulation to a larger state
+            self._parked_at_start = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
             start = self.step
             feat = self.features
             want = goal - self.step
@@ -437,12 +440,28 @@ class Simulation:
             return False
         parked = s.read_parked()
         self.sync_host()
-        x_merged = self.tissue.x[self.tissue.he_origin[2 * parked["junction"]]].copy()
-        self._apply(self.topology.materialize(self.tissue, parked, x_merged))
+        self._materialize(parked, parked[:0])
         return True
 
-    def _apply(self, patch) -> None:
-        """Upload a T1 pass's patch, or reallocate when the device state is too small."""
+    def _materialize(self, parked: np.ndarray, rest: np.ndarray) -> None:
+        """Perform on the host mirror (x from the device) some of the collapses the device
+        holds (``read_parked`` rows) and upload them; ``rest``: the others."""
+        self._apply(self.topology.materialize(self.tissue, parked, self._merged_x(parked)),
+                    pending=rest)
+
+    def _merged_x(self, parked: np.ndarray) -> np.ndarray:
+        """The positions of parked junctions' four-fold vertices (their first ends on the
+        device), from the host mirror's x."""
+        return self.tissue.x[self.tissue.he_origin[2 * parked["junction"]]].copy()
+
+    def _apply(self, patch, pending=None) -> None:
+        """Upload a T1 pass's patch, or reallocate when the device state is too small.
+
+        ``pending``: the collapses the device holds that the host mirror lacks (``read_parked``
+        rows; default: all the device holds).  A reallocated state starts from the host
+        mirror, so they join it first (none was in the way of the pass: their indices stand).
+        """
+        from t1taichi.engine import state as st
         from t1taichi.topology import upload_patch
 
         for ev in patch.events:
@@ -450,6 +469,10 @@ class Simulation:
         if patch.fits(self.state):
             upload_patch(self.state, self.tissue, self.topology.records, self.step, patch)
         else:
+            if pending is None and int(self.state.ctrl[st.N_PARK]):
+                pending = self.state.read_parked()
+            if pending is not None and len(pending):
+                patch = self.topology.materialize(self.tissue, pending, self._merged_x(pending))
             self._allocate(max_sides=max(self.state.maxs, patch.max_sides + 4),
                            ff_capacity=max(self.state.ffcap, 2 * patch.n_records))
 
@@ -460,11 +483,18 @@ class Simulation:
         any, the step is simply redone (the device flags again what is still due)."""
         from t1taichi.engine import state as st
 
-        if self._settle():
-            return
+        s = self.state
+        self._drain_events()
+        parked = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
         dyn = self.sync_host()
         if halt & st.HALT_COLLAPSE:
-            dyn["keep"] = self.state.e_keep.to_numpy()[:self.tissue.n_edges]
+            dyn["keep"] = s.e_keep.to_numpy()[:self.tissue.n_edges]
+        if parked is not None:
+            need = self.topology.parked_in_the_way(self.tissue, parked, dyn, halt)
+            if need.any():
+                self._materialize(parked[need], parked[~need])
+                return
+            dyn["parked"] = parked["junction"]
         self._apply(self.topology.apply(self.tissue, dyn, halt, self.step, self.t))
 
     def _clear_flags(self) -> None:
@@ -474,8 +504,8 @@ class Simulation:
 
     def _handle_error(self, batch_start: int, feat) -> None:
         """Put back the last good state, hand it to the observers, raise SimulationError."""
+        from t1taichi.engine import flicker, steppers
         from t1taichi.engine import state as st
-        from t1taichi.engine import steppers
 
         s = self.state
         kind = int(s.ctrl[st.ERR_KIND])
@@ -489,6 +519,9 @@ class Simulation:
             # back to the batch start: its topology is the host mirror's (_advance settles
             # before each batch), its x, l0, myosin the backups; events are made again
             self._upload_topology()
+            if self._parked_at_start is not None:
+                p = np.sort(self._parked_at_start, order=["step", "junction"])
+                flicker.repark(s, p["junction"], p["step"], p["angle"])
             steppers.restore(s)
             self.step = batch_start
             s.ctrl64[st.STEP] = batch_start

@@ -104,6 +104,8 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
             s.he_face[2 * e + j] = ti.cast(ints[r + 3 + j], ti.i32)
             s.myo[2 * e + j] = reals[re + 3 * i + 1 + j]
         s.l0[e] = reals[re + 3 * i]
+        s.e_park[e] = -1  # a row the host writes is live (it writes no parked junction's)
+        s.park_cand[e] = -1
     ti.loop_config(serialize=s.serial_copies)
     for i in range(nc):
         r = ic + (2 + s.maxs) * i
@@ -123,12 +125,19 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
             s.ff_myo[i, j] = reals[rk + 3 * i + j]
         s.ff_l0[i] = reals[rk + 3 * i + 2]
         s.ff_born[i] = ints[r + 3]
-    # the host materialised every device collapse before this pass (Simulation._settle)
+    # junctions the pass removed are not parked; the others parked stay parked (the host
+    # materialises any that a pass would touch: Simulation._topology_pass)
+    live_e = ti.cast(ints[_H_LIVE_E], ti.i32)
     ti.loop_config(serialize=s.serial_copies)
-    for e in range(ti.max(s.ctrl[N_E], ti.cast(ints[_H_LIVE_E], ti.i32))):
+    for e in range(live_e, ti.max(s.ctrl[N_E], live_e)):
         s.e_park[e] = -1
         s.park_cand[e] = -1
-    s.ctrl[N_PARK] = 0
+    n_park = 0
+    ti.loop_config(serialize=True)
+    for e in range(live_e):
+        if s.e_park[e] >= 0:
+            n_park += 1
+    s.ctrl[N_PARK] = n_park
     s.ctrl[N_V] = ti.cast(ints[_H_LIVE_V], ti.i32)
     s.ctrl[N_E] = ti.cast(ints[_H_LIVE_E], ti.i32)
     s.ctrl[N_C] = ti.cast(ints[_H_LIVE_C], ti.i32)
@@ -293,6 +302,84 @@ class TopologyPass:
                                          int(born), float(angle)))
         return self._patch(tissue, [])
 
+    def parked_in_the_way(self, tissue, parked: np.ndarray, dyn: dict,
+                          halt: int) -> np.ndarray:
+        """Which of the junctions the device holds collapsed must be performed on the host
+        before the pass that ``halt`` asks for: those whose four-fold test chose the forward
+        pairing, and any whose rows the pass could write.  The host mirror does not know of
+        the others, which stay collapsed on the device.
+
+        A pass writes the rows of the vertices it changes and of their neighbours, of the
+        cells around them, and of the vertices and junctions its collapses renumber (the
+        last slots move into the removed ones).  A parked junction is in the way when an end
+        lies within two junctions of any of those vertices, one of its cells is around one,
+        or it, an end or an arm lies among the slots that may move.  Conservative: it may
+        take more than needed, never fewer.
+
+        Parameters
+        ----------
+        tissue : Tissue
+            The host mirror (without the parked collapses).
+        parked : (n,) structured
+            :meth:`~t1taichi.engine.state.DeviceState.read_parked`.
+        dyn : dict
+            What the device brought back (as :meth:`apply` takes it).
+        halt : int
+            The device's halt bits.
+
+        Returns
+        -------
+        (n,) bool
+        """
+        from t1taichi.engine.flicker import FORWARD_DUE
+
+        t = tissue
+        j = parked["junction"]
+        a, b = t.he_origin[2 * j], t.he_origin[2 * j + 1]
+        left, right = t.he_face[2 * j], t.he_face[2 * j + 1]
+        arms = t.vertex_outgoing_rows(np.concatenate([a, b]))
+        arm_edge = np.where(arms >= 0, arms >> 1, -1).reshape(2, len(j), -1)
+        arm_edge = np.maximum(arm_edge[0].max(axis=1), arm_edge[1].max(axis=1))
+        sites = []
+        removals = 0
+        if halt & HALT_COLLAPSE:
+            due = self._due(dyn)
+            due[j] = False
+            d = np.flatnonzero(due)
+            sites += [t.he_origin[2 * d], t.he_origin[2 * d + 1]]
+            removals = len(d)
+        elif halt & HALT_SPLIT:
+            k = dyn["ff_pair"]
+            sites.append(np.array([r.vertex for r, kk in zip(self.records, k, strict=True)
+                                   if kk >= 0], np.int64))
+        need = parked["pair"] == FORWARD_DUE
+        while True:
+            m = removals + int(need.sum())
+            nv, ne = t.n_vertices - m, t.n_edges - m  # slots from here on may move
+            tail_e = np.arange(max(ne, 0), t.n_edges)
+            ring1 = _ring(t, np.concatenate(sites + [a[need], b[need],
+                                                     np.arange(max(nv, 0), t.n_vertices),
+                                                     t.he_origin[2 * tail_e],
+                                                     t.he_origin[2 * tail_e + 1]]))
+            cells = np.union1d(t.he_face[_outgoing(t, ring1)],
+                               t.he_face[np.concatenate([2 * tail_e, 2 * tail_e + 1])])
+            ring2 = _ring(t, ring1)
+            hit = (np.isin(a, ring2) | np.isin(b, ring2) | np.isin(left, cells)
+                   | np.isin(right, cells) | (a >= nv) | (b >= nv) | (j >= ne)
+                   | (arm_edge >= ne))
+            if not np.any(hit & ~need):
+                return need
+            need = need | hit
+
+    def _due(self, dyn: dict) -> np.ndarray:
+        """(E,) bool: the junctions the device flags for collapse (shorter than l_T1, or a
+        pinched corner's side), before the rule."""
+        lengths = dyn["length"]
+        due = lengths < lengths.dtype.type(self.params.l_T1)
+        if dyn.get("keep") is not None:
+            due |= dyn["keep"] >= 0
+        return due
+
     def _follow(self, res, slot: dict) -> None:
         """Keep indices held across the collapses of one pass valid after a collapse's
         swap-removals: the junction of each ``slot`` value, each record's vertex."""
@@ -327,7 +414,9 @@ class TopologyPass:
             What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
             read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
             ``ff_pair`` (K,), ``ff_dir`` (K, 2); with collapses, ``keep`` (E,): the
-            pinched-corner sides' ends to keep (``DeviceState.e_keep``).
+            pinched-corner sides' ends to keep (``DeviceState.e_keep``); ``parked``: the
+            junctions the device holds collapsed (none of which is in the way of this pass:
+            :meth:`parked_in_the_way`), if any.
         halt : int
             The device's halt bits: collapses are done first; splits in a pass without any.
         step, t : int, float
@@ -342,7 +431,8 @@ class TopologyPass:
         events: list[dict] = []
         changed = 0
         if halt & HALT_COLLAPSE:
-            changed = self._collapses(tissue, dyn["length"], dyn.get("keep"), step, t, events)
+            changed = self._collapses(tissue, dyn["length"], dyn.get("keep"),
+                                      dyn.get("parked"), step, t, events)
         elif halt & HALT_SPLIT:
             changed = self._splits(tissue, dyn["ff_pair"], dyn["ff_dir"], step, t, events)
         if changed == 0:
@@ -361,22 +451,24 @@ class TopologyPass:
         return short_junction_action((c0, c1), (deg[a], deg[b]), (bnd[a], bnd[b]),
                                      (ns[c0], ns[c1])) == COLLAPSE_ACTION
 
-    def _collapses(self, t, lengths: np.ndarray, keep, step: int, time: float,
+    def _collapses(self, t, lengths: np.ndarray, keep, parked, step: int, time: float,
                    events: list) -> int:
         """Collapse the short junctions that may collapse, shortest first.
 
         ``lengths`` (E,): the device's junction lengths at this step, in its precision
         (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
         the device's pinched-corner sides (:func:`t1taichi.mesh.rules.pinched_corners`), the
-        end whose position a collapse keeps, −1 for the others."""
+        end whose position a collapse keeps, −1 for the others; ``parked``: the junctions the
+        device holds collapsed (not candidates here), or None."""
         from t1taichi.mesh import collapse_edge
 
-        due = lengths < lengths.dtype.type(self.params.l_T1)
+        due = self._due({"length": lengths, "keep": keep})
+        if parked is not None:
+            due[parked] = False  # collapsed on the device already
         side = {}  # pinched-corner side -> which end (0: he_origin[2e], 1: the other) to keep
         if keep is not None:
             for e in np.flatnonzero(keep >= 0):
                 side[int(e)] = int(keep[e] != t.he_origin[2 * e])
-            due[keep >= 0] = True
         short = np.flatnonzero(due)
         order = short[np.lexsort((short, lengths[short]))]
         touched: set[int] = set()
@@ -461,6 +553,18 @@ class TopologyPass:
                     angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]])))
         self.records = keep
         return done
+
+
+def _outgoing(t, verts) -> np.ndarray:
+    """The outgoing half-edges of some vertices, flat."""
+    rows = t.vertex_outgoing_rows(np.asarray(verts, np.int64))
+    return rows[rows >= 0]
+
+
+def _ring(t, verts) -> np.ndarray:
+    """Some vertices and their neighbours (unique)."""
+    verts = np.unique(np.asarray(verts, np.int64))
+    return np.union1d(verts, t.he_origin[_outgoing(t, verts) ^ 1])
 
 
 def _redistribute(t, res, rec: FourFold, m0: float) -> None:

@@ -51,6 +51,9 @@ from t1taichi.engine.state import (
 )
 from t1taichi.events import BACKWARD, COLLAPSE
 
+#: ``park_pair`` of a parked junction whose four-fold test chose the forward pairing.
+FORWARD_DUE = -2
+
 
 @ti.func
 def _orientation(d):
@@ -140,55 +143,95 @@ def _face_other(s: ti.template(), h0: ti.i32, h1: ti.i32, not_this: ti.i32) -> t
 
 
 @ti.func
+def _touch_cells(s: ti.template(), v: ti.i32, step: ti.i64):
+    """Mark the cells around vertex v as changed in this step (their geometry and their
+    junctions' tensions are computed again: ``physics.by_touched_cell``)."""
+    for j in ti.static(range(4)):
+        h = s.v_out[v, j]
+        if h >= 0:
+            c = s.he_face[h]
+            if c >= 0:
+                s.c_touched[c] = step
+
+
+@ti.func
+def _park_rows(s: ti.template(), e: ti.i32):
+    """The rows of a device collapse of junction e (no move, no event, no count): its first
+    end takes the merged row, the other gets degree 0, the two cells drop its half-edges.
+    Returns its ends, its cells and the arms either side (for the event)."""
+    h = 2 * e
+    g = h + 1
+    a, b, L, R = physics.junction_ends(s, e)
+    # CCW arms of a after h, and of b after g
+    ja = 0
+    jb = 0
+    for j in range(3):
+        if s.v_out[a, j] == h:
+            ja = j
+        if s.v_out[b, j] == g:
+            jb = j
+    ax = s.v_out[a, (ja + 1) % 3]
+    ay = s.v_out[a, (ja + 2) % 3]
+    bp = s.v_out[b, (jb + 1) % 3]
+    bq = s.v_out[b, (jb + 2) % 3]
+    for j in ti.static(range(4)):
+        s.park_row[e, j] = s.v_out[a, j]
+    # the merged row ax, ay, bp, bq (CCW), from the arm with the smallest cell
+    arms = ti.Vector([ax, ay, bp, bq])
+    first = 0
+    for j in ti.static(range(1, 4)):
+        if s.he_face[arms[j]] < s.he_face[arms[first]]:
+            first = j
+    for j in ti.static(range(4)):
+        s.v_out[a, j] = arms[(first + j) % 4]
+    s.v_deg[a] = 4
+    s.v_deg[b] = 0
+    s.he_org[bp] = a
+    s.he_org[bq] = a
+    _remove_from_cell(s, L, h)
+    _remove_from_cell(s, R, g)
+    return a, b, L, R, ax, ay, bp, bq
+
+
+@ti.func
 def park(s: ti.template(), e: ti.i32, step: ti.i64):
     """Collapse junction e on the device (see the module docstring)."""
     if s.ctrl[N_EV] + 2 > EVENT_CAPACITY:
         ti.atomic_or(s.ctrl[HALT], HALT_REDO)  # the host drains the buffer first
     elif parkable(s, e, step):
-        h = 2 * e
-        g = h + 1
-        a, b, L, R = physics.junction_ends(s, e)
-        # CCW arms of a after h, and of b after g
-        ja = 0
-        jb = 0
-        for j in range(3):
-            if s.v_out[a, j] == h:
-                ja = j
-            if s.v_out[b, j] == g:
-                jb = j
-        ax = s.v_out[a, (ja + 1) % 3]
-        ay = s.v_out[a, (ja + 2) % 3]
-        bp = s.v_out[b, (jb + 1) % 3]
-        bq = s.v_out[b, (jb + 2) % 3]
-        for j in ti.static(range(4)):
-            s.park_row[e, j] = s.v_out[a, j]
-        # the merged row ax, ay, bp, bq (CCW), from the arm with the smallest cell
-        arms = ti.Vector([ax, ay, bp, bq])
-        first = 0
-        for j in ti.static(range(1, 4)):
-            if s.he_face[arms[j]] < s.he_face[arms[first]]:
-                first = j
-        for j in ti.static(range(4)):
-            s.v_out[a, j] = arms[(first + j) % 4]
-        s.v_deg[a] = 4
-        s.v_deg[b] = 0
-        s.he_org[bp] = a
-        s.he_org[bq] = a
-        d = s.x[b] - s.x[a]
-        s.park_angle[e] = _orientation(d)
+        a0, b0, _, _ = physics.junction_ends(s, e)
+        s.park_angle[e] = _orientation(s.x[b0] - s.x[a0])
         keep = s.e_keep[e]  # a pinched corner's side collapses onto its far end
-        if keep == b:
-            s.x[a] = s.x[b]
-        elif keep != a:
-            s.x[a] = 0.5 * (s.x[a] + s.x[b])
-        _remove_from_cell(s, L, h)
-        _remove_from_cell(s, R, g)
+        if keep == b0:
+            s.x[a0] = s.x[b0]
+        elif keep != a0:
+            s.x[a0] = 0.5 * (s.x[a0] + s.x[b0])
+        a, b, L, R, ax, ay, bp, bq = _park_rows(s, e)
+        _touch_cells(s, a, step)  # all four cells: a has the merged row
         s.e_park[e] = step
         s.v_touched[a] = step
         s.v_touched[b] = step
         s.ctrl[N_PARK] += 1
         _emit(s, step, COLLAPSE, a, L, R, _face_other(s, ax, ay, R),
               _face_other(s, bp, bq, L), s.park_angle[e], ti.math.nan)
+
+
+@ti.kernel
+def repark(s: ti.template(), edges: ti.types.ndarray(), born: ti.types.ndarray(),
+           angle: ti.types.ndarray()):
+    """Park again, in order, junctions that were parked when a batch started (edges (n,),
+    the steps of their collapses and their orientations before them): what a replay from
+    the batch start needs after the host mirror's topology is uploaded.  Positions come
+    from the batch-start backup afterwards."""
+    ti.loop_config(serialize=True)
+    for i in range(edges.shape[0]):
+        e = ti.cast(edges[i], ti.i32)
+        a, b, _, _, _, _, _, _ = _park_rows(s, e)
+        s.e_park[e] = born[i]
+        s.park_angle[e] = angle[i]
+        s.v_touched[a] = born[i]
+        s.v_touched[b] = born[i]
+        s.ctrl[N_PARK] += 1
 
 
 @ti.func
@@ -210,6 +253,7 @@ def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()
                 s.park_dir[e] = d
                 ti.atomic_or(s.ctrl[DEV], DEV_UNPARK)
             else:
+                s.park_pair[e] = FORWARD_DUE  # the host materialises it (and the split)
                 ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)
 
 
@@ -256,6 +300,8 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
             s.park_pair[e] = -1
             s.v_touched[a] = step
             s.v_touched[b] = step
+            _touch_cells(s, a, step)
+            _touch_cells(s, b, step)
             s.ctrl[N_PARK] -= 1
             _emit(s, step, BACKWARD, a, L, R, lose0, lose1, ti.math.nan,
                   _orientation(s.x[a] - s.x[b]))

@@ -12,7 +12,8 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 * junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e);
 * cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
   ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``,
-  ``c_pinch``/``c_pinch_far`` (a pinched corner's shorter side and its far end);
+  ``c_pinch``/``c_pinch_far`` (a pinched corner's shorter side and its far end),
+  ``c_touched`` (the last step a device collapse or split changed the cell);
 * four-fold vertices: ``ff_v``, stored ``ff_cells``, ``ff_myo``, ``ff_l0``, the step each was
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
 * device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
@@ -124,6 +125,7 @@ class DeviceState:
         # half-edge and its far end, −1 if none
         self.c_pinch = ti.field(ti.i32, cc)
         self.c_pinch_far = ti.field(ti.i32, cc)
+        self.c_touched = ti.field(ti.i64, cc)  # last step a device collapse/split changed it
         # ensembles packed in one mesh: each cell's copy, each copy's first cell and seed
         self.c_copy = ti.field(ti.i32, cc)
         self.copy_off = ti.field(ti.i32, cc)
@@ -215,14 +217,17 @@ class DeviceState:
 
     def read_parked(self) -> np.ndarray:
         """The junctions a device collapse holds, by junction: (n,) structured ``junction``,
-        ``step`` (of the collapse), ``angle`` (orientation before it, rad)."""
+        ``step`` (of the collapse), ``angle`` (orientation before it, rad) and ``pair`` (the
+        last four-fold test's decision: −1 stays, −2 forward, 0/1 a backward split due)."""
         ne = int(self.ctrl[N_E])
         e_park = self.e_park.to_numpy()[:ne]
         live = np.flatnonzero(e_park >= 0)
         out = np.zeros(len(live), [("junction", np.int64), ("step", np.int64),
-                                   ("angle", np.float64)])
+                                   ("angle", np.float64), ("pair", np.int32)])
         out["junction"], out["step"] = live, e_park[live]
-        out["angle"] = self.park_angle.to_numpy()[live]
+        if len(live):
+            out["angle"] = self.park_angle.to_numpy()[live]
+            out["pair"] = self.park_pair.to_numpy()[live]
         return out
 
     def nbytes(self) -> int:

@@ -119,9 +119,11 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                         flicker.park(s, e, step)
                 s.ctrl[DEV] = 0
                 for c in range(s.ctrl[N_C]):
-                    physics.cell_geometry(s, c, step)
+                    if s.c_touched[c] == step:
+                        physics.cell_geometry(s, c, step)
                 for e in range(s.ctrl[N_E]):
-                    physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                    if physics.by_touched_cell(s, e, step):
+                        physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -137,9 +139,11 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                     flicker.unpark(s, e, step)
                 s.ctrl[DEV] = 0
                 for c in range(s.ctrl[N_C]):
-                    physics.cell_geometry(s, c, step)
+                    if s.c_touched[c] == step:
+                        physics.cell_geometry(s, c, step)
                 for e in range(s.ctrl[N_E]):
-                    physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                    if physics.by_touched_cell(s, e, step):
+                        physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
@@ -200,10 +204,10 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 flicker.park(s, e, step)
         s.ctrl[DEV] = 0
         for c in range(s.ctrl[N_C]):
-            if park_gate != 0:
+            if park_gate != 0 and s.c_touched[c] == step:
                 physics.cell_geometry(s, c, step)
         for e in range(s.ctrl[N_E]):
-            if park_gate != 0:
+            if park_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
@@ -224,10 +228,10 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 flicker.unpark(s, e, step)
         s.ctrl[DEV] = 0
         for c in range(s.ctrl[N_C]):
-            if unpark_gate != 0:
+            if unpark_gate != 0 and s.c_touched[c] == step:
                 physics.cell_geometry(s, c, step)
         for e in range(s.ctrl[N_E]):
-            if unpark_gate != 0:
+            if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
         gate = s.ctrl[HALT]
     for v in range(s.ctrl[N_V]):
