@@ -482,13 +482,16 @@ class Simulation:
         Collapses the device made itself are performed on the host first; if there were
         any, the step is simply redone (the device flags again what is still due)."""
         from t1taichi.engine import state as st
+        from t1taichi.topology import pinch_keep
 
         s = self.state
         self._drain_events()
         parked = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
         dyn = self.sync_host()
         if halt & st.HALT_COLLAPSE:
-            dyn["keep"] = s.e_keep.to_numpy()[:self.tissue.n_edges]
+            nc = self.tissue.n_cells
+            dyn["keep"] = pinch_keep(s.c_pinch.to_numpy()[:nc], s.c_pinch_far.to_numpy()[:nc],
+                                     dyn["length"], self.params.l_T1)
         if parked is not None:
             need = self.topology.parked_in_the_way(self.tissue, parked, dyn, halt)
             if need.any():

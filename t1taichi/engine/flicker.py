@@ -85,13 +85,13 @@ def _emit(s: ti.template(), step: ti.i64, kind: ti.i32, v: ti.i32, c0: ti.i32, c
 @ti.func
 def parkable(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
     """Whether junction e collapses on the device now: not parked already, shorter than l_T1
-    or the shorter side of a pinched corner (``e_keep``), ``COLLAPSE`` by the rule
+    or the shorter side of a pinched corner (``physics.pinch_far``), ``COLLAPSE`` by the rule
     (:func:`~t1taichi.engine.physics.short_junction_action`), away from the boundary, both
     ends untouched this step (checked again at its turn: an earlier collapse of the same step
     may have taken an end)."""
     a, b, c0, c1 = physics.junction_ends(s, e)
     ok = 0
-    if s.e_park[e] < 0 and (s.length[e] < s.par[P_LT1] or s.e_keep[e] >= 0):
+    if s.e_park[e] < 0 and (s.length[e] < s.par[P_LT1] or physics.pinch_far(s, e) >= 0):
         if s.v_touched[a] != step and s.v_touched[b] != step and physics.inside(s, a, b, c0, c1):
             if physics.short_junction_action(s, e) == 1:
                 ok = 1
@@ -201,7 +201,7 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
     elif parkable(s, e, step):
         a0, b0, _, _ = physics.junction_ends(s, e)
         s.park_angle[e] = _orientation(s.x[b0] - s.x[a0])
-        keep = s.e_keep[e]  # a pinched corner's side collapses onto its far end
+        keep = physics.pinch_far(s, e)  # a pinched corner's side: onto its far end
         if keep == b0:
             s.x[a0] = s.x[b0]
         elif keep != a0:
@@ -238,7 +238,8 @@ def repark(s: ti.template(), edges: ti.types.ndarray(), born: ti.types.ndarray()
 def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()):
     """The four-fold test of parked junction e's vertex: a backward decision is stored for
     :func:`unpark`, a forward one halts for the host."""
-    s.park_pair[e] = -1
+    if s.e_park[e] >= 0:
+        s.park_pair[e] = -1
     if s.e_park[e] >= 0 and (s.e_park[e] != step or s.ipar[I_T1REF] != 0):
         v = s.he_org[2 * e]
         L = s.he_face[2 * e]

@@ -50,6 +50,7 @@ from t1taichi.engine.state import (
     P_TAU_V,
     P_TSTAR,
     P_ZETA,
+    PINCHED,
 )
 
 
@@ -65,45 +66,30 @@ def flag_error(s: ti.template(), kind: ti.i32, step: ti.i64, elem: ti.i32):
 # --- cells ------------------------------------------------------------------------------------
 @ti.func
 def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
-    """Area (shoelace about the first vertex), perimeter and m_act of cell c."""
+    """Area (shoelace about the first vertex), perimeter and m_act of cell c, and its pinched
+    corner: the narrowest corner below ``min_corner``, whose shorter side's half-edge goes to
+    ``c_pinch[c]`` and that side's far end to ``c_pinch_far[c]`` (−1 if none; the device copy
+    of :func:`t1taichi.mesh.rules.pinched_corners`, its home and documentation)."""
     n = s.c_ns[c]
     x0 = s.x[s.he_org[s.c_he[c, 0]]]
     area = 0.0
     per = 0.0
     mact = 0.0
+    tan_min = s.par[P_TANCORNER]
+    best = tan_min
+    pin = -1
+    far = -1
+    hp = s.c_he[c, n - 1]
+    e_in = s.x[s.he_org[hp ^ 1]] - s.x[s.he_org[hp]]
     for j in range(n):
         h = s.c_he[c, j]
         a = s.x[s.he_org[h]] - x0
         b = s.x[s.he_org[h ^ 1]] - x0
         area += a[0] * b[1] - a[1] * b[0]
-        per += (b - a).norm()
+        e_out = b - a
+        per += e_out.norm()
         mact += s.myo[h]
-    area *= 0.5
-    s.c_area[c] = area
-    s.c_perim[c] = per
-    s.c_mact[c] = mact
-    if not area > 0.0:  # also catches NaN
-        flag_error(s, ERR_INVERTED if area == area else ERR_NAN, step - 1, c)
-    pinched_corner(s, c)
-
-
-@ti.func
-def pinched_corner(s: ti.template(), c: ti.i32):
-    """The narrowest corner of cell c below ``min_corner``: its shorter side's half-edge in
-    ``c_pinch[c]`` and that side's far end in ``c_pinch_far[c]`` (−1 if none); the device copy
-    of :func:`t1taichi.mesh.rules.pinched_corners` (its home and documentation)."""
-    n = s.c_ns[c]
-    tan_min = s.par[P_TANCORNER]
-    pin = -1
-    far = -1
-    if tan_min > 0.0:
-        best = tan_min
-        hp = s.c_he[c, n - 1]
-        e_in = s.x[s.he_org[hp ^ 1]] - s.x[s.he_org[hp]]
-        for j in range(n):
-            h = s.c_he[c, j]
-            e_out = s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]
-            # the corner at h's origin, from e_out counter-clockwise to −e_in
+        if tan_min > 0.0:  # the corner at h's origin, from e_out counter-clockwise to −e_in
             cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
             if cross > 0.0 and dot > 0.0 and cross < best * dot:
@@ -117,8 +103,32 @@ def pinched_corner(s: ti.template(), c: ti.i32):
                     far = s.he_org[hp]
             e_in = e_out
             hp = h
+    area *= 0.5
+    s.c_area[c] = area
+    s.c_perim[c] = per
+    s.c_mact[c] = mact
     s.c_pinch[c] = pin
     s.c_pinch_far[c] = far
+    if pin >= 0:
+        s.ctrl[PINCHED] = 1  # (every writer writes 1: no race on the value)
+    if not area > 0.0:  # also catches NaN
+        flag_error(s, ERR_INVERTED if area == area else ERR_NAN, step - 1, c)
+
+
+@ti.func
+def pinch_far(s: ti.template(), e: ti.i32) -> ti.i32:
+    """If junction e (not shorter than l_T1) is the shorter side of a pinched corner of one
+    of its cells, the end a collapse keeps (the side's far end); else −1."""
+    h = 2 * e
+    c0 = s.he_face[h]
+    c1 = s.he_face[h + 1]
+    far = -1
+    if s.length[e] >= s.par[P_LT1]:
+        if c0 >= 0 and s.c_pinch[ti.max(c0, 0)] == h:
+            far = s.c_pinch_far[c0]
+        elif c1 >= 0 and s.c_pinch[ti.max(c1, 0)] == h + 1:
+            far = s.c_pinch_far[c1]
+    return far
 
 
 @ti.func
@@ -225,15 +235,11 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     s.tension[e] = T
     if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
         s.tension0[e] = T
-    if ti.static(topology):
-        far = -1  # a pinched corner's shorter side (not shorter than l_T1) collapses too
-        if l >= s.par[P_LT1]:
-            if c0 >= 0 and s.c_pinch[ti.max(c0, 0)] == h:
-                far = s.c_pinch_far[c0]
-            elif c1 >= 0 and s.c_pinch[ti.max(c1, 0)] == h + 1:
-                far = s.c_pinch_far[c1]
-        s.e_keep[e] = far
-        if (l < s.par[P_LT1] or far >= 0) and s.e_park[e] < 0:
+    if ti.static(topology):  # a pinched corner's shorter side collapses too
+        due = l < s.par[P_LT1]
+        if not due and s.ctrl[PINCHED] != 0:
+            due = pinch_far(s, e) >= 0
+        if due and s.e_park[e] < 0:
             action = short_junction_action(s, e)
             a = s.he_org[h]
             b = s.he_org[h + 1]

@@ -19,8 +19,7 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 * device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
   parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
   before), ``park_angle``,
-  ``park_cand`` (this step's candidates), ``e_keep`` (this step's collapse of a pinched
-  corner's side keeps this end's position, −1 otherwise), ``park_pair``/``park_dir`` (a
+  ``park_cand`` (this step's candidates), ``park_pair``/``park_dir`` (a
   backward split due);
   the event buffer ``ev_int`` (kind, vertex, 4 cells), ``ev_step``, ``ev_angle`` (lost, new);
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
@@ -36,8 +35,9 @@ import taichi as ti
 from t1taichi.engine import rng, runtime
 
 # ctrl indices: live counts, halt and error flags; junctions parked by device collapses, device
-# events waiting for the host, this step's device topology work (DEV_* bits)
-N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, N_CTRL = range(11)
+# events waiting for the host, this step's device topology work (DEV_* bits), whether a cell
+# has a pinched corner this step
+N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, PINCHED, N_CTRL = range(12)
 DEV_PARK, DEV_UNPARK = 1, 2
 # ctrl64 indices
 STEP, ERR_STEP, N_CTRL64 = range(3)
@@ -144,7 +144,6 @@ class DeviceState:
         self.park_row = ti.field(ti.i32, (ec, MAX_DEGREE))
         self.park_angle = ti.field(real, ec)
         self.park_cand = ti.field(ti.i64, ec)
-        self.e_keep = ti.field(ti.i32, ec)  # a pinched corner's side: the end to keep, or −1
         self.park_pair = ti.field(ti.i32, ec)
         self.park_dir = ti.Vector.field(2, real, ec)
         self.ev_int = ti.field(ti.i32, (EVENT_CAPACITY, EV_INTS))

@@ -42,6 +42,7 @@ from t1taichi.engine.state import (
     N_FF,
     N_PARK,
     N_V,
+    PINCHED,
     STEP,
     pack_dynamic_func,
 )
@@ -105,6 +106,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     ti.loop_config(serialize=True)
     for it in range(nsteps):
         step = step0 + it
+        s.ctrl[PINCHED] = 0
         for c in range(s.ctrl[N_C]):
             physics.cell_geometry(s, c, step)
         if s.ctrl[HALT] != 0:
@@ -186,6 +188,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     """
     step = s.ctrl64[STEP]
     gate = s.ctrl[HALT]
+    s.ctrl[PINCHED] = 0
     for c in range(s.ctrl[N_C]):
         if gate == 0:
             physics.cell_geometry(s, c, step)

@@ -85,12 +85,12 @@ def test_flickering_patch_same_events_and_state_as_the_host_path():
 
 @ti.kernel
 def _park_both_unpark(s: ti.template(), e1: ti.i32, e2: ti.i32, first_back: ti.i32):
-    """Park junctions e1 then e2 (each collapsing onto its first end: no move), then split
-    both back, ``first_back`` first."""
+    """Park junctions e1 then e2 (reported shorter than l_T1), then split both back,
+    ``first_back`` first."""
     ti.loop_config(serialize=True)
     for _ in range(1):
         for e in ti.static((e1, e2)):
-            s.e_keep[e] = s.he_org[2 * e]
+            s.length[e] = 0.0
             flicker.park(s, e, 10)
         for e in ti.static((e1, e2)):
             s.park_pair[e] = 0
