@@ -240,8 +240,9 @@ def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()
     :func:`unpark`, a forward one halts for the host."""
     if s.e_park[e] >= 0:
         s.park_pair[e] = -1
-    if s.e_park[e] >= 0 and (s.e_park[e] != step or s.ipar[I_T1REF] != 0):
-        v = s.he_org[2 * e]
+    v = s.he_org[2 * e]
+    if s.e_park[e] >= 0 and (s.e_park[e] != step or s.ipar[I_T1REF] != 0
+                             or s.v_short[v] == step):
         L = s.he_face[2 * e]
         R = s.he_face[2 * e + 1]
         k, d, g = physics.split_decision(s, v, L, R, s.myo[2 * e], s.myo[2 * e + 1], s.l0[e],

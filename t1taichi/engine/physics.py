@@ -561,8 +561,9 @@ def fourfold_test(s: ti.template(), i: ti.i32, step: ti.i64, active: ti.template
     s.ff_pair[i] = -1
     s.ff_growth[i] = 0.0
     v = s.ff_v[i]
-    # SPEC §3: a vertex changes once per step; the reference code splits in its collapse's step
-    if s.ff_born[i] != step or s.ipar[I_T1REF] != 0:
+    # SPEC §3: a vertex changes once per step; the reference code splits in its collapse's
+    # step, and so does a vertex that must split first (a short junction at it: RESOLVE)
+    if s.ff_born[i] != step or s.ipar[I_T1REF] != 0 or s.v_short[v] == step:
         k, d, g = split_decision(s, v, s.ff_cells[i, 0], s.ff_cells[i, 1], s.ff_myo[i, 0],
                                  s.ff_myo[i, 1], s.ff_l0[i],
                                  ti.cast(s.v_short[v] == step, ti.i32), active)
