@@ -565,9 +565,9 @@ class Simulation:
                     f"step (they close by {closing:.3g} a)")
             if length < self.params.l_T1:
                 what += ("; it is shorter than l_T1 and may not collapse (a side of a "
-                         "triangle, both ends on the boundary, a four-fold end made in this "
-                         "step, or topology off: docs/MODEL.md), so a smaller dt only delays "
-                         "this if it keeps contracting")
+                         "triangle, both ends on the boundary, or topology off: "
+                         "docs/MODEL.md), so a smaller dt only delays this if it keeps "
+                         "contracting")
         elif name == "nan":
             what = f"the force on vertex {elem} is NaN" if bad == good else \
                 f"cell {elem} has a NaN area"

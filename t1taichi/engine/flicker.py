@@ -9,23 +9,28 @@ from the boundary).
 
 * **Collapse** (:func:`park`): the junction's slot is kept ("parked"): its l0 and myosin stay
   in place, frozen (they are what SPEC §3.1 stores); its first end ``a`` moves to the midpoint
-  and takes the other end's arms (its row becomes the four arms, CCW from the arm with the
+  (for a pinched corner's side, to the side's far end) and takes the other end's arms (its row becomes the four arms, CCW from the arm with the
   smallest cell id, exactly the row the host would build); the other end ``b`` keeps its row
   but has degree 0 (no force, no guard); the two cells drop the junction's half-edges from
   their rows.
 * **Test** (:func:`parked_test`): the four-fold test of :func:`~t1taichi.engine.physics.
   split_decision` with the parked junction's cells, myosin and l0.  A backward decision is
   done here; a forward one (a real T1, which changes neighbours) halts for the host.
-* **Backward split** (:func:`unpark`): every row is put back as it was before the collapse,
-  the two ends at the four-fold vertex ± l_split/2 along F̂ (the end whose arms are in the
-  pairing's first group at +), l0 back to the stored value (0 with ``t1_rule="reference"``).
+* **Backward split** (:func:`unpark`): every row is put back as it was before the collapse
+  (the two half-edges go back into their cells' rows after the half-edge that ends where each
+  starts), the two ends at the four-fold vertex ± l_split/2 along F̂ (the end whose arms are
+  in the pairing's first group at +), l0 back to the stored value (0 with
+  ``t1_rule="reference"``).  Only the cells around the two ends (``c_touched``) and their
+  junctions are computed again after a collapse or a split.
 
 So the host mirror, which never saw the collapse, is exact again after the backward split.
-When the host must see the mesh while a junction is parked (a forward split, any other host
-pass, a snapshot, the start of a batch), it first performs the parked collapses on its mirror
-(:meth:`t1taichi.topology.TopologyPass.materialize`) and uploads them, after which the device
-holds no parked junction.  Each collapse and backward split writes an event record into the
-device buffer (``ev_*``), which the host drains after every batch.
+A host pass performs on its mirror only the parked collapses it must — one due a forward
+split, and any whose rows the pass could write
+(:meth:`t1taichi.topology.TopologyPass.parked_in_the_way`) — and the others stay parked; a
+snapshot performs them all (:meth:`~t1taichi.topology.TopologyPass.materialize`).  A replay
+from a batch start parks again those parked then (:func:`repark`).  Each collapse and
+backward split writes an event record into the device buffer (``ev_*``), which the host
+drains after every batch.
 
 Parking and unparking run in serial loops in junction order (``ti.loop_config(serialize=
 True)``), so two junctions of one cell or vertex never race and the result does not depend on

@@ -309,9 +309,10 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.templ
     :mod:`t1taichi.mesh.rules` as if it were shorter than l_T1 (it reaches zero length within
     the step), whether or not an end already changed in this step: one that may collapse
     collapses (the step halts for the host, which sees it with length 0); one at a four-fold
-    vertex has that vertex split first (the step is redone with the vertex marked).  Only a
-    side of a triangle, a junction with both ends on the boundary, a four-fold end made in
-    this very step, a longer junction (a step far too large) or T1s off still stop the run.
+    vertex has that vertex split first (the step is redone with the vertex marked; it may
+    split in the step of its own collapse).  Only a side of a triangle, a junction with both
+    ends on the boundary, a longer junction (a step far too large) or T1s off still stop the
+    run.
     """
     a = s.he_org[2 * e]
     b = s.he_org[2 * e + 1]
