@@ -9,8 +9,9 @@ from the boundary).
 
 * **Collapse** (:func:`park`): the junction's slot is kept ("parked"): its l0 and myosin stay
   in place, frozen (they are what SPEC §3.1 stores); its first end ``a`` moves to the midpoint
-  (for a pinched corner's side, to the side's far end) and takes the other end's arms (its row becomes the four arms, CCW from the arm with the
-  smallest cell id, exactly the row the host would build); the other end ``b`` keeps its row
+  (for a pinched corner's side, to the side's far end) and takes the other end's arms (its
+  row becomes the four arms, CCW from the arm with the smallest cell id, exactly the row the
+  host would build); the other end ``b`` keeps its row
   but has degree 0 (no force, no guard); the two cells drop the junction's half-edges from
   their rows.
 * **Test** (:func:`parked_test`): the four-fold test of :func:`~t1taichi.engine.physics.
