@@ -131,3 +131,28 @@ def test_two_sides_of_a_cell_parked_and_split_back_in_any_order(park_order, back
         a, b = dev[k][:ns[k]].tolist(), host[k][host[k] >= 0].tolist()
         assert any(a[i:] + a[:i] == b for i in range(len(a))), f"cell {k}: {a} vs {b}"
     sim.close()
+
+
+def test_repark_puts_back_the_parked_topology():
+    """What a guard's replay from a batch start relies on: the host mirror's topology uploaded
+    and the batch-start parked junctions parked again give the device's topology back."""
+    from t1taichi.engine import steppers
+
+    sim, _ = _setup(central_myosin=[0.7, 0.9])  # the short central junction
+    s = sim.state
+    steppers.run_serial(s, sim.features, 1)  # collapses it on the device
+    parked = s.read_parked()
+    assert len(parked) == 1
+    names = ("v_out", "v_deg", "he_org", "he_face", "c_ns", "e_park", "park_row")
+    before = {n: getattr(s, n).to_numpy() for n in names}
+    rows = s.c_he.to_numpy()
+    sim._upload_topology()
+    assert int(s.ctrl[N_PARK]) == 0
+    flicker.repark(s, parked["junction"], parked["step"], parked["angle"])
+    assert int(s.ctrl[N_PARK]) == 1
+    for n in names:
+        np.testing.assert_array_equal(getattr(s, n).to_numpy(), before[n], err_msg=n)
+    np.testing.assert_array_equal(s.c_he.to_numpy(), rows)
+    np.testing.assert_array_equal(s.park_angle.to_numpy()[parked["junction"]],
+                                  parked["angle"])
+    sim.close()
