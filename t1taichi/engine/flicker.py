@@ -246,23 +246,23 @@ def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()
     :func:`unpark`, a forward one halts for the host."""
     if s.e_park[e] >= 0:
         s.park_pair[e] = -1
-    v = s.he_org[2 * e]
-    if s.e_park[e] >= 0 and (s.e_park[e] != step or s.ipar[I_T1REF] != 0
-                             or s.v_short[v] == step):
-        L = s.he_face[2 * e]
-        R = s.he_face[2 * e + 1]
-        k, d, g = physics.split_decision(s, v, L, R, s.myo[2 * e], s.myo[2 * e + 1], s.l0[e],
-                                         ti.cast(s.v_short[v] == step, ti.i32), active)
-        if k >= 0:
-            cp = s.he_face[s.v_out[v, (k + 1) % 4]]
-            cq = s.he_face[s.v_out[v, (k + 3) % 4]]
-            if (cp == L and cq == R) or (cp == R and cq == L):
-                s.park_pair[e] = k
-                s.park_dir[e] = d
-                ti.atomic_or(s.ctrl[DEV], DEV_UNPARK)
-            else:
-                s.park_pair[e] = FORWARD_DUE  # the host materialises it (and the split)
-                ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)
+        v = s.he_org[2 * e]
+        if s.e_park[e] != step or s.ipar[I_T1REF] != 0 or s.v_short[v] == step:
+            L = s.he_face[2 * e]
+            R = s.he_face[2 * e + 1]
+            k, d, g = physics.split_decision(s, v, L, R, s.myo[2 * e], s.myo[2 * e + 1],
+                                             s.l0[e], ti.cast(s.v_short[v] == step, ti.i32),
+                                             active)
+            if k >= 0:
+                cp = s.he_face[s.v_out[v, (k + 1) % 4]]
+                cq = s.he_face[s.v_out[v, (k + 3) % 4]]
+                if (cp == L and cq == R) or (cp == R and cq == L):
+                    s.park_pair[e] = k
+                    s.park_dir[e] = d
+                    ti.atomic_or(s.ctrl[DEV], DEV_UNPARK)
+                else:
+                    s.park_pair[e] = FORWARD_DUE  # the host materialises it (and the split)
+                    ti.atomic_or(s.ctrl[HALT], HALT_SPLIT)
 
 
 @ti.func
