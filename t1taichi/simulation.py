@@ -479,8 +479,9 @@ class Simulation:
     def _topology_pass(self, halt: int) -> None:
         """One host entry: the device state back, the T1 pass on the host mirror, its patch
         (or, when the device state is too small for the result, a larger state) uploaded.
-        Collapses the device made itself are performed on the host first; if there were
-        any, the step is simply redone (the device flags again what is still due)."""
+        Of the collapses the device holds itself, those due a forward split or in the way of
+        the pass are performed on the host first, and the step is redone (the device flags
+        again what is still due); the others stay on the device."""
         from t1taichi.engine import state as st
         from t1taichi.topology import pinch_keep
 
@@ -519,8 +520,8 @@ class Simulation:
         if name in ("nan", "jump", "crossing") and bad == self.step:
             good = self.step  # found before anything moved
         elif bad >= batch_start:
-            # back to the batch start: its topology is the host mirror's (_advance settles
-            # before each batch), its x, l0, myosin the backups; events are made again
+            # back to the batch start: its topology is the host mirror's plus the junctions
+            # parked then, its x, l0, myosin the backups; events are made again
             self._upload_topology()
             if self._parked_at_start is not None:
                 p = np.sort(self._parked_at_start, order=["step", "junction"])
