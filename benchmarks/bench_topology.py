@@ -87,7 +87,13 @@ def random_case(topo, device):
 
 
 def main():
+    import os
+
+    from benchmarks._machine import machine
+
+    load0 = os.getloadavg()[0]
     res = {"hex_300t": timed(hex_case, 30_000), "random615_100t": timed(random_case, 10_000)}
+    res["machine"] = {**machine(), "load_before": load0, "load_after": os.getloadavg()[0]}
     out = ROOT / "benchmarks" / "results" / "topology.json"
     out.write_text(json.dumps(res, indent=2))
     print(json.dumps(res, indent=2))

@@ -132,12 +132,16 @@ def main(argv=None):
                   f"{100 * job['recording_overhead']:.0f} %.", ""]
     topo = load("topology")
     if topo:
+        where = topo.pop("machine", {})
+        measured = (f"{where['cpu']}, {where['cores']} cores, load average "
+                    f"{where['load_before']:.1f} → {where['load_after']:.1f}; "
+                    if where else "")
         lines += ["## Cost of T1 handling", "",
                   "T1s on as shipped (interior collapses and the backward splits that undo them "
                   "in the kernels), on with every topology change a host pass "
                   "(`device_t1=False`), and off, side by side in one process, timed in "
-                  "interleaved chunks. Measured under a load of ≈ 3 (two background runs): "
-                  "treat ±25 % as noise.", "",
+                  f"interleaved chunks ({measured}`python benchmarks/bench_topology.py`). On this "
+                  "shared machine treat ±15 % as noise.", "",
                   "| run | µs/step, T1s on | events | host entries | µs/step, host path | "
                   "host entries | µs/step, T1s off | on / off | host path / off |",
                   "|---|---|---|---|---|---|---|---|---|"]
