@@ -195,6 +195,7 @@ class Simulation:
 
     def _upload_all(self) -> None:
         from t1taichi.engine import state as st
+        from t1taichi.mesh.rules import FOLD_WINDOW
 
         s, t, p = self.state, self.tissue, self.params
         s.x.from_numpy(_pad(t.x, s.vcap))
@@ -230,6 +231,7 @@ class Simulation:
         par[st.P_ACT_HALF] = 0.5 if reference else 1.0
         par[st.P_LSPLIT] = p.split_factor * p.l_T1
         par[st.P_TANCORNER] = math.tan(math.radians(p.min_corner))
+        par[st.P_TANFOLD] = math.tan(math.radians(FOLD_WINDOW)) if p.min_corner > 0 else 0.0
         m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
         par[st.P_MYOLIM] = self.options.myosin_guard * max(1.0, p.M, p.m0, m_abs)
         s.par.from_numpy(par)

@@ -46,6 +46,7 @@ from t1taichi.engine.state import (
     P_MYOLIM,
     P_NOISE,
     P_TANCORNER,
+    P_TANFOLD,
     P_TAU_M,
     P_TAU_V,
     P_TSTAR,
@@ -67,7 +68,8 @@ def flag_error(s: ti.template(), kind: ti.i32, step: ti.i64, elem: ti.i32):
 @ti.func
 def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
     """Area (shoelace about the first vertex), perimeter and m_act of cell c, and its pinched
-    corner: the narrowest corner below ``min_corner``, whose shorter side's half-edge goes to
+    corner: the narrowest corner below ``min_corner`` (or turned inside out by less than
+    ``rules.FOLD_WINDOW``), whose shorter side's half-edge goes to
     ``c_pinch[c]`` and that side's far end to ``c_pinch_far[c]`` (−1 if none; the device copy
     of :func:`t1taichi.mesh.rules.pinched_corners`, its home and documentation)."""
     n = s.c_ns[c]
@@ -75,8 +77,8 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
     area = 0.0
     per = 0.0
     mact = 0.0
-    tan_min = s.par[P_TANCORNER]
-    best = tan_min
+    best = s.par[P_TANCORNER]
+    tan_fold = s.par[P_TANFOLD]
     pin = -1
     far = -1
     hp = s.c_he[c, n - 1]
@@ -89,10 +91,11 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
         e_out = b - a
         per += e_out.norm()
         mact += s.myo[h]
-        if tan_min > 0.0:  # the corner at h's origin, from e_out counter-clockwise to −e_in
+        if tan_fold > 0.0:  # the corner at h's origin, from e_out counter-clockwise to −e_in
             cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
-            if cross > 0.0 and dot > 0.0 and cross < best * dot:
+            # narrower than min_corner, or just turned inside out (cross < 0): narrowest first
+            if dot > 0.0 and cross < best * dot and cross > -tan_fold * dot:
                 best = cross / dot
                 if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
                         e_in[0] * e_in[0] + e_in[1] * e_in[1]:

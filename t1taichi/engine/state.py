@@ -50,7 +50,8 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
              ERR_MYOSIN: "myosin", ERR_CROSS: "crossing"}
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
- P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, N_PAR) = range(19)
+ P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, P_TANFOLD,
+ N_PAR) = range(20)
 # ipar indices (integer parameters)
 I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 

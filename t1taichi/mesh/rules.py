@@ -32,7 +32,9 @@ A vertex touched by a topology change in the current step is left for the next s
 Pinched corners
     A cell corner narrower than ``ModelParams.min_corner`` (5° by default) is about to fold:
     its two sides would swing past each other and turn the corner inside out while the cell's
-    area stays positive (strong cables do this in random patches).  The shorter of the two
+    area stays positive (strong cables do this in random patches).  A corner that has just
+    turned inside out — its angle within :data:`FOLD_WINDOW` below 360° — counts too (a short
+    side can swing past in one step).  The shorter of the two
     sides is then treated as a junction shorter than l_T1 — the same actions, in the same
     order — except that a collapse puts the merged vertex on that side's far end, which is
     where the longer side touches it when the corner closes (the vertex meets the other
@@ -47,9 +49,13 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["WAIT", "COLLAPSE", "RESOLVE", "ACTION_NAMES", "short_junction_action",
-           "short_junction_actions", "pinched_corners"]
+           "short_junction_actions", "pinched_corners", "FOLD_WINDOW"]
 
 WAIT, COLLAPSE, RESOLVE = 0, 1, 2
+#: A corner turned inside out by less than this (degrees: its angle is in (360° − this, 360°))
+#: is a pinched corner too: one whose sides swung past each other within a step, faster than
+#: the per-step test of ``min_corner`` can see (a short side turns by up to ≈ 17° a step).
+FOLD_WINDOW = 30.0
 ACTION_NAMES = ("wait", "collapse", "resolve")
 
 
@@ -99,8 +105,9 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
     """The pinched corner of each cell: its corner narrowest below ``min_corner``.
 
     A corner of cell c at vertex v lies between its sides v→next (``e_out``) and v→prev
-    (``−e_in``); it is narrower than θ when ``e_in × e_out > 0``, ``−e_in · e_out > 0`` and
-    ``(e_in × e_out) / (−e_in · e_out) < tan θ`` (the device's arithmetic, in its order).
+    (``−e_in``); with ``r = (e_in × e_out) / (−e_in · e_out)`` and ``−e_in · e_out > 0`` it is
+    pinched when ``−tan(FOLD_WINDOW) < r < tan θ`` (narrower than θ, or turned inside out by
+    less than the window); the smallest r first (the device's arithmetic, in its order).
 
     Parameters
     ----------
@@ -121,6 +128,7 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
     tan_min = np.tan(np.radians(min_corner))
     if not tan_min > 0:
         return pin, far
+    tan_fold = np.tan(np.radians(FOLD_WINDOW))
     hs = tissue.cell_hedges_rows(np.arange(nc), int(tissue.cell_nsides().max()))
     org = tissue.he_origin
     dest = tissue.he_dest()
@@ -135,7 +143,7 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
             e_out = x[dest[h]] - x[org[h]]
             cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
-            if cross > 0.0 and dot > 0.0 and cross < best * dot:
+            if dot > 0.0 and cross < best * dot and cross > -tan_fold * dot:
                 best = cross / dot
                 if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
                         e_in[0] * e_in[0] + e_in[1] * e_in[1]:

@@ -17,7 +17,7 @@ from t1taichi.engine import physics
 from t1taichi.engine.state import N_C
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import hexagonal_patch, random_patch
-from t1taichi.mesh.rules import pinched_corners
+from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners
 
 #: The corner made by :func:`_pinched` (degrees) and the rule's threshold used here.
 CORNER, THRESHOLD = 3.0, 5.0
@@ -49,11 +49,11 @@ def _device(tissue, min_corner):
     return pin, far
 
 
-def _pinched():
+def _pinched(corner=CORNER, check=True):
     """A 7 × 7 hexagonal patch in which one interior vertex's arm is swung (and shortened)
-    to within CORNER degrees of the next arm counter-clockwise: the cell between them has a
-    CORNER° corner there.  Returns the tissue, that cell, the swung arm's half-edge and its
-    far end."""
+    to within ``corner`` degrees of the next arm counter-clockwise: the cell between them has
+    a ``corner``° corner there (negative: the arm has swung past, the corner is inside out).
+    Returns the tissue, that cell, the swung arm's half-edge and its far end."""
     t = hexagonal_patch(7, 7)
     bnd = t.vertex_boundary()
     dest = t.he_dest()
@@ -64,9 +64,10 @@ def _pinched():
     h, g = int(arms[0]), int(arms[1])  # consecutive CCW: the cell between them is face(h)
     u = dest[h]
     db = t.x[dest[g]] - t.x[v]
-    ang = np.arctan2(db[1], db[0]) - np.radians(CORNER)
+    ang = np.arctan2(db[1], db[0]) - np.radians(corner)
     t.x[u] = t.x[v] + 0.6 * np.hypot(*db) * np.array([np.cos(ang), np.sin(ang)])
-    t.validate(unfolded=True)
+    if check:
+        t.validate(unfolded=True)
     return t, int(t.he_face[h]), h, int(u)
 
 
@@ -77,6 +78,32 @@ def test_the_host_finds_the_one_pinched_corner():
     assert (pin[cell], far[cell]) == (h, u)
     assert (pinched_corners(t, CORNER * 0.9)[0] < 0).all()
     assert (pinched_corners(t, 0.0)[0] < 0).all()
+
+
+def test_a_corner_just_turned_inside_out_is_pinched_too():
+    t, cell, h, u = _pinched(-CORNER, check=False)
+    assert v_folded(t)
+    pin, far = pinched_corners(t, THRESHOLD)
+    assert (pin[cell], far[cell]) == (h, u)
+    # further past than the window: not a corner that has just folded
+    t2, cell2, _, _ = _pinched(-(FOLD_WINDOW + 5.0), check=False)
+    assert pinched_corners(t2, THRESHOLD)[0][cell2] < 0
+    np.testing.assert_array_equal(_device(t, THRESHOLD)[0], pin)
+
+
+def v_folded(t):
+    return len(t.folded_vertices()) > 0
+
+
+@pytest.mark.parametrize("device_t1", [True, False], ids=["device", "host"])
+def test_a_folded_corner_is_undone(device_t1):
+    t, cell, h, u = _pinched(-CORNER, check=False)
+    sim = _sim(t, THRESHOLD, device_t1)
+    sim.run(steps=1)
+    assert sim.events.array["kind"].tolist() == [COLLAPSE]
+    sim.snapshot()
+    sim.tissue.validate(unfolded=True)
+    sim.close()
 
 
 @pytest.mark.parametrize("mesh", ["pinched", "sheared random, 20°"])
