@@ -141,7 +141,8 @@ def main(argv=None):
                   "in the kernels), on with every topology change a host pass "
                   "(`device_t1=False`), and off, side by side in one process, timed in "
                   f"interleaved chunks ({measured}`python benchmarks/bench_topology.py`). On this "
-                  "shared machine treat ±15 % as noise.", "",
+                  "shared machine treat ±15 % as noise when it is quiet, ±25 % under a load "
+                  "above 2.", "",
                   "| run | µs/step, T1s on | events | host entries | µs/step, host path | "
                   "host entries | µs/step, T1s off | on / off | host path / off |",
                   "|---|---|---|---|---|---|---|---|---|"]
