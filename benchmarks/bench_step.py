@@ -45,7 +45,7 @@ def time_sim(sim, steps, repeats):
 
 
 def time_numpy(tissue, sim, steps, repeats):
-    ref = reference.NumpyStepper(tissue, sim._cell_params, sim.params, dt=sim.dt, seed=1)
+    ref = reference.NumpyStepper(tissue, sim.cell_params, sim.params, dt=sim.dt, seed=1)
     ref.step(2)
     best = float("inf")
     for _ in range(repeats):

@@ -159,12 +159,20 @@ def dt_limits(tissue, cp: dict, params: ModelParams, tension, *, active: bool, v
               integrator: str = "euler") -> dict:
     """The linear stability limits of dt at a state, per subsystem (t*).
 
+    Forward Euler (and the other integrators' explicit parts) is stable while dt stays below
+    each of them (docs/STABILITY.md):
+
+    * ``vertex``: 2ζ/λ_max, λ_max the largest eigenvalue of the Hessian of the energy (l0 and
+      myosin frozen) in the vertex positions; NaN for a tissue larger than
+      ``MAX_LANCZOS_VERTICES``;
+    * ``myosin``: Euler 2τ_m/max_C λ_max(𝟙𝟙ᵀ + z_C diag F(T_e)) over the cells; the
+      exponential update's own (much weaker) limit with ``integrator="exp"``/``"heun"``;
+    * ``rest_length``: 2τ_v for Euler in phase 2, otherwise inf.
+
     Returns
     -------
-    dict
-        ``vertex`` (2ζ/λ_max, NaN for a tissue larger than ``MAX_LANCZOS_VERTICES``),
-        ``myosin``, ``rest_length`` (2τ_v for Euler in phase 2, else inf); ``inf`` where a
-        subsystem has no limit.
+    dict of str to float
+        ``inf`` where a subsystem sets no limit.
     """
     out = {}
     if tissue.n_vertices <= MAX_LANCZOS_VERTICES:

@@ -274,8 +274,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
 
 @ti.kernel
 def refresh(s: ti.template(), feat: ti.template()):
-    """Geometry, tensions and forces at the current state, without moving anything; the halt
-    and error flags cleared."""
+    """Geometry, tensions and forces at the current state, without moving anything or
+    changing the halt and error flags."""
     refresh_func(s, feat)
 
 
@@ -290,7 +290,13 @@ def refresh_and_pack(s: ti.template(), feat: ti.template(), out: ti.types.ndarra
 
 @ti.func
 def refresh_func(s: ti.template(), feat: ti.template()):
+    """A reader's evaluation: the flags its guards and tests set are put back after it."""
     step = s.ctrl64[STEP]
+    halt = s.ctrl[HALT]
+    dev = s.ctrl[DEV]
+    err_kind = s.ctrl[ERR_KIND]
+    err_elem = s.ctrl[ERR_ELEM]
+    pinched = s.ctrl[PINCHED]
     ti.loop_config(serialize=s.serial_copies)
     for c in range(s.ctrl[N_C]):
         physics.cell_geometry(s, c, step + 1)
@@ -300,7 +306,11 @@ def refresh_func(s: ti.template(), feat: ti.template()):
     ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
-    clear_flags_func(s)
+    s.ctrl[HALT] = halt
+    s.ctrl[DEV] = dev
+    s.ctrl[ERR_KIND] = err_kind
+    s.ctrl[ERR_ELEM] = err_elem
+    s.ctrl[PINCHED] = pinched
 
 
 @ti.kernel

@@ -56,7 +56,7 @@ def _with_options(sim, **kw):
     from t1taichi import Simulation
 
     return Simulation(sim.tissue, sim.params, sim.protocol, sim.options.replace(**kw),
-                      cell_params=dict(sim._cell_params))
+                      cell_params=dict(sim.cell_params))
 
 
 @pytest.mark.slow
@@ -146,7 +146,7 @@ def test_repark_puts_back_the_parked_topology():
     names = ("v_out", "v_deg", "he_org", "he_face", "c_ns", "e_park", "park_row")
     before = {n: getattr(s, n).to_numpy() for n in names}
     rows = s.c_he.to_numpy()
-    sim._upload_topology()
+    sim.device.upload_topology()
     assert int(s.ctrl[N_PARK]) == 0
     flicker.repark(s, parked["junction"], parked["step"], parked["angle"])
     assert int(s.ctrl[N_PARK]) == 1

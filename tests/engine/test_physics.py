@@ -43,7 +43,7 @@ def test_forces_are_minus_energy_gradient(small_random, convention):
     t = _perturbed(small_random, rng)
     sim = _active_sim(t, convention=convention)
     F = sim.forces()
-    cp, p = sim._cell_params, sim.params
+    cp, p = sim.cell_params, sim.params
     h = 1e-6
     grad = np.zeros_like(t.x)
     probe = sim.tissue.copy()
@@ -64,7 +64,7 @@ def test_tensions_forces_match_numpy(small_random):
     rng = np.random.default_rng(1)
     t = _perturbed(small_random, rng)
     sim = _active_sim(t)
-    cp, p = sim._cell_params, sim.params
+    cp, p = sim.cell_params, sim.params
     st = sim.tissue
     geo = reference.geometry(st.x, st.he_origin, st.he_face, st.myosin, st.n_cells)
     T_ref = reference.tensions(geo, st.he_face, st.l0, st.myosin, cp, p)
@@ -93,7 +93,7 @@ def test_steps_match_numpy_stepper(small_random):
     sim = Simulation(t, p, options=RunOptions(arch="cpu", seed=5, topology=False,
                                               integrator="euler"))
     sim.set_phase(2)
-    ref = reference.NumpyStepper(sim.tissue, sim._cell_params, p, dt=sim.dt, seed=5)
+    ref = reference.NumpyStepper(sim.tissue, sim.cell_params, p, dt=sim.dt, seed=5)
     sim.run(steps=20)
     ref.step(20)
     frame = sim.snapshot()
