@@ -1,11 +1,12 @@
-"""Cell centroids and cell–cell links of one frame (paper §S1.3, Graner et al. 2008).
+"""Cell–cell links of one frame (paper §S1.3, Graner et al. 2008).
 
 A *link* joins the centroids of two neighbouring cells.  Links are identified by their
 unordered cell pair, stored as ``(lo, hi)`` with ``lo < hi``, and oriented from ``lo`` to
 ``hi``: ``ℓ = r_hi − r_lo``.  Cell indices are stable over a run, so the same pair gives the
 same orientation in every frame, which is what the velocity tensor C (which pairs ℓ with its
 change Δℓ) needs.  Vertex and junction indices are *not* stable and are never used to match
-frames.
+frames.  The centroids are :func:`t1taichi.frame.cell_centroids` (re-exported here with
+:func:`~t1taichi.frame.cell_areas`).
 """
 
 from __future__ import annotations
@@ -14,85 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.frame import cell_areas, cell_centroids
+
 __all__ = ["LinkSet", "cell_areas", "cell_centroids", "links_of_frame", "neighbour_pairs",
            "pair_keys"]
-
-
-def _csr(cell_offsets, cell_vertices):
-    offsets = np.asarray(cell_offsets, dtype=np.int64)
-    verts = np.asarray(cell_vertices, dtype=np.int64)
-    counts = np.diff(offsets)
-    if np.any(counts < 3):
-        bad = int(np.flatnonzero(counts < 3)[0])
-        raise ValueError(f"cell {bad} has {int(counts[bad])} vertices; a polygon needs 3")
-    cell_of = np.repeat(np.arange(len(counts)), counts)
-    nxt = np.arange(1, len(verts) + 1)
-    nxt[offsets[1:] - 1] = offsets[:-1]          # the last vertex of a cell wraps to its first
-    return offsets, verts, cell_of, nxt
-
-
-def polygon_moments(x, cell_offsets, cell_vertices):
-    """Signed areas and centroids of all cells (shoelace; coordinates relative to each cell's
-    first vertex, so that patches far from the origin lose no precision)."""
-    x = np.asarray(x, dtype=np.float64)
-    offsets, verts, cell_of, nxt = _csr(cell_offsets, cell_vertices)
-    n_cells = len(offsets) - 1
-    ref = x[verts[offsets[:-1]]]                 # (C, 2)
-    p = x[verts] - ref[cell_of]
-    q = x[verts[nxt]] - ref[cell_of]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    area = 0.5 * np.bincount(cell_of, weights=cross, minlength=n_cells)
-    cx = np.bincount(cell_of, weights=(p[:, 0] + q[:, 0]) * cross, minlength=n_cells)
-    cy = np.bincount(cell_of, weights=(p[:, 1] + q[:, 1]) * cross, minlength=n_cells)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        centroid = np.stack([cx, cy], axis=1) / (6.0 * area)[:, None]
-    return area, centroid + ref
-
-
-def cell_areas(x, cell_offsets, cell_vertices) -> np.ndarray:
-    """Signed polygon areas (positive for counter-clockwise cells).
-
-    Parameters
-    ----------
-    x : (n_vertices, 2) float64
-        Vertex positions, units of a.
-    cell_offsets : (n_cells + 1,) int
-        CSR offsets of each cell's vertices in ``cell_vertices``.
-    cell_vertices : (n,) int
-        Vertex indices of every cell, counter-clockwise.
-
-    Returns
-    -------
-    (n_cells,) float64
-        Areas, units of a².
-    """
-    return polygon_moments(x, cell_offsets, cell_vertices)[0]
-
-
-def cell_centroids(x, cell_offsets, cell_vertices) -> np.ndarray:
-    """True (area-weighted) polygon centroids of all cells.
-
-    Parameters
-    ----------
-    x : (n_vertices, 2) float64
-        Vertex positions, units of a.
-    cell_offsets : (n_cells + 1,) int
-        CSR offsets of each cell's vertices in ``cell_vertices``.
-    cell_vertices : (n,) int
-        Vertex indices of every cell, counter-clockwise.
-
-    Returns
-    -------
-    (n_cells, 2) float64
-        Centroids r_C = (1/A) ∫_C r dA, units of a (NaN for a cell of zero area).
-
-    Examples
-    --------
-    >>> x = np.array([[0., 0.], [2., 0.], [2., 1.], [0., 1.]])
-    >>> cell_centroids(x, [0, 4], [0, 1, 2, 3]).tolist()
-    [[1.0, 0.5]]
-    """
-    return polygon_moments(x, cell_offsets, cell_vertices)[1]
 
 
 def neighbour_pairs(edge_cells, mask=None) -> np.ndarray:

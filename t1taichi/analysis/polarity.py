@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from t1taichi.analysis.links import _csr, cell_areas, cell_centroids
 from t1taichi.analysis.texture import principal_axes
+from t1taichi.frame import cell_areas, polygon_moments
 
 __all__ = [
     "BootstrapCI",
@@ -110,23 +110,8 @@ def cell_shape_tensors(frame) -> np.ndarray:
     (n_cells, 2, 2) float64
         Units a²; (5/24) a² I for a regular hexagon of side a.
     """
-    x = np.asarray(frame["x"], dtype=np.float64)
-    offsets, verts, cell_of, nxt = _csr(frame["cell_offsets"], frame["cell_vertices"])
-    n_cells = len(offsets) - 1
-    r = cell_centroids(x, offsets, verts)
-    p, q = x[verts] - r[cell_of], x[verts[nxt]] - r[cell_of]
-    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-    ixx = (p[:, 0] ** 2 + p[:, 0] * q[:, 0] + q[:, 0] ** 2) * cross / 12.0
-    iyy = (p[:, 1] ** 2 + p[:, 1] * q[:, 1] + q[:, 1] ** 2) * cross / 12.0
-    ixy = (p[:, 0] * q[:, 1] + 2 * p[:, 0] * p[:, 1] + 2 * q[:, 0] * q[:, 1]
-           + q[:, 0] * p[:, 1]) * cross / 24.0
-    area = 0.5 * np.bincount(cell_of, weights=cross, minlength=n_cells)
-    out = np.empty((n_cells, 2, 2))
-    out[:, 0, 0] = np.bincount(cell_of, weights=ixx, minlength=n_cells)
-    out[:, 1, 1] = np.bincount(cell_of, weights=iyy, minlength=n_cells)
-    out[:, 0, 1] = out[:, 1, 0] = np.bincount(cell_of, weights=ixy, minlength=n_cells)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return out / area[:, None, None]
+    return polygon_moments(frame["x"], frame["cell_offsets"], frame["cell_vertices"],
+                           order=2)[2]
 
 
 def tissue_tensors(frame, mask=None) -> dict:
@@ -146,13 +131,14 @@ def tissue_tensors(frame, mask=None) -> dict:
     n_cells = len(frame["cell_offsets"]) - 1
     mask = np.ones(n_cells, bool) if mask is None else np.asarray(mask, dtype=bool)
     w = _edge_outer(frame)
-    area = cell_areas(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+    area, _, shape = polygon_moments(frame["x"], frame["cell_offsets"], frame["cell_vertices"],
+                                     order=2)
     t = np.asarray(frame["tension"], dtype=np.float64)
     m = np.asarray(frame["myosin"], dtype=np.float64).reshape(-1, 2)
     return {
         "tension": _per_cell(frame, np.stack([t, t], axis=1), w, area)[mask].mean(axis=0),
         "myosin": _per_cell(frame, m, w, area)[mask].mean(axis=0),
-        "shape": cell_shape_tensors(frame)[mask].mean(axis=0),
+        "shape": shape[mask].mean(axis=0),
     }
 
 

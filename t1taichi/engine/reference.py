@@ -13,6 +13,7 @@ import numpy as np
 
 from t1taichi.config import ModelParams
 from t1taichi.engine.rng import normal_pair_np
+from t1taichi.frame import side_moments
 
 __all__ = ["Geometry", "geometry", "tensions", "forces", "energy", "NumpyStepper"]
 
@@ -31,12 +32,10 @@ def geometry(x, he_origin, he_face, myosin, n_cells) -> Geometry:
     b = x[he_origin[1::2]]
     lvec = b - a
     length = np.hypot(lvec[:, 0], lvec[:, 1])
-    org = x[he_origin]
-    dst = x[he_origin[np.arange(len(he_origin)) ^ 1]]
-    cross = org[:, 0] * dst[:, 1] - org[:, 1] * dst[:, 0]
     inner = he_face >= 0
     f = he_face[inner]
-    area = 0.5 * np.bincount(f, cross[inner], minlength=n_cells)
+    (area,) = side_moments(x, f, he_origin[inner], he_origin[np.flatnonzero(inner) ^ 1],
+                           n_cells, order=0)
     perim = np.bincount(f, np.repeat(length, 2)[inner], minlength=n_cells)
     mact = np.bincount(f, myosin[inner], minlength=n_cells)
     return Geometry(area, perim, length, lvec, mact)

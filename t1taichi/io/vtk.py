@@ -35,6 +35,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from t1taichi.errors import InputError
+from t1taichi.frame import cell_areas
 
 __all__ = ["write_vtp", "write_cells_vtp", "write_junctions_vtp", "write_pvd"]
 
@@ -145,14 +146,13 @@ def write_cells_vtp(frame, path, encoding="binary"):
     -------
     pathlib.Path
     """
-    from t1taichi.render.scene import cell_areas_centroids, cell_m_act
+    from t1taichi.render.scene import cell_m_act
 
     _require(frame, "x", "cell_offsets", "cell_vertices", "cell_type", "edge_cells", "myosin")
     offsets = np.asarray(frame["cell_offsets"], dtype=np.int64)
-    area, _ = cell_areas_centroids(frame)
     arrays = [("cell_type", np.asarray(frame["cell_type"]).astype(np.int8)),
               ("m_act", cell_m_act(frame)),
-              ("area", area),
+              ("area", cell_areas(frame["x"], offsets, frame["cell_vertices"])),
               ("n_sides", np.diff(offsets).astype(np.int32))]
     text = _polydata(frame, "Polys", frame["cell_vertices"], offsets[1:], arrays, encoding)
     path = Path(path)

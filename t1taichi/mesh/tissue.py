@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.frame import side_moments
+
 __all__ = ["Tissue", "MeshError", "PASSIVE", "BUFFER", "ACTIVE", "CELL_TYPE_NAMES",
            "CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
            "pairing_cells"]
@@ -338,13 +340,15 @@ class Tissue:
         offsets = np.concatenate([[0], np.cumsum(ns)]).astype(np.int64)
         return offsets, self.he_origin[hes[mask]].astype(np.int32)
 
+    def _cell_moments(self, order):
+        """:func:`~t1taichi.frame.side_moments` of the cells over their half-edges."""
+        inner = self.he_face >= 0
+        return side_moments(self.x, self.he_face[inner], self.he_origin[inner],
+                            self.he_dest()[inner], self.n_cells, order=order)
+
     def cell_areas(self) -> np.ndarray:
         """(C,) signed areas (a²), positive for CCW cells."""
-        o = self.x[self.he_origin]
-        d = self.x[self.he_dest()]
-        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
-        inner = self.he_face >= 0
-        return 0.5 * np.bincount(self.he_face[inner], cross[inner], minlength=self.n_cells)
+        return self._cell_moments(0)[0]
 
     def cell_perimeters(self) -> np.ndarray:
         """(C,) perimeters (a)."""
@@ -354,16 +358,7 @@ class Tissue:
 
     def cell_centroids(self) -> np.ndarray:
         """(C, 2) polygon centroids (a)."""
-        o = self.x[self.he_origin]
-        d = self.x[self.he_dest()]
-        inner = self.he_face >= 0
-        f = self.he_face[inner]
-        o, d = o[inner], d[inner]
-        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
-        a6 = 3.0 * np.bincount(f, cross, minlength=self.n_cells)
-        cx = np.bincount(f, (o[:, 0] + d[:, 0]) * cross, minlength=self.n_cells)
-        cy = np.bincount(f, (o[:, 1] + d[:, 1]) * cross, minlength=self.n_cells)
-        return np.stack([cx / a6, cy / a6], axis=1)
+        return self._cell_moments(1)[1]
 
     def euler_characteristic(self) -> int:
         """V − E + C (1 for a disc-shaped patch)."""

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from t1taichi.errors import InputError
+from t1taichi.frame import csr_sides, polygon_moments
 from t1taichi.render import style
 
 __all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bounds",
@@ -40,18 +41,6 @@ def _even(v):
     return 2 * (int(v) // 2)
 
 
-def _cell_index(cell_offsets):
-    """For each CSR entry: its cell, and the CSR position of the next vertex in that cell."""
-    offsets = np.asarray(cell_offsets, dtype=np.int64)
-    counts = np.diff(offsets)
-    n = int(offsets[-1]) if offsets.size else 0
-    cell = np.repeat(np.arange(counts.size), counts)
-    nxt = np.arange(1, n + 1, dtype=np.int64)
-    ends = offsets[1:] - 1
-    nxt[ends[counts > 0]] = offsets[:-1][counts > 0]
-    return cell, nxt, counts
-
-
 def cell_areas_centroids(frame):
     """Signed areas and area centroids of the cells.
 
@@ -67,17 +56,15 @@ def cell_areas_centroids(frame):
     centroid : (n_cells, 2) float64
         Area centroid, units of a; the vertex mean for a degenerate (zero-area) cell.
     """
-    from t1taichi.analysis.links import polygon_moments
-
     x = np.asarray(frame["x"], dtype=np.float64)
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
-    cell, _, counts = _cell_index(frame["cell_offsets"])
     area, centroid = polygon_moments(x, frame["cell_offsets"], cv)
-    n_cells = counts.size
+    cell, _ = csr_sides(frame["cell_offsets"])
+    n_cells = len(area)
     p = x[cv]
     mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
                      np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
-    mean /= np.maximum(counts, 1)[:, None]
+    mean /= np.diff(frame["cell_offsets"])[:, None]
     bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area) < 5e-13)
     centroid[bad] = mean[bad]
     return area, centroid
@@ -339,7 +326,7 @@ class Scene:
         cell : (n,) int64
             The cell of each triangle.
         """
-        cell, nxt, _ = _cell_index(self.cell_offsets)
+        cell, nxt = csr_sides(self.cell_offsets)
         cv = self.cell_vertices
         tri = np.stack([self.centroids[cell], self.vertices[cv], self.vertices[cv[nxt]]], axis=1)
         return tri, cell
