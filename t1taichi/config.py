@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,14 +46,28 @@ __all__ = [
     "ModelParams",
     "Protocol",
     "RunOptions",
+    "CellType",
     "CELL_TYPES",
     "PER_CELL_PARAMS",
     "load_toml",
     "check_keys",
 ]
 
+
+class CellType(enum.IntEnum):
+    """The integer code of a cell's type, as stored in ``cell_type`` arrays (int8).
+
+    By default passive cells have no active tension (``beta = 0``), buffer cells
+    ``buffer_factor * beta`` and active cells ``beta`` (:meth:`ModelParams.per_type`).
+    """
+
+    PASSIVE = 0
+    BUFFER = 1
+    ACTIVE = 2
+
+
 #: Cell type names, in the order of their integer codes (passive 0, buffer 1, active 2).
-CELL_TYPES = ("passive", "buffer", "active")
+CELL_TYPES = tuple(t.name.lower() for t in CellType)
 #: Parameters that may be overridden per cell type (``ModelParams.type_overrides``).
 PER_CELL_PARAMS = ("kappa", "gamma", "A0", "P0", "beta")
 

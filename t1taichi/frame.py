@@ -28,17 +28,27 @@ key                shape         meaning
 ``phase``          scalar        1 pulling, 2 active
 =================  ============  =========================================================
 
-The geometry of the cells is computed here once for everyone: :func:`polygon_moments` for
-CSR cells (frames), :func:`side_moments` for the same sums over a half-edge mesh's sides (the
-host :class:`~t1taichi.mesh.tissue.Tissue` and the NumPy reference engine).  Importing this
-module loads numpy only, never Taichi.
+What both the host mesh and the analysis read from these arrays is computed here, once:
+
+- the cells' area moments, :func:`polygon_moments` for CSR cells (frames) and
+  :func:`side_moments` for the same sums over a half-edge mesh's sides (the host
+  :class:`~t1taichi.mesh.tissue.Tissue` and the NumPy reference engine);
+- the hexagonal inclusion's cells, :func:`inclusion_cells` (the analysis finds them in a
+  frame, :func:`t1taichi.mesh.central_pair` in a tissue).
+
+Importing this module loads numpy only, never Taichi.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["cell_areas", "cell_centroids", "csr_sides", "polygon_moments", "side_moments"]
+from t1taichi.config import CellType
+
+__all__ = ["InclusionCells", "cell_areas", "cell_centroids", "csr_sides", "inclusion_cells",
+           "polygon_moments", "side_moments"]
 
 
 def csr_sides(cell_offsets):
@@ -215,3 +225,56 @@ def cell_centroids(x, cell_offsets, cell_vertices) -> np.ndarray:
     [[1.0, 0.5]]
     """
     return polygon_moments(x, cell_offsets, cell_vertices)[1]
+
+
+@dataclass(frozen=True)
+class InclusionCells:
+    """The four active cells of a hexagonal inclusion.
+
+    Attributes
+    ----------
+    central : (int, int)
+        The two cells sharing the central junction (ascending).
+    ends : (int, int)
+        The two cells at its ends (ascending).
+    """
+
+    central: tuple
+    ends: tuple
+
+    @property
+    def shoulders(self) -> tuple:
+        """The four shoulder pairs (central cell, end cell)."""
+        return tuple((a, c) for a in self.central for c in self.ends)
+
+
+def inclusion_cells(frame) -> InclusionCells | None:
+    """Find the hexagonal inclusion's central pair and end cells in a frame (before any T1).
+
+    Of the four active cells, the two that share the central junction each touch the three
+    others; the two at its ends then touch two (SPEC §4).
+
+    Parameters
+    ----------
+    frame : mapping
+        With ``cell_type`` (C,) and ``edge_cells`` (E, 2).
+
+    Returns
+    -------
+    InclusionCells or None
+        None unless there are exactly four active cells, two of which touch the other three
+        (the hexagonal scene).
+    """
+    cell_type = np.asarray(frame["cell_type"])
+    active = np.flatnonzero(cell_type == CellType.ACTIVE)
+    if len(active) != 4:
+        return None
+    ec = np.asarray(frame["edge_cells"], dtype=np.int64)
+    both = np.isin(ec, active).all(axis=1)
+    pairs = np.unique(np.sort(ec[both], axis=1), axis=0)   # two cells, one contact
+    counts = np.bincount(pairs.ravel(), minlength=len(cell_type))[active]
+    central = active[counts == 3]
+    if len(central) != 2:
+        return None
+    return InclusionCells(tuple(int(c) for c in central),
+                          tuple(int(c) for c in active[counts != 3]))

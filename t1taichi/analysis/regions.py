@@ -9,11 +9,11 @@ with an outside cell changes only the number of its links (see ``docs/ANALYSIS.m
 Named regions
 -------------
 ``"central"``
-    Cells with ``cell_type > 0`` (active and buffer): the 14 cells of the hexagonal inclusion
-    (paper Fig. 2A), over which the paper computes M, U, V, P and ε_xx − ε_yy.
+    Buffer and active cells (``cell_type > CellType.PASSIVE``): the 14 cells of the hexagonal
+    inclusion (paper Fig. 2A), over which the paper computes M, U, V, P and ε_xx − ε_yy.
 ``"active"``
-    Cells with ``cell_type == 2``: the 4 active cells of the inclusion, or the 520 active
-    cells of the random patch (paper §S1.4).
+    Cells with ``cell_type == CellType.ACTIVE``: the 4 active cells of the inclusion, or the
+    520 active cells of the random patch (paper §S1.4).
 ``"all"``
     Every cell.
 ``"auto"``
@@ -27,12 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.config import CellType
 from t1taichi.errors import InputError
 
-__all__ = ["PASSIVE", "BUFFER", "ACTIVE", "REGIONS", "Region", "resolve_region"]
+__all__ = ["REGIONS", "Region", "resolve_region"]
 
-#: Cell types as stored in a frame's ``cell_type`` (SPEC §4).
-PASSIVE, BUFFER, ACTIVE = 0, 1, 2
 #: Names :func:`resolve_region` accepts.
 REGIONS = ("auto", "central", "active", "all")
 
@@ -95,16 +94,16 @@ def resolve_region(spec, cell_type) -> Region:
     if isinstance(spec, str):
         name = spec
         if name == "auto":
-            if np.any(cell_type == BUFFER):
+            if np.any(cell_type == CellType.BUFFER):
                 name = "central"
-            elif np.any(cell_type == ACTIVE):
+            elif np.any(cell_type == CellType.ACTIVE):
                 name = "active"
             else:
                 name = "all"
         if name == "central":
-            mask = cell_type > PASSIVE
+            mask = cell_type > CellType.PASSIVE
         elif name == "active":
-            mask = cell_type == ACTIVE
+            mask = cell_type == CellType.ACTIVE
         elif name == "all":
             mask = np.ones(n, bool)
         else:

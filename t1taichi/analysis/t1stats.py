@@ -19,7 +19,8 @@ splits are never T1s (that churn is counted, not filtered).
 Hexagonal inclusion
 -------------------
 Of the four active cells, the two that share the central junction each touch the three others;
-the two at its ends touch two (:func:`inclusion_cells`).  The *central T1* is a forward T1
+the two at its ends touch two (:func:`t1taichi.frame.inclusion_cells`, re-exported here
+with :class:`~t1taichi.frame.InclusionCells`).  The *central T1* is a forward T1
 whose lost pair is that central pair.
 """
 
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from t1taichi.events import BACKWARD, COLLAPSE, EVENT_DTYPE, FORWARD
+from t1taichi.frame import InclusionCells, inclusion_cells
 
 __all__ = [
     "DEFAULT_FLICKER_WINDOW",
@@ -247,56 +249,6 @@ def central_t1(t1s, central_pair, t_pull: float = 0.0) -> T1Record | None:
            & (lost[:, 1] == pair[1]))
     idx = np.flatnonzero(hit)
     return T1Record.of(t1s[idx[0]], t_pull) if len(idx) else None
-
-
-@dataclass(frozen=True)
-class InclusionCells:
-    """The four active cells of a hexagonal inclusion.
-
-    Attributes
-    ----------
-    central : (int, int)
-        The two cells sharing the central junction (ascending).
-    ends : (int, int)
-        The two cells at its ends (ascending).
-    """
-
-    central: tuple
-    ends: tuple
-
-    @property
-    def shoulders(self) -> tuple:
-        """The four shoulder pairs (central cell, end cell)."""
-        return tuple((a, c) for a in self.central for c in self.ends)
-
-
-def inclusion_cells(frame) -> InclusionCells | None:
-    """Find the hexagonal inclusion's central pair and end cells in a frame (before any T1).
-
-    Parameters
-    ----------
-    frame : dict
-        With ``cell_type`` and ``edge_cells``.
-
-    Returns
-    -------
-    InclusionCells or None
-        None unless there are exactly four active cells, two of which touch the other three
-        (the hexagonal scene, SPEC §4).
-    """
-    cell_type = np.asarray(frame["cell_type"])
-    active = np.flatnonzero(cell_type == 2)
-    if len(active) != 4:
-        return None
-    ec = np.asarray(frame["edge_cells"], dtype=np.int64)
-    both = np.isin(ec, active).all(axis=1)
-    pairs = np.unique(np.sort(ec[both], axis=1), axis=0)
-    counts = np.bincount(pairs.ravel(), minlength=len(cell_type))[active]
-    central = active[counts == 3]
-    ends = active[counts == 2]
-    if len(central) != 2 or len(ends) != 2:
-        return None
-    return InclusionCells(tuple(int(c) for c in central), tuple(int(c) for c in ends))
 
 
 def t1_orientations(t1s, which: str = "junction") -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,9 @@ import math
 
 import numpy as np
 
-from t1taichi.mesh.tissue import ACTIVE, BUFFER, PASSIVE, Tissue
+from t1taichi.config import CellType
+from t1taichi.frame import inclusion_cells
+from t1taichi.mesh.tissue import Tissue
 
 __all__ = ["hexagonal_patch", "central_pair", "hex_special_junctions"]
 
@@ -37,7 +39,7 @@ def hexagonal_patch(n_columns: int = 15, n_rows: int = 11, a: float = 1.0,
     Examples
     --------
     >>> t = hexagonal_patch()
-    >>> t.n_cells, [int((t.cell_type == k).sum()) for k in (0, 1, 2)]
+    >>> t.n_cells, [int((t.cell_type == k).sum()) for k in CellType]
     (158, [144, 10, 4])
     """
     if n_columns < 3 or n_columns % 2 == 0:
@@ -73,13 +75,13 @@ def hexagonal_patch(n_columns: int = 15, n_rows: int = 11, a: float = 1.0,
     cen = t.cell_centroids()
     near = np.hypot(cen[:, 0] - 1.5 * a, cen[:, 1]) < 1.6 * a
     active = np.flatnonzero(near)
-    ctype = np.full(t.n_cells, PASSIVE, np.int8)
-    ctype[active] = ACTIVE
+    ctype = np.full(t.n_cells, CellType.PASSIVE, np.int8)
+    ctype[active] = CellType.ACTIVE
     ec = t.edge_cells()
     touch = np.isin(ec, active)
     nb = np.unique(ec[touch.any(axis=1)])
-    nb = nb[(nb >= 0) & (ctype[np.maximum(nb, 0)] == PASSIVE)]
-    ctype[nb] = BUFFER
+    nb = nb[(nb >= 0) & (ctype[np.maximum(nb, 0)] == CellType.PASSIVE)]
+    ctype[nb] = CellType.BUFFER
     t.cell_type = ctype
     # pulled: outer-side vertices of the first and last columns, without the column corners
     xmin, xmax = x[:, 0].min(), x[:, 0].max()
@@ -98,20 +100,11 @@ def hexagonal_patch(n_columns: int = 15, n_rows: int = 11, a: float = 1.0,
 def central_pair(tissue: Tissue) -> tuple[int, int] | None:
     """The two cells sharing the central junction of a hexagonal inclusion, or None.
 
-    Of the inclusion's four active cells, the two that share the central junction each
-    touch the three others; the two at its ends touch only two (SPEC §4).  Cell indices never
-    change during a run, so this holds for every frame.
+    :func:`t1taichi.frame.inclusion_cells` of the tissue (call it before any T1).  Cell
+    indices never change during a run, so the pair holds for every frame.
     """
-    active = np.flatnonzero(tissue.cell_type == ACTIVE)
-    if len(active) != 4:
-        return None
-    ec = tissue.edge_cells()
-    pairs = ec[np.isin(ec, active).all(axis=1)]
-    counts = np.bincount(pairs.ravel(), minlength=tissue.n_cells)[active]
-    central = active[counts == 3]
-    if len(central) != 2:
-        return None
-    return int(central[0]), int(central[1])
+    cells = inclusion_cells({"cell_type": tissue.cell_type, "edge_cells": tissue.edge_cells()})
+    return None if cells is None else cells.central
 
 
 def hex_special_junctions(tissue: Tissue) -> tuple[int, tuple[int, int, int, int]]:
@@ -129,7 +122,7 @@ def hex_special_junctions(tissue: Tissue) -> tuple[int, tuple[int, int, int, int
     if pair is None:
         raise ValueError("the tissue has no hexagonal inclusion (4 active cells around a "
                          "central junction)")
-    active = np.flatnonzero(tissue.cell_type == ACTIVE)
+    active = np.flatnonzero(tissue.cell_type == CellType.ACTIVE)
     ec = tissue.edge_cells()
     both = np.flatnonzero(np.isin(ec, active).all(axis=1))
     central = [int(e) for e in both if set(ec[e]) == set(pair)]

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from t1taichi.mesh.tissue import CELL_TYPE_NAMES, MeshError, Tissue
+from t1taichi.config import CELL_TYPES, CellType
+from t1taichi.mesh.tissue import MeshError, Tissue
 
 __all__ = ["read_ajm_json", "write_ajm_json", "AUTHORS_MESHES", "authors_mesh_hint"]
 
@@ -108,10 +109,10 @@ def read_ajm_json(path, return_extras: bool = False, m_init: float = 0.5):
             cells.append([ids[v] for v in vs])
         except KeyError as err:
             raise MeshError(f"{where}: unknown vertex id {err.args[0]}") from None
-        tname = f.get("type", "passive")
-        if tname not in CELL_TYPE_NAMES:
-            raise MeshError(f"{where}: type {tname!r} is not one of {CELL_TYPE_NAMES}")
-        ctype.append(CELL_TYPE_NAMES.index(tname))
+        tname = f.get("type", CELL_TYPES[CellType.PASSIVE])
+        if tname not in CELL_TYPES:
+            raise MeshError(f"{where}: type {tname!r} is not one of {CELL_TYPES}")
+        ctype.append(CELL_TYPES.index(tname))
         A0.append(float(f.get("A0", np.nan)))
         P0.append(float(f.get("P0", np.nan)))
     if not cells:
@@ -150,7 +151,7 @@ def write_ajm_json(tissue: Tissue, path, A0: float = 3 * 3 ** 0.5 / 2, P0: float
               "boundary": bool(bnd[i]), "coordination": int(deg[i]), "neighbours": nbrs[i],
               "erased": False, "constraint": "none"} for i, p in enumerate(tissue.x)]
     faces = [{"id": c, "vertices": [int(v) for v in cv[offsets[c]:offsets[c + 1]]],
-              "type": CELL_TYPE_NAMES[int(tissue.cell_type[c])], "outer": False,
+              "type": CELL_TYPES[int(tissue.cell_type[c])], "outer": False,
               "A0": A0, "P0": P0, "nsides": int(offsets[c + 1] - offsets[c])}
              for c in range(tissue.n_cells)]
     out_he = np.flatnonzero(tissue.he_face < 0)
@@ -161,7 +162,7 @@ def write_ajm_json(tissue: Tissue, path, A0: float = 3 * 3 ** 0.5 / 2, P0: float
         h = int(tissue.he_next[h])
         if h == out_he[0]:
             break
-    faces.append({"id": tissue.n_cells, "vertices": loop, "type": "passive", "outer": True,
-                  "A0": 0.0, "P0": 0.0, "nsides": len(loop)})
+    faces.append({"id": tissue.n_cells, "vertices": loop, "type": CELL_TYPES[CellType.PASSIVE],
+                  "outer": True, "A0": 0.0, "P0": 0.0, "nsides": len(loop)})
     Path(path).write_text(json.dumps({"mesh": {"vertices": verts, "faces": faces,
                                                "l0": 1.0}}, indent=1))

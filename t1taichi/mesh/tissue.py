@@ -14,14 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.config import CELL_TYPES, CellType
 from t1taichi.frame import side_moments
 
 __all__ = ["Tissue", "MeshError", "PASSIVE", "BUFFER", "ACTIVE", "CELL_TYPE_NAMES",
            "CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
            "pairing_cells"]
 
-PASSIVE, BUFFER, ACTIVE = 0, 1, 2
-CELL_TYPE_NAMES = ("passive", "buffer", "active")
+#: :class:`t1taichi.config.CellType` members and names under the mesh package's names.
+PASSIVE, BUFFER, ACTIVE = CellType.PASSIVE, CellType.BUFFER, CellType.ACTIVE
+CELL_TYPE_NAMES = CELL_TYPES
 
 
 class MeshError(ValueError):
@@ -56,7 +58,7 @@ class Tissue:
     cell_he : (C,) int32
         First half-edge of each cell (its CCW cycle starts there).
     cell_type : (C,) int8
-        ``PASSIVE``, ``BUFFER`` or ``ACTIVE``.
+        :class:`~t1taichi.config.CellType` codes.
     vertex_pull : (V,) int8
         −1 pulled left, +1 pulled right, 0 not pulled.
     l0 : (E,) float64
@@ -221,7 +223,8 @@ class Tissue:
             starts_at[o] = outside
             he_next[outside] = starts_at[dest[outside]]
         cell_he = hid[offsets[:-1]]
-        ctype = np.zeros(nc, np.int8) if cell_type is None else np.asarray(cell_type, np.int8)
+        ctype = (np.full(nc, CellType.PASSIVE, np.int8) if cell_type is None
+                 else np.asarray(cell_type, np.int8))
         if ctype.shape != (nc,):
             raise MeshError(f"cell_type has shape {ctype.shape}, expected ({nc},)")
         pull = np.zeros(nv, np.int8) if vertex_pull is None else np.asarray(vertex_pull,

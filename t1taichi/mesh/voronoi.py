@@ -37,7 +37,8 @@ from scipy.sparse.linalg import splu
 from scipy.spatial import Delaunay, QhullError, cKDTree
 from tqdm import tqdm
 
-from t1taichi.mesh.tissue import ACTIVE, PASSIVE, MeshError, Tissue
+from t1taichi.config import CellType
+from t1taichi.mesh.tissue import MeshError, Tissue
 
 __all__ = ["random_patch", "poisson_points"]
 
@@ -618,8 +619,8 @@ def _tissue(cells, side, m_init):
     on_wall = (x[:, 0] == 0.0) | (x[:, 0] == side) | (x[:, 1] == 0.0) | (x[:, 1] == side)
     n = len(offsets) - 1
     face = np.repeat(np.arange(n), np.diff(offsets))
-    ctype = np.full(n, ACTIVE, np.int8)
-    ctype[np.unique(face[on_wall[verts]])] = PASSIVE
+    ctype = np.full(n, CellType.ACTIVE, np.int8)
+    ctype[np.unique(face[on_wall[verts]])] = CellType.PASSIVE
     pull = np.zeros(len(x), np.int8)
     pull[x[:, 0] == 0.0] = -1
     pull[x[:, 0] == side] = 1

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from t1taichi.config import CELL_TYPES
 from t1taichi.render import style
 
 __all__ = ["Panel"]
@@ -172,12 +173,12 @@ class Panel:
 
     def _legend(self, draw, box):
         bx, by, bw, bh = box
-        rows = len(style.TYPE_NAMES)
+        rows = len(CELL_TYPES)
         sw = max(4, min(int(round(24 * self.unit)), int(bh / (rows * 1.35))))
         step = bh / rows
-        font = _fitted(max(style.TYPE_NAMES, key=len) + " cells", TEXT_PX * self.unit,
+        font = _fitted(max(CELL_TYPES, key=len) + " cells", TEXT_PX * self.unit,
                        bw - sw - self.pad)
-        for k, (name, rgb) in enumerate(zip(style.TYPE_NAMES, style.TYPE_COLORS, strict=True)):
+        for k, (name, rgb) in enumerate(zip(CELL_TYPES, style.TYPE_COLORS, strict=True)):
             y = int(by + k * step + 0.5 * (step - sw))
             draw.rectangle([bx, y, bx + sw, y + sw], fill=_rgb8(rgb), outline=(0, 0, 0))
             if font is not None:

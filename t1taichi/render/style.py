@@ -37,16 +37,15 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["TYPE_COLORS", "TYPE_NAMES", "BACKGROUND", "ARROW_COLOR", "TEXT_COLOR",
+__all__ = ["TYPE_COLORS", "BACKGROUND", "ARROW_COLOR", "TEXT_COLOR",
            "Scale", "MYOSIN", "TENSION", "M_ACT", "SCALES", "ARROW_LENGTH_PER_FORCE",
            "ARROW_MIN_LENGTH", "type_rgb"]
 
-#: Fill of cells by type, linear RGB, rows indexed by ``cell_type`` (0 passive, 1 buffer,
-#: 2 active).
+#: Fill of cells by type, linear RGB, rows indexed by ``cell_type``
+#: (:class:`~t1taichi.config.CellType`: passive, buffer, active).
 TYPE_COLORS = np.array([[0.85, 0.85, 0.85],
                         [0.64, 0.64, 0.64],
                         [0.42, 0.42, 0.42]])
-TYPE_NAMES = ("passive", "buffer", "active")
 #: Colour of any type code outside 0…2 (a bug upstream should be visible, not grey).
 UNKNOWN_TYPE_COLOR = np.array([1.0, 0.0, 1.0])
 BACKGROUND = (1.0, 1.0, 1.0)
@@ -167,7 +166,7 @@ def type_rgb(cell_type):
     Parameters
     ----------
     cell_type : (n_cells,) int array
-        0 passive, 1 buffer, 2 active.
+        :class:`~t1taichi.config.CellType` codes.
 
     Returns
     -------

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from t1taichi.config import CellType
 from t1taichi.events import BACKWARD, COLLAPSE, EVENT_DTYPE, FORWARD
 
 __all__ = ["BACKWARD", "COLLAPSE", "FORWARD", "FakeTrajectory", "Patch", "SQ3", "central_cells",
@@ -159,12 +160,12 @@ def honeycomb(n_half_cols=3, m=2) -> Patch:
             centres.append((cx, cy))
     patch = Patch(np.array(x), cells, np.zeros(len(cells), np.int8), np.array(centres))
     active = [patch.cell_at(p) for p in ((0, -SQ3 / 2), (0, SQ3 / 2), (-1.5, 0), (1.5, 0))]
-    patch.cell_type[active] = 2
+    patch.cell_type[active] = CellType.ACTIVE
     _, ec = patch.edges()
     for c0, c1 in ec:
         for u, v in ((c0, c1), (c1, c0)):
             if u in active and v >= 0 and v not in active:
-                patch.cell_type[v] = 1
+                patch.cell_type[v] = CellType.BUFFER
     return patch
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from t1taichi.analysis.junctions import inclusion_traces, junction_traces, junction_values
+from t1taichi.config import CellType
 
 from .synthetic import central_cells, honeycomb
 
@@ -70,5 +71,5 @@ def test_inclusion_traces_through_the_t1():
 
 def test_no_inclusion_gives_none():
     patch = honeycomb(3, 2)
-    patch.cell_type[:] = 0
+    patch.cell_type[:] = CellType.PASSIVE
     assert inclusion_traces([patch.frame(0.0)]) is None

@@ -9,6 +9,7 @@ import pytest
 from scipy.linalg import expm
 
 from t1taichi.analysis import analyze, run_analysis
+from t1taichi.config import CellType
 from t1taichi.errors import InputError
 
 from .synthetic import FORWARD, FakeTrajectory, central_cells, events, honeycomb
@@ -87,7 +88,8 @@ def test_t_pull_from_config_then_phase():
 def test_random_patch_like_tissue_has_no_central_t1():
     frames, _ = _frames(30.0)
     for f in frames:
-        f["cell_type"] = np.where(f["cell_type"] > 0, 2, 0).astype(np.int8)   # 14 active
+        f["cell_type"] = np.where(f["cell_type"] > CellType.PASSIVE, CellType.ACTIVE,
+                                  CellType.PASSIVE).astype(np.int8)   # 14 active
     s = analyze(frames, t_pull=0.0)
     assert s["region"] == "active" and s["central_t1"] is None and s["central_pair"] is None
 

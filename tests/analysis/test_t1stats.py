@@ -16,6 +16,7 @@ from t1taichi.analysis.t1stats import (
     orientation_histogram,
     t1_orientations,
 )
+from t1taichi.config import CellType
 
 from .synthetic import BACKWARD, COLLAPSE, FORWARD, central_cells, events, honeycomb
 
@@ -82,7 +83,7 @@ def test_inclusion_cells_and_central_t1():
     assert cells.central == tuple(sorted((a, b))) and cells.ends == tuple(sorted((c, d)))
     assert len(cells.shoulders) == 4
     plain = patch.copy()
-    plain.cell_type[:] = 0
+    plain.cell_type[:] = CellType.PASSIVE
     assert inclusion_cells(plain.frame(0.0)) is None
 
     ev = events([(900.0, FORWARD, (a, b, c, d)),           # during pulling: ignored

@@ -16,6 +16,7 @@ from t1taichi.analysis.texture import (
     texture,
     texture_series,
 )
+from t1taichi.config import CellType
 
 from .synthetic import central_cells, honeycomb
 
@@ -263,7 +264,7 @@ def test_balance_border_t1_needs_the_dilution_term():
     # The region misses cell a, so the T1 adds the link (c, d) and removes none: N changes.
     patch = honeycomb(4, 3)
     a = central_cells(patch)[0]
-    mask = patch.cell_type > 0
+    mask = patch.cell_type > CellType.PASSIVE
     mask[a] = False
     frames = _moved(patch, expm(np.diag([0.004, -0.004])), 21, 1.0, t1_at=10)
     s = texture_series(frames, mask)

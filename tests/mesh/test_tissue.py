@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from t1taichi.config import CellType
 from t1taichi.mesh import (
     MeshError,
     Tissue,
@@ -143,7 +144,7 @@ def test_random_patch_is_a_converged_cvt():
     assert t.cell_areas().mean() == pytest.approx(A0, rel=1e-9)  # the box is L² = N A0
     assert t.lloyd_iterations < 20_000
     assert set(np.unique(t.vertex_degree())) <= {2, 3}
-    assert np.any(t.cell_type == 2) and np.any(t.cell_type == 0)
+    assert np.any(t.cell_type == CellType.ACTIVE) and np.any(t.cell_type == CellType.PASSIVE)
     again = random_patch(60, seed=4)
     assert np.array_equal(again.x, t.x)
 

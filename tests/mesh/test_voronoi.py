@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from t1taichi.mesh import ACTIVE, PASSIVE, random_patch, voronoi
+from t1taichi.config import CellType
+from t1taichi.mesh import random_patch, voronoi
 from t1taichi.mesh.voronoi import _ClippedVoronoi, poisson_points
 
 A0 = 1.5 * math.sqrt(3.0)
@@ -46,8 +47,8 @@ def _check_cvt(t, tol, side):
         on_wall |= (t.x[:, d] == 0.0) | (t.x[:, d] == side)
     offsets, verts = t.cell_csr()
     touches = np.add.reduceat(on_wall[verts].astype(int), offsets[:-1]) > 0
-    assert np.array_equal(t.cell_type == PASSIVE, touches)
-    assert np.array_equal(t.cell_type == ACTIVE, ~touches)
+    assert np.array_equal(t.cell_type == CellType.PASSIVE, touches)
+    assert np.array_equal(t.cell_type == CellType.ACTIVE, ~touches)
     assert np.array_equal(t.vertex_pull == -1, t.x[:, 0] == 0.0)
     assert np.array_equal(t.vertex_pull == 1, t.x[:, 0] == side)
 
