@@ -32,6 +32,7 @@ import weakref
 import numpy as np
 
 from t1taichi.render import style
+from t1taichi.render.backend import Backend
 
 __all__ = ["GGUIBackend", "ensure_taichi"]
 
@@ -139,13 +140,8 @@ def _destroy_window(window):
         window.destroy()
 
 
-class GGUIBackend:
-    """Draws scenes into an offscreen GGUI window.
-
-    Parameters
-    ----------
-    size : (int, int)
-        Width and height in pixels.
+class GGUIBackend(Backend):
+    """Draws drawings into an offscreen GGUI window (see :class:`~.backend.Backend`).
 
     Raises
     ------
@@ -159,7 +155,7 @@ class GGUIBackend:
         import taichi as ti
 
         ensure_taichi()
-        self.size = (int(size[0]), int(size[1]))
+        super().__init__(size)
         # transposed window: its (res[0], res[1], 4) read-back is then (height, width, 4),
         # already in row-major picture order (see _ndc)
         w, h = self.size
@@ -185,33 +181,24 @@ class GGUIBackend:
         out[..., 1] = xy[..., 0] / w
         return out.reshape(-1, 2)
 
-    def draw(self, scene):
-        """Draw the tissue of a scene (no panel) and read it back.
-
-        Parameters
-        ----------
-        scene : t1taichi.render.scene.Scene
-
-        Returns
-        -------
-        (height, width, 3) uint8
-        """
+    def draw(self, drawing):
+        """Draw the tissue (:meth:`Backend.draw`) into the window and read it back."""
         w = self.size[0]  # line widths are relative to the window's res[1], the width
         canvas = self._canvas
         no_indices = _field_info(None)
         canvas.set_background_color(style.BACKGROUND)
-        tri, tri_rgb = scene.fan_triangles()
+        tri, tri_rgb = drawing.fan_triangles()
         if len(tri):
             canvas.triangles(self._cells.fill(self._ndc(tri), tri_rgb), no_indices, True,
                              (0.0, 0.0, 0.0))
-        if len(scene.segments):
-            rgb = np.repeat(scene.segment_rgb, 2, axis=0)
-            canvas.lines(self._lines.fill(self._ndc(scene.segments), rgb), no_indices, True,
-                         (0.0, 0.0, 0.0), scene.line_width / w)
-        if len(scene.arrow_shafts):
-            canvas.lines(self._shafts.fill(self._ndc(scene.arrow_shafts)), no_indices, False,
-                         style.ARROW_COLOR, scene.arrow_width / w)
-            canvas.triangles(self._heads.fill(self._ndc(scene.arrow_heads)), no_indices, False,
+        if len(drawing.segments):
+            rgb = np.repeat(drawing.segment_rgb, 2, axis=0)
+            canvas.lines(self._lines.fill(self._ndc(drawing.segments), rgb), no_indices, True,
+                         (0.0, 0.0, 0.0), drawing.line_width / w)
+        if len(drawing.arrow_shafts):
+            canvas.lines(self._shafts.fill(self._ndc(drawing.arrow_shafts)), no_indices, False,
+                         style.ARROW_COLOR, drawing.arrow_width / w)
+            canvas.triangles(self._heads.fill(self._ndc(drawing.arrow_heads)), no_indices, False,
                              style.ARROW_COLOR)
         with _QuietCapture():
             buf = self._window.get_image_buffer_as_numpy()

@@ -29,7 +29,7 @@ from t1taichi.errors import InputError
 from t1taichi.render import style
 from t1taichi.render.encode import Mp4Writer, paste_yuv420, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
-from t1taichi.render.scene import Layout, build_scene, frame_bounds, union_bounds
+from t1taichi.render.scene import Layout, build_drawing, frame_bounds, union_bounds
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
            "render_frames"]
@@ -231,9 +231,9 @@ class FrameRenderer:
         (height, width, 3) uint8
         """
         layout = self.layout(frame)
-        scene = build_scene(frame, layout, color=self.color, fill=self.fill)
-        image = self._backend.draw(scene)
-        return self._panel(layout).compose(image, scene.time_text)
+        drawing = build_drawing(frame, layout, color=self.color, fill=self.fill)
+        image = self._backend.draw(drawing)
+        return self._panel(layout).compose(image, drawing.time_text)
 
     def render_yuv(self, frame):
         """Render one frame as a yuv420p movie frame (see :mod:`t1taichi.render.encode`).
@@ -255,10 +255,10 @@ class FrameRenderer:
         if draw_yuv is None:
             return rgb_to_yuv420(self.render(frame))
         layout = self.layout(frame)
-        scene = build_scene(frame, layout, color=self.color, fill=self.fill)
+        drawing = build_drawing(frame, layout, color=self.color, fill=self.fill)
         panel = self._panel(layout)
-        out = draw_yuv(scene, self._backdrop(panel), panel.box)
-        patch, origin = panel.time_patch(scene.time_text)
+        out = draw_yuv(drawing, self._backdrop(panel), panel.box)
+        patch, origin = panel.time_patch(drawing.time_text)
         paste_yuv420(out, self.size, patch, origin)
         return out
 

@@ -1,4 +1,4 @@
-"""Matplotlib (Agg) backend: the CPU fallback, drawing the same :class:`~.scene.Scene` as GGUI.
+"""Matplotlib (Agg) backend: the CPU fallback, drawing the same :class:`~.scene.Drawing`.
 
 Matplotlib's cost is per path, not per vertex, so cells and junctions are grouped by colour
 (colours come from 256-entry tables, so there are at most a few hundred groups) and each
@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from t1taichi.render import style
+from t1taichi.render.backend import Backend
 
 __all__ = ["MplBackend"]
 
@@ -71,14 +72,8 @@ def _segment_paths(segments, rgb):
     return paths, colors
 
 
-class MplBackend:
-    """Draws scenes into an offscreen Agg canvas.
-
-    Parameters
-    ----------
-    size : (int, int)
-        Width and height in pixels.
-    """
+class MplBackend(Backend):
+    """Draws drawings into an offscreen Agg canvas (see :class:`~.backend.Backend`)."""
 
     name = "mpl"
 
@@ -87,7 +82,7 @@ class MplBackend:
         from matplotlib.collections import LineCollection, PathCollection, PolyCollection
         from matplotlib.figure import Figure
 
-        self.size = (int(size[0]), int(size[1]))
+        super().__init__(size)
         w, h = self.size
         self._fig = Figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI, facecolor=style.BACKGROUND)
         self._canvas = FigureCanvasAgg(self._fig)
@@ -108,29 +103,20 @@ class MplBackend:
         for c in (self._cells, self._lines):
             c.set_transform(ax.transData)
 
-    def draw(self, scene):
-        """Draw the tissue of a scene (no panel).
-
-        Parameters
-        ----------
-        scene : t1taichi.render.scene.Scene
-
-        Returns
-        -------
-        (height, width, 3) uint8
-        """
+    def draw(self, drawing):
+        """Draw the tissue (:meth:`Backend.draw`): set the collections' paths, render."""
         pt = 72.0 / _DPI  # points per pixel
-        paths, colors = _polygon_paths(scene.vertices, scene.cell_offsets, scene.cell_vertices,
-                                       scene.cell_rgb)
+        paths, colors = _polygon_paths(drawing.vertices, drawing.cell_offsets,
+                                       drawing.cell_vertices, drawing.cell_rgb)
         self._cells.set_paths(paths)
         self._cells.set_facecolor(colors)
-        paths, colors = _segment_paths(scene.segments, scene.segment_rgb)
+        paths, colors = _segment_paths(drawing.segments, drawing.segment_rgb)
         self._lines.set_paths(paths)
         self._lines.set_edgecolor(colors)
-        self._lines.set_linewidth(scene.line_width * pt)
-        self._shafts.set_segments(scene.arrow_shafts)
-        self._shafts.set_linewidth(scene.arrow_width * pt)
-        self._heads.set_verts(scene.arrow_heads)
+        self._lines.set_linewidth(drawing.line_width * pt)
+        self._shafts.set_segments(drawing.arrow_shafts)
+        self._shafts.set_linewidth(drawing.arrow_width * pt)
+        self._heads.set_verts(drawing.arrow_heads)
         self._canvas.draw()
         buf = np.asarray(self._canvas.buffer_rgba())
         return buf[:, :, :3].copy()

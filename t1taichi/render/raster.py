@@ -2,7 +2,7 @@
 
 A frame is drawn in three passes over two per-pixel buffers, then composed:
 
-1. **Cells** (:func:`_fill_cells`): the fan triangles of :meth:`Scene.fan_corners`, one
+1. **Cells** (:func:`_fill_cells`): the fan triangles of :meth:`Drawing.fan_corners`, one
    parallel task per triangle over its bounding box, write their cell index into ``cell_id``
    where the pixel centre is inside (no antialiasing: every cell edge lies under a junction).
 2. **Junctions and arrow shafts** (:func:`_stroke`) are capsules (round caps, so that the
@@ -13,7 +13,7 @@ A frame is drawn in three passes over two per-pixel buffers, then composed:
    the top layer (arrows over junctions), then the best-covering shape wins, whatever the
    order of the parallel tasks.
 3. **Compose** (:func:`_compose_rgb`, :func:`_compose_yuv`), only over the pixels that the
-   scene reaches: each is its cell's fill (or the background) blended with the winning
+   drawing reaches: each is its cell's fill (or the background) blended with the winning
    stroke by its coverage, and both buffers are cleared there for the next frame.  The YUV
    variant writes the movie's planar yuv420p (BT.709, limited range; chroma from the mean
    colour of each 2 × 2 block, :mod:`t1taichi.render.encode`) over a backdrop that already
@@ -29,6 +29,7 @@ import numpy as np
 import taichi as ti
 
 from t1taichi.render import style
+from t1taichi.render.backend import Backend
 from t1taichi.render.encode import YUV_COEFFICIENTS
 
 __all__ = ["RasterBackend"]
@@ -225,14 +226,8 @@ def _f32(a, shape):
     return np.ascontiguousarray(np.asarray(a, dtype=np.float32).reshape(shape))
 
 
-class RasterBackend:
-    """Draws scenes with the Taichi kernels of this module.
-
-    Parameters
-    ----------
-    size : (int, int)
-        Width and height in pixels.
-    """
+class RasterBackend(Backend):
+    """Draws drawings with this module's Taichi kernels (see :class:`~.backend.Backend`)."""
 
     name = "raster"
 
@@ -240,70 +235,61 @@ class RasterBackend:
         from t1taichi.render.ggui import ensure_taichi
 
         ensure_taichi()
-        self.size = (int(size[0]), int(size[1]))
+        super().__init__(size)
         w, h = self.size
         self._cell_id = np.full(h * w, -1, dtype=np.int32)
         self._cover = np.zeros(h * w, dtype=np.int32)
 
-    def _rasterise(self, scene):
+    def _rasterise(self, drawing):
         """Passes 1 and 2.
 
         Returns
         -------
         cell_rgb, line_rgb : flat float32 colour tables for the compose pass
         region : (x0, y0, x1, y1)
-            Pixels that hold everything drawn (the scene's extent plus the line width).
+            Pixels that hold everything drawn (the drawing's extent plus the line width).
         """
-        if len(scene.segments) > MAX_SEGMENTS:
-            raise ValueError(f"{len(scene.segments)} junctions: the raster backend draws at "
+        if len(drawing.segments) > MAX_SEGMENTS:
+            raise ValueError(f"{len(drawing.segments)} junctions: the raster backend draws at "
                              f"most {MAX_SEGMENTS}")
         w, h = self.size
-        corners, owner = scene.fan_corners()
+        corners, owner = drawing.fan_corners()
         if len(corners):
             _fill_cells(_f32(corners, (-1, 6)), np.ascontiguousarray(owner, dtype=np.int32),
                         w, h, self._cell_id)
-        if len(scene.segments):
-            _stroke(_f32(scene.segments, (-1, 4)), 0.5 * scene.line_width, 0, w, h,
+        if len(drawing.segments):
+            _stroke(_f32(drawing.segments, (-1, 4)), 0.5 * drawing.line_width, 0, w, h,
                     self._cover)
-        if len(scene.arrow_shafts):
-            _stroke(_f32(scene.arrow_shafts, (-1, 4)), 0.5 * scene.arrow_width, _LAYER_BIT,
+        if len(drawing.arrow_shafts):
+            _stroke(_f32(drawing.arrow_shafts, (-1, 4)), 0.5 * drawing.arrow_width, _LAYER_BIT,
                     w, h, self._cover)
-            _fill_heads(_f32(scene.arrow_heads, (-1, 6)), _LAYER_BIT, w, h, self._cover)
+            _fill_heads(_f32(drawing.arrow_heads, (-1, 6)), _LAYER_BIT, w, h, self._cover)
         # a table needs one row even when empty: kernels index it only where it is used
-        cell_rgb = _f32(scene.cell_rgb if len(scene.cell_rgb) else np.zeros(3), -1)
-        line_rgb = _f32(scene.segment_rgb if len(scene.segment_rgb) else np.zeros(3), -1)
-        pts = np.concatenate([scene.vertices.reshape(-1, 2), scene.arrow_heads.reshape(-1, 2)])
+        cell_rgb = _f32(drawing.cell_rgb if len(drawing.cell_rgb) else np.zeros(3), -1)
+        line_rgb = _f32(drawing.segment_rgb if len(drawing.segment_rgb) else np.zeros(3), -1)
+        pts = np.concatenate([drawing.vertices.reshape(-1, 2), drawing.arrow_heads.reshape(-1, 2)])
         if not len(pts):
             return cell_rgb, line_rgb, (0, 0, 0, 0)
-        reach = 0.5 * max(scene.line_width, scene.arrow_width) + 2.0
+        reach = 0.5 * max(drawing.line_width, drawing.arrow_width) + 2.0
         lo = np.clip(np.floor(pts.min(axis=0) - reach), 0, self.size).astype(int)
         hi = np.clip(np.ceil(pts.max(axis=0) + reach), 0, self.size).astype(int)
         return cell_rgb, line_rgb, (lo[0], lo[1], max(hi[0], lo[0]), max(hi[1], lo[1]))
 
-    def draw(self, scene):
-        """Draw the tissue of a scene (no panel).
-
-        Parameters
-        ----------
-        scene : t1taichi.render.scene.Scene
-
-        Returns
-        -------
-        (height, width, 3) uint8
-        """
+    def draw(self, drawing):
+        """Draw the tissue (:meth:`Backend.draw`): rasterise, then compose into RGB."""
         w, h = self.size
         out = np.empty((h, w, 3), dtype=np.uint8)
         out[:] = [int(255 * c + 0.5) for c in style.BACKGROUND]
-        cell_rgb, line_rgb, region = self._rasterise(scene)
+        cell_rgb, line_rgb, region = self._rasterise(drawing)
         _compose_rgb(self._cell_id, self._cover, cell_rgb, line_rgb, w, region, out.ravel())
         return out
 
-    def draw_yuv(self, scene, backdrop, keep):
-        """Draw a scene over a yuv420p backdrop (background and panel), for a movie.
+    def draw_yuv(self, drawing, backdrop, keep):
+        """Draw a drawing over a yuv420p backdrop (background and panel), for a movie.
 
         Parameters
         ----------
-        scene : t1taichi.render.scene.Scene
+        drawing : t1taichi.render.scene.Drawing
         backdrop : (width * height * 3 // 2,) uint8
             The frame without the tissue (:func:`t1taichi.render.encode.rgb_to_yuv420`).
         keep : (x0, y0, x1, y1)
@@ -316,7 +302,7 @@ class RasterBackend:
         """
         w, _ = self.size
         out = backdrop.copy()
-        cell_rgb, line_rgb, (x0, y0, x1, y1) = self._rasterise(scene)
+        cell_rgb, line_rgb, (x0, y0, x1, y1) = self._rasterise(drawing)
         blocks = (x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2)
         _compose_yuv(self._cell_id, self._cover, cell_rgb, line_rgb, w, blocks,
                      tuple(int(v) // 2 for v in keep), out)

@@ -1,10 +1,9 @@
-"""From a frame dict to what is drawn: geometry in pixels and colours, shared by both backends.
+"""From a frame dict to what is drawn: geometry in pixels and colours, shared by the backends.
 
-A *frame* is the dict that ``snapshot()`` and the HDF5 reader return (positions ``x``, the CSR
-cells ``cell_offsets``/``cell_vertices``, ``cell_type``, ``edge_vertices``, ``edge_cells``,
-``myosin``, ``tension``, ``f_ext``, ``vertex_pull``, ``t``, ``step``, ``phase``).  Both
-backends draw the same :class:`Scene`, so their pictures agree pixel for pixel up to
-rasterisation.
+A *frame* is the dict that ``snapshot()`` and the HDF5 reader return (:mod:`t1taichi.frame`).
+:func:`build_drawing` turns one into a :class:`Drawing`, which every backend
+(:class:`~t1taichi.render.backend.Backend`) draws the same, so their pictures agree pixel for
+pixel up to rasterisation.
 
 Picture layout (:class:`Layout`): the tissue is drawn in the *plot area* and a panel that
 holds the simulated time, the phase, the colour bar(s) and the cell-type legend goes to its
@@ -22,7 +21,7 @@ from t1taichi.errors import InputError
 from t1taichi.frame import csr_sides, polygon_moments
 from t1taichi.render import style
 
-__all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bounds",
+__all__ = ["MARGIN", "Layout", "Drawing", "build_drawing", "frame_bounds", "union_bounds",
            "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world",
            "time_label"]
 
@@ -273,7 +272,7 @@ class Layout:
 
 
 @dataclass
-class Scene:
+class Drawing:
     """One frame ready to draw, in pixel coordinates (x right, y down).
 
     Attributes
@@ -359,7 +358,7 @@ def time_label(frame):
     return lines
 
 
-def build_scene(frame, layout, color="myosin", fill="type"):
+def build_drawing(frame, layout, color="myosin", fill="type"):
     """Colours and pixel geometry of one frame.
 
     Parameters
@@ -375,7 +374,7 @@ def build_scene(frame, layout, color="myosin", fill="type"):
 
     Returns
     -------
-    Scene
+    Drawing
 
     Raises
     ------
@@ -421,7 +420,7 @@ def build_scene(frame, layout, color="myosin", fill="type"):
     heads = np.stack([t, neck + half, neck - half], axis=1)
     shafts = np.stack([b, neck], axis=1)
 
-    return Scene(vertices=x, cell_offsets=offsets, cell_vertices=cv,
+    return Drawing(vertices=x, cell_offsets=offsets, cell_vertices=cv,
                  centroids=layout.to_pixels(centroid), cell_rgb=cell_rgb,
                  segments=x[ev], segment_rgb=seg_rgb, line_width=layout.line_width,
                  arrow_shafts=shafts, arrow_heads=heads,
