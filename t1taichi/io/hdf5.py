@@ -565,6 +565,20 @@ class Trajectory:
     def __len__(self) -> int:
         return self._n
 
+    def _frame_number(self, index) -> int:
+        """Frame ``index`` (negative from the end) as a number in [0, n_frames).
+
+        Raises
+        ------
+        IndexError
+            If there is no such complete frame.
+        """
+        i = int(index) + self._n if index < 0 else int(index)
+        if not 0 <= i < self._n:
+            raise IndexError(f"frame {index} out of range: {self.path} has {self._n} complete "
+                             "frames")
+        return i
+
     def __getitem__(self, index: int) -> dict[str, Any]:
         """Frame ``index`` as the snapshot dict it was recorded from.
 
@@ -581,10 +595,7 @@ class Trajectory:
         """
         if not isinstance(index, (int, np.integer)):
             raise TypeError(f"frame index must be an integer, not {type(index).__name__}")
-        i = int(index) + self._n if index < 0 else int(index)
-        if not 0 <= i < self._n:
-            raise IndexError(f"frame {index} out of range: {self.path} has {self._n} complete "
-                             "frames")
+        i = self._frame_number(index)
         frame = {}
         for key in self.keys:
             if key in self._scalars:
@@ -650,11 +661,7 @@ class Trajectory:
         -------
         (event_counts[index],) ndarray of ``EVENT_DTYPE``
         """
-        i = int(index) + self._n if index < 0 else int(index)
-        if not 0 <= i < self._n:
-            raise IndexError(f"frame {index} out of range: {self.path} has {self._n} complete "
-                             "frames")
-        return self._read_events(int(self._event_count[i]))
+        return self._read_events(int(self._event_count[self._frame_number(index)]))
 
     # -- lifetime ------------------------------------------------------------------------------
 

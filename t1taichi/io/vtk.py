@@ -93,8 +93,8 @@ def _point_data(frame, n_points, encoding):
     return f"<PointData{vectors}>\n" + "\n".join(parts) + "\n</PointData>"
 
 
-def _polydata(frame, kind, connectivity, offsets, cell_arrays, encoding):
-    """A complete PolyData file with either Polys or Lines."""
+def _write_polydata(path, frame, kind, connectivity, offsets, cell_arrays, encoding):
+    """Write a complete PolyData file with either Polys or Lines; its pathlib.Path."""
     if encoding not in _ENCODINGS:
         raise InputError(f"encoding must be one of {_ENCODINGS}, not {encoding!r}")
     x = _points_xyz(frame["x"])
@@ -103,7 +103,7 @@ def _polydata(frame, kind, connectivity, offsets, cell_arrays, encoding):
     counts[kind] = n_cells
     cell_xml = "\n".join(_data_array(name, vals, encoding) for name, vals in cell_arrays)
     first = cell_arrays[0][0]
-    return "\n".join([
+    text = "\n".join([
         '<?xml version="1.0"?>',
         '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" '
         'header_type="UInt64">',
@@ -128,6 +128,9 @@ def _polydata(frame, kind, connectivity, offsets, cell_arrays, encoding):
         "</VTKFile>",
         "",
     ])
+    path = Path(path)
+    path.write_text(text, encoding="ascii")
+    return path
 
 
 def write_cells_vtp(frame, path, encoding="binary"):
@@ -154,10 +157,8 @@ def write_cells_vtp(frame, path, encoding="binary"):
               ("m_act", cell_m_act(frame)),
               ("area", cell_areas(frame["x"], offsets, frame["cell_vertices"])),
               ("n_sides", np.diff(offsets).astype(np.int32))]
-    text = _polydata(frame, "Polys", frame["cell_vertices"], offsets[1:], arrays, encoding)
-    path = Path(path)
-    path.write_text(text, encoding="ascii")
-    return path
+    return _write_polydata(path, frame, "Polys", frame["cell_vertices"], offsets[1:], arrays,
+                           encoding)
 
 
 def write_junctions_vtp(frame, path, encoding="binary"):
@@ -191,10 +192,7 @@ def write_junctions_vtp(frame, path, encoding="binary"):
               ("length", np.hypot(d[:, 0], d[:, 1])),
               ("cell_1", ec[:, 0].copy()), ("cell_2", ec[:, 1].copy())]
     offsets = 2 * np.arange(1, len(ev) + 1, dtype=np.int64)
-    text = _polydata(frame, "Lines", ev.ravel(), offsets, arrays, encoding)
-    path = Path(path)
-    path.write_text(text, encoding="ascii")
-    return path
+    return _write_polydata(path, frame, "Lines", ev.ravel(), offsets, arrays, encoding)
 
 
 def _stem(path):
