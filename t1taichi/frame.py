@@ -190,33 +190,14 @@ def polygon_moments(x, cell_offsets, cell_vertices, order: int = 1):
 
 
 def cell_areas(x, cell_offsets, cell_vertices) -> np.ndarray:
-    """Signed polygon areas of CSR cells (positive for counter-clockwise cells).
-
-    Parameters
-    ----------
-    x, cell_offsets, cell_vertices
-        As in :func:`polygon_moments`.
-
-    Returns
-    -------
-    (n_cells,) float64
-        Areas, units of a².
-    """
+    """The ``area`` of :func:`polygon_moments`: (n_cells,) float64 signed areas, units of a²,
+    positive for counter-clockwise cells."""
     return polygon_moments(x, cell_offsets, cell_vertices, order=0)[0]
 
 
 def cell_centroids(x, cell_offsets, cell_vertices) -> np.ndarray:
-    """True (area-weighted) polygon centroids of CSR cells.
-
-    Parameters
-    ----------
-    x, cell_offsets, cell_vertices
-        As in :func:`polygon_moments`.
-
-    Returns
-    -------
-    (n_cells, 2) float64
-        Centroids r_C = (1/A) ∫_C r dA, units of a (NaN for a cell of zero area).
+    """The ``centroid`` of :func:`polygon_moments`: (n_cells, 2) float64 true (area-weighted)
+    centroids r_C = (1/A) ∫_C r dA, units of a (NaN for a cell of zero area).
 
     Examples
     --------
