@@ -14,12 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from t1taichi.config import CELL_TYPES, CellType
+from t1taichi.frame import side_moments
+
 __all__ = ["Tissue", "MeshError", "PASSIVE", "BUFFER", "ACTIVE", "CELL_TYPE_NAMES",
            "CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
            "pairing_cells"]
 
-PASSIVE, BUFFER, ACTIVE = 0, 1, 2
-CELL_TYPE_NAMES = ("passive", "buffer", "active")
+#: :class:`t1taichi.config.CellType` members and names under the mesh package's names.
+PASSIVE, BUFFER, ACTIVE = CellType.PASSIVE, CellType.BUFFER, CellType.ACTIVE
+CELL_TYPE_NAMES = CELL_TYPES
 
 
 class MeshError(ValueError):
@@ -54,7 +58,7 @@ class Tissue:
     cell_he : (C,) int32
         First half-edge of each cell (its CCW cycle starts there).
     cell_type : (C,) int8
-        ``PASSIVE``, ``BUFFER`` or ``ACTIVE``.
+        :class:`~t1taichi.config.CellType` codes.
     vertex_pull : (V,) int8
         −1 pulled left, +1 pulled right, 0 not pulled.
     l0 : (E,) float64
@@ -219,7 +223,8 @@ class Tissue:
             starts_at[o] = outside
             he_next[outside] = starts_at[dest[outside]]
         cell_he = hid[offsets[:-1]]
-        ctype = np.zeros(nc, np.int8) if cell_type is None else np.asarray(cell_type, np.int8)
+        ctype = (np.full(nc, CellType.PASSIVE, np.int8) if cell_type is None
+                 else np.asarray(cell_type, np.int8))
         if ctype.shape != (nc,):
             raise MeshError(f"cell_type has shape {ctype.shape}, expected ({nc},)")
         pull = np.zeros(nv, np.int8) if vertex_pull is None else np.asarray(vertex_pull,
@@ -338,13 +343,15 @@ class Tissue:
         offsets = np.concatenate([[0], np.cumsum(ns)]).astype(np.int64)
         return offsets, self.he_origin[hes[mask]].astype(np.int32)
 
+    def _cell_moments(self, order):
+        """:func:`~t1taichi.frame.side_moments` of the cells over their half-edges."""
+        inner = self.he_face >= 0
+        return side_moments(self.x, self.he_face[inner], self.he_origin[inner],
+                            self.he_dest()[inner], self.n_cells, order=order)
+
     def cell_areas(self) -> np.ndarray:
         """(C,) signed areas (a²), positive for CCW cells."""
-        o = self.x[self.he_origin]
-        d = self.x[self.he_dest()]
-        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
-        inner = self.he_face >= 0
-        return 0.5 * np.bincount(self.he_face[inner], cross[inner], minlength=self.n_cells)
+        return self._cell_moments(0)[0]
 
     def cell_perimeters(self) -> np.ndarray:
         """(C,) perimeters (a)."""
@@ -354,16 +361,7 @@ class Tissue:
 
     def cell_centroids(self) -> np.ndarray:
         """(C, 2) polygon centroids (a)."""
-        o = self.x[self.he_origin]
-        d = self.x[self.he_dest()]
-        inner = self.he_face >= 0
-        f = self.he_face[inner]
-        o, d = o[inner], d[inner]
-        cross = o[:, 0] * d[:, 1] - o[:, 1] * d[:, 0]
-        a6 = 3.0 * np.bincount(f, cross, minlength=self.n_cells)
-        cx = np.bincount(f, (o[:, 0] + d[:, 0]) * cross, minlength=self.n_cells)
-        cy = np.bincount(f, (o[:, 1] + d[:, 1]) * cross, minlength=self.n_cells)
-        return np.stack([cx / a6, cy / a6], axis=1)
+        return self._cell_moments(1)[1]
 
     def euler_characteristic(self) -> int:
         """V − E + C (1 for a disc-shaped patch)."""

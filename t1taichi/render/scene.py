@@ -1,10 +1,9 @@
-"""From a frame dict to what is drawn: geometry in pixels and colours, shared by both backends.
+"""From a frame dict to what is drawn: geometry in pixels and colours, shared by the backends.
 
-A *frame* is the dict that ``snapshot()`` and the HDF5 reader return (positions ``x``, the CSR
-cells ``cell_offsets``/``cell_vertices``, ``cell_type``, ``edge_vertices``, ``edge_cells``,
-``myosin``, ``tension``, ``f_ext``, ``vertex_pull``, ``t``, ``step``, ``phase``).  Both
-backends draw the same :class:`Scene`, so their pictures agree pixel for pixel up to
-rasterisation.
+A *frame* is the dict that ``snapshot()`` and the HDF5 reader return (:mod:`t1taichi.frame`).
+:func:`build_drawing` turns one into a :class:`Drawing`, which every backend
+(:class:`~t1taichi.render.backend.Backend`) draws the same, so their pictures agree pixel for
+pixel up to rasterisation.
 
 Picture layout (:class:`Layout`): the tissue is drawn in the *plot area* and a panel that
 holds the simulated time, the phase, the colour bar(s) and the cell-type legend goes to its
@@ -19,9 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from t1taichi.errors import InputError
+from t1taichi.frame import csr_sides, polygon_moments
 from t1taichi.render import style
 
-__all__ = ["MARGIN", "Layout", "Scene", "build_scene", "frame_bounds", "union_bounds",
+__all__ = ["MARGIN", "Layout", "Drawing", "build_drawing", "frame_bounds", "union_bounds",
            "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world",
            "time_label"]
 
@@ -40,18 +40,6 @@ def _even(v):
     return 2 * (int(v) // 2)
 
 
-def _cell_index(cell_offsets):
-    """For each CSR entry: its cell, and the CSR position of the next vertex in that cell."""
-    offsets = np.asarray(cell_offsets, dtype=np.int64)
-    counts = np.diff(offsets)
-    n = int(offsets[-1]) if offsets.size else 0
-    cell = np.repeat(np.arange(counts.size), counts)
-    nxt = np.arange(1, n + 1, dtype=np.int64)
-    ends = offsets[1:] - 1
-    nxt[ends[counts > 0]] = offsets[:-1][counts > 0]
-    return cell, nxt, counts
-
-
 def cell_areas_centroids(frame):
     """Signed areas and area centroids of the cells.
 
@@ -67,17 +55,15 @@ def cell_areas_centroids(frame):
     centroid : (n_cells, 2) float64
         Area centroid, units of a; the vertex mean for a degenerate (zero-area) cell.
     """
-    from t1taichi.analysis.links import polygon_moments
-
     x = np.asarray(frame["x"], dtype=np.float64)
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
-    cell, _, counts = _cell_index(frame["cell_offsets"])
     area, centroid = polygon_moments(x, frame["cell_offsets"], cv)
-    n_cells = counts.size
+    cell, _ = csr_sides(frame["cell_offsets"])
+    n_cells = len(area)
     p = x[cv]
     mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
                      np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
-    mean /= np.maximum(counts, 1)[:, None]
+    mean /= np.diff(frame["cell_offsets"])[:, None]
     bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area) < 5e-13)
     centroid[bad] = mean[bad]
     return area, centroid
@@ -286,7 +272,7 @@ class Layout:
 
 
 @dataclass
-class Scene:
+class Drawing:
     """One frame ready to draw, in pixel coordinates (x right, y down).
 
     Attributes
@@ -339,7 +325,7 @@ class Scene:
         cell : (n,) int64
             The cell of each triangle.
         """
-        cell, nxt, _ = _cell_index(self.cell_offsets)
+        cell, nxt = csr_sides(self.cell_offsets)
         cv = self.cell_vertices
         tri = np.stack([self.centroids[cell], self.vertices[cv], self.vertices[cv[nxt]]], axis=1)
         return tri, cell
@@ -372,7 +358,7 @@ def time_label(frame):
     return lines
 
 
-def build_scene(frame, layout, color="myosin", fill="type"):
+def build_drawing(frame, layout, color="myosin", fill="type"):
     """Colours and pixel geometry of one frame.
 
     Parameters
@@ -388,7 +374,7 @@ def build_scene(frame, layout, color="myosin", fill="type"):
 
     Returns
     -------
-    Scene
+    Drawing
 
     Raises
     ------
@@ -434,7 +420,7 @@ def build_scene(frame, layout, color="myosin", fill="type"):
     heads = np.stack([t, neck + half, neck - half], axis=1)
     shafts = np.stack([b, neck], axis=1)
 
-    return Scene(vertices=x, cell_offsets=offsets, cell_vertices=cv,
+    return Drawing(vertices=x, cell_offsets=offsets, cell_vertices=cv,
                  centroids=layout.to_pixels(centroid), cell_rgb=cell_rgb,
                  segments=x[ev], segment_rgb=seg_rgb, line_width=layout.line_width,
                  arrow_shafts=shafts, arrow_heads=heads,
