@@ -20,7 +20,7 @@ Examples
 >>> ModelParams(tau_m=-1.0)
 Traceback (most recent call last):
 ...
-t1taichi.config.ConfigError: tau_m = -1.0 is out of range: expected a number > 0.0
+t1taichi.errors.ConfigError: tau_m = -1.0 is out of range: expected a number > 0.0
 """
 
 from __future__ import annotations
@@ -39,6 +39,8 @@ try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
+
+from t1taichi.errors import ConfigError
 
 __all__ = [
     "ConfigError",
@@ -70,10 +72,6 @@ class CellType(enum.IntEnum):
 CELL_TYPES = tuple(t.name.lower() for t in CellType)
 #: Parameters that may be overridden per cell type (``ModelParams.type_overrides``).
 PER_CELL_PARAMS = ("kappa", "gamma", "A0", "P0", "beta")
-
-
-class ConfigError(ValueError):
-    """A configuration value or key is invalid; the message names it and what is accepted."""
 
 
 def _num(lo=None, hi=None, *, lo_open=False, hi_open=False, optional=False, integer=False,
@@ -361,8 +359,8 @@ class ModelParams(_Config):
     def per_type(self, name: str) -> dict[str, float]:
         """Resolved ``kappa, gamma, A0, P0, beta`` of one cell type."""
         check_keys({name: None}, CELL_TYPES, "cell types")
-        beta = {"passive": 0.0, "buffer": self.buffer_factor * self.beta,
-                "active": self.beta}[name]
+        beta = {CellType.PASSIVE: 0.0, CellType.BUFFER: self.buffer_factor * self.beta,
+                CellType.ACTIVE: self.beta}[CellType[name.upper()]]
         out = {"kappa": self.kappa, "gamma": self.gamma, "A0": self.A0, "P0": self.P0,
                "beta": beta}
         out.update(self.type_overrides.get(name, {}))

@@ -1,16 +1,19 @@
 """Exceptions that user-facing code raises for expected failures.
 
-The command line turns every :class:`UserError` (and :class:`t1taichi.config.ConfigError`)
-into a one-line message with exit status 2.
+Every one is a :class:`UserError`, which the command line turns into a one-line message with
+exit status 2.  This module imports nothing of the package (the configuration raises
+:class:`ConfigError` from here).
 """
-
-from t1taichi.config import ConfigError
 
 __all__ = ["UserError", "ConfigError", "InputError", "SimulationError"]
 
 
 class UserError(Exception):
     """Base of the errors that are reported as one line, without a traceback."""
+
+
+class ConfigError(UserError, ValueError):
+    """A configuration value or key is invalid; the message names it and what is accepted."""
 
 
 class InputError(UserError, ValueError):

@@ -603,7 +603,7 @@ def _redistribute(t, res, rec: FourFold, m0: float) -> None:
 def _centroid(t, c: int) -> np.ndarray:
     """Polygon centroid of one cell, summed along its own cycle (independent of how
     junctions are numbered)."""
-    from t1taichi.analysis.links import cell_centroids
+    from t1taichi.frame import cell_centroids
 
     hs = t.cell_hedges_rows([c], int(t.he_next.size))[0]
     verts = t.he_origin[hs[hs >= 0]]

@@ -6,8 +6,31 @@ kernel once per process, ≈ 23 s with Taichi's full optimisation on two cores a
 faster with the same numbers; it is set here for this process and the processes the tests
 start, unless the environment sets it already.
 ``tests/engine/test_engines.py::test_fast_compile_gives_the_same_bits`` checks the equality.
+
+``--arch cpu|gpu`` chooses the Taichi arch of every simulation the tests build
+(:mod:`tests.arch`).
 """
 
 import os
 
+import pytest
+
 os.environ.setdefault("T1TAICHI_FAST_COMPILE", "1")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--arch", choices=("cpu", "gpu"), default="cpu",
+                     help="Taichi arch of the simulations under test (default cpu)")
+
+
+def pytest_configure(config):
+    os.environ["T1TAICHI_TEST_ARCH"] = config.getoption("--arch")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--arch") == "cpu":
+        return
+    skip = pytest.mark.skip(reason="bit-for-bit equality is a CPU property (--arch gpu)")
+    for item in items:
+        if "cpu_only" in item.keywords:
+            item.add_marker(skip)

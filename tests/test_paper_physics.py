@@ -16,6 +16,7 @@ from t1taichi.events import FORWARD
 from t1taichi.io import Recorder, open_trajectory
 from t1taichi.scenes import load_scene
 from t1taichi.summary import run_summary
+from tests.arch import ARCH
 from tests.shared_data import need
 
 pytestmark = pytest.mark.slow
@@ -91,7 +92,7 @@ def test_many_topology_changes_keep_the_mesh_valid():
     t.l0[:] = t.edge_lengths()
     sim = Simulation(t, ModelParams(beta=0.6, f_pull=0.2, l_T1=0.05, k0=5.0),
                      Protocol(t_pull=30.0, t_active=100.0),
-                     RunOptions(arch="cpu", seed=1, validate_topology=True),
+                     RunOptions(arch=ARCH, seed=1, validate_topology=True),
                      cell_params={"A0": extras["A0"], "P0": extras["P0"]})
     sim.run_protocol()
     assert len(sim.events) > 500

@@ -27,6 +27,7 @@ from scipy.spatial import cKDTree
 
 from t1taichi.events import COLLAPSE, FORWARD
 from t1taichi.scenes import load_scene
+from tests.arch import ARCH
 
 ROOT = Path(__file__).resolve().parents[1]
 REF = ROOT.parent / "shared" / "data" / "ajm_ref_random"
@@ -65,7 +66,7 @@ def _reference_t1s():
 @pytest.mark.slow
 def test_fig7_authors_follows_the_reference_code():
     scene = load_scene(SCENE, overrides={"model.noise": 0.0, "model.min_corner": 0.0,
-                                            "run.arch": "cpu"})
+                                            "run.arch": ARCH})
     sim = scene.simulation()
     errors = {}
     for label, phase, steps, tol in STATES:

@@ -1,10 +1,10 @@
 """Every scene file we ship runs, as shipped: the start of both phases of its protocol.
 
 A scene file is a promise to the user.  Each one in ``demos/scenes/`` is loaded without any
-override (only ``run.arch = "cpu"``), runs the first steps of its pulling phase and, switched
-to the active phase, the first steps of that; the mesh must stay valid and unfolded and the
-state finite.  Those that read the authors' meshes from ``../shared`` are skipped with that
-reason when it is absent.  (The authors' random-patch scenes used to stop at step 2.)
+override but ``run.arch`` (:mod:`tests.arch`), runs the first steps of its pulling phase and,
+switched to the active phase, the first steps of that; the mesh must stay valid and unfolded
+and the state finite.  Those that read the authors' meshes from ``../shared`` are skipped with
+that reason when it is absent.
 """
 
 from pathlib import Path
@@ -14,6 +14,7 @@ import pytest
 
 from t1taichi.config import load_toml
 from t1taichi.scenes import load_scene
+from tests.arch import ARCH
 from tests.shared_data import need
 
 SCENES = sorted((Path(__file__).resolve().parents[1] / "demos" / "scenes").glob("*.toml"))
@@ -38,7 +39,7 @@ def test_scene_runs_both_phases_as_shipped(path):
     needed = _needs(path)
     if needed is not None and not needed.exists():
         need(needed.name)
-    scene = load_scene(path, overrides={"run.arch": "cpu"})
+    scene = load_scene(path, overrides={"run.arch": ARCH})
     sim = scene.simulation()
     sim.run(steps=STEPS)
     sim.set_phase(2)

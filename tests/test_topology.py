@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
+from t1taichi.config import CellType
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh import central_pair, hex_special_junctions, hexagonal_patch
+from tests.arch import ARCH
 
 FROZEN = dict(tau_m=1e12, tau_v=1e12, noise=0.0, f_pull=0.0)  # myosin and l0 stay put
 
@@ -26,7 +28,8 @@ def _slack_ends(t):
     and the shoulder junctions (the arms of the future four-fold vertex) are stretched
     springs (l0 = 0.5), which pull the vertex apart vertically."""
     P0 = np.full(t.n_cells, 6.0)
-    ends = [c for c in np.flatnonzero(t.cell_type == 2) if c not in central_pair(t)]
+    ends = [c for c in np.flatnonzero(t.cell_type == CellType.ACTIVE)
+                if c not in central_pair(t)]
     P0[ends] = 6.5
     _, shoulders = hex_special_junctions(t)
     t.l0[list(shoulders)] = 0.5
@@ -60,7 +63,7 @@ def _setup(phase=1, central_myosin=None, central_l0=None, cell_params=None, beta
     if cell_params:
         cp = {**(cp or {}), **cell_params(t)}
     sim = Simulation(t, ModelParams(beta=beta, **{**FROZEN, "noise": noise}), Protocol(),
-                     RunOptions(arch="cpu", validate_topology=True, max_move=5.0,
+                     RunOptions(arch=ARCH, validate_topology=True, max_move=5.0,
                                 engine=engine, seed=3),
                      cell_params=cp)
     if phase == 2:
@@ -176,7 +179,8 @@ def test_balanced_fourfold_vertex_stays():
     def params(t):
         e, _ = hex_special_junctions(t)
         P0 = t.cell_perimeters()
-        ends = [c for c in np.flatnonzero(t.cell_type == 2) if c not in central_pair(t)]
+        ends = [c for c in np.flatnonzero(t.cell_type == CellType.ACTIVE)
+                if c not in central_pair(t)]
         P0[ends] -= 1.0  # perimeter tension Γ(P − P0) = 0.5 in the end cells
         ec = t.edge_cells()
         for j in range(t.n_edges):
@@ -202,7 +206,7 @@ def test_short_boundary_junction_collapses(ends):
          if sorted(deg[ev[j]].tolist()) == list(ends)][0]
     _shorten(t, int(e))
     sim = Simulation(t, ModelParams(**FROZEN),
-                     options=RunOptions(arch="cpu", max_move=5.0, validate_topology=True))
+                     options=RunOptions(arch=ARCH, max_move=5.0, validate_topology=True))
     sim.run(steps=1)
     ev = sim.events.array
     assert list(ev["kind"]) == [COLLAPSE] and -1 in ev["cells"][0][:2]
@@ -218,7 +222,8 @@ def test_short_junction_at_a_fourfold_vertex_resolves_it():
     def params(t):
         e, _ = hex_special_junctions(t)
         P0 = t.cell_perimeters()
-        ends = [c for c in np.flatnonzero(t.cell_type == 2) if c not in central_pair(t)]
+        ends = [c for c in np.flatnonzero(t.cell_type == CellType.ACTIVE)
+                if c not in central_pair(t)]
         P0[ends] -= 1.0
         ec = t.edge_cells()
         for j in range(t.n_edges):
@@ -277,7 +282,7 @@ def test_one_change_per_vertex_per_step():
     t.x[b_other] = t.x[a] + 0.01 * (t.x[b_other] - t.x[a]) / np.linalg.norm(
         t.x[b_other] - t.x[a])
     sim = Simulation(t, ModelParams(**FROZEN),
-                     options=RunOptions(arch="cpu", validate_topology=True, max_move=5.0))
+                     options=RunOptions(arch=ARCH, validate_topology=True, max_move=5.0))
     sim.run(steps=1)
     ev = sim.events.array
     assert np.count_nonzero(ev["kind"] == COLLAPSE) == 1
@@ -288,7 +293,7 @@ def test_topology_off_means_no_t1():
     t = hexagonal_patch(7, 7)
     e, _ = hex_special_junctions(t)
     _shorten(t, e)
-    sim = Simulation(t, ModelParams(**FROZEN), options=RunOptions(arch="cpu", topology=False,
+    sim = Simulation(t, ModelParams(**FROZEN), options=RunOptions(arch=ARCH, topology=False,
                                                                   max_move=5.0))
     sim.run(steps=5)
     assert len(sim.events) == 0

@@ -58,9 +58,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (UserError, ValueError) as err:
-        if not isinstance(err, UserError) and type(err).__name__ != "ConfigError":
-            raise
+    except UserError as err:
         print(f"t1taichi {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

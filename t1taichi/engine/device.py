@@ -33,21 +33,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from t1taichi.clock import Clock
-from t1taichi.config import CELL_TYPES, ModelParams, RunOptions
+from t1taichi.config import CELL_TYPES, PER_CELL_PARAMS, ModelParams, RunOptions
 from t1taichi.engine import state as st
 from t1taichi.engine import steppers
 from t1taichi.events import EventLog
 from t1taichi.mesh import Tissue
 
-__all__ = ["DeviceTissue", "GuardTrip", "SERIAL_MAX_CELLS", "PARALLEL_CHECK_EVERY",
-           "CELL_PARAMS"]
+__all__ = ["DeviceTissue", "GuardTrip", "pack_params", "SERIAL_MAX_CELLS",
+           "PARALLEL_CHECK_EVERY"]
 
 #: Below this many cells the serial multi-step kernel is faster on a CPU (TAICHI_NOTES).
 SERIAL_MAX_CELLS = 20_000
 #: The parallel engine reads the halt flag after this many launched steps.
 PARALLEL_CHECK_EVERY = 32
-#: The per-cell parameters (``cell_params`` keys).
-CELL_PARAMS = ("kappa", "gamma", "A0", "P0", "beta")
 
 
 @dataclass(frozen=True)
@@ -77,7 +75,7 @@ class DeviceTissue:
     clock : Clock
         The simulation's clock (shared: stepping advances its ``step``).
     cell_params : dict of str to (C,) arrays, optional
-        Per-cell overrides of :data:`CELL_PARAMS`.
+        Per-cell overrides of :data:`t1taichi.config.PER_CELL_PARAMS`.
     copies : (cell_copy (C,) int, seeds (n,) int), optional
         A packed ensemble (:class:`~t1taichi.simulation.Simulation`).
     topology : TopologyPass
@@ -111,7 +109,7 @@ class DeviceTissue:
     def _resolve_cell_params(self, overrides):
         ctype = self.tissue.cell_type
         out = {}
-        for name in CELL_PARAMS:
+        for name in PER_CELL_PARAMS:
             table = np.array([self.params.per_type(t)[name] for t in CELL_TYPES])
             out[name] = table[ctype].astype(np.float64)
         for name, values in (overrides or {}).items():
@@ -170,7 +168,7 @@ class DeviceTissue:
         ctrl64 = np.zeros(st.N_CTRL64, np.int64)
         ctrl64[st.STEP] = self.clock.step
         s.ctrl64.from_numpy(ctrl64)
-        for name in CELL_PARAMS:
+        for name in PER_CELL_PARAMS:
             getattr(s, f"c_{name}").from_numpy(_pad(self.cell_params[name], s.ccap))
         cell_copy, offsets, seeds = self.copies
         s.c_copy.from_numpy(_pad(cell_copy, s.ccap))

@@ -65,6 +65,7 @@ def _frames(path):
         return [traj[i] for i in range(len(traj))], traj.events
 
 
+@pytest.mark.cpu_only
 @pytest.mark.slow
 def test_killed_run_is_readable_and_resume_is_bit_identical(tmp_path):
     args = ["run", "hex", *SMALL, "--t-pull", "10", "--t-active", "30", "--every", "20",

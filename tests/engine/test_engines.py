@@ -12,6 +12,7 @@ import pytest
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.errors import SimulationError
 from t1taichi.mesh import hexagonal_patch, random_patch
+from tests.arch import ARCH
 
 
 def _fingerprint(frame) -> str:
@@ -24,13 +25,14 @@ def _fingerprint(frame) -> str:
 def _run(engine, steps=300, **opts):
     t = random_patch(n_cells=60, seed=1)
     sim = Simulation(t, ModelParams(beta=0.8, f_pull=0.1),
-                     options=RunOptions(arch="cpu", seed=11, engine=engine, **opts))
+                     options=RunOptions(arch=ARCH, seed=11, engine=engine, **opts))
     sim.run(steps=steps // 2)
     sim.set_phase(2)
     sim.run(steps=steps - steps // 2)
     return sim
 
 
+@pytest.mark.cpu_only
 def test_serial_and_parallel_engines_are_bit_identical():
     a = _run("serial", batch_steps=37)
     b = _run("parallel", batch_steps=50)
@@ -76,6 +78,7 @@ _ENGINES_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.cpu_only
 @pytest.mark.slow
 def test_fast_compile_gives_the_same_bits(tmp_path):
     """The suite compiles with T1TAICHI_FAST_COMPILE (tests/conftest.py); runs compiled with
@@ -93,6 +96,7 @@ def test_fast_compile_gives_the_same_bits(tmp_path):
     assert out[0] == out[1]
 
 
+@pytest.mark.cpu_only
 @pytest.mark.slow
 def test_same_seed_same_bits_on_one_and_two_threads(tmp_path):
     script = tmp_path / "threads.py"
@@ -111,7 +115,7 @@ def test_other_seed_other_noise():
     b = _run("serial", steps=50, noise_substeps=1)
     assert _fingerprint(a.snapshot()) == _fingerprint(b.snapshot())
     t = random_patch(n_cells=60, seed=1)
-    c = Simulation(t, ModelParams(beta=0.8, f_pull=0.1), options=RunOptions(arch="cpu", seed=12))
+    c = Simulation(t, ModelParams(beta=0.8, f_pull=0.1), options=RunOptions(arch=ARCH, seed=12))
     c.run(steps=25)
     c.set_phase(2)
     c.run(steps=25)
@@ -120,7 +124,7 @@ def test_other_seed_other_noise():
 
 def test_time_is_step_times_dt_and_protocol_phases():
     pr = Protocol(t_pull=1.0, dt_pull=0.1, t_active=0.5, dt=0.01)
-    sim = Simulation(hexagonal_patch(), ModelParams(), pr, RunOptions(arch="cpu"))
+    sim = Simulation(hexagonal_patch(), ModelParams(), pr, RunOptions(arch=ARCH))
     sim.run_protocol()
     assert sim.step == 10 + 50
     assert sim.phase == 2
@@ -131,7 +135,7 @@ def test_time_is_step_times_dt_and_protocol_phases():
 def pulled_hex():
     """Phase 1 of the hexagonal scene at f_pull = 0.15: 1000 t* with dt = 0.01."""
     sim = Simulation(hexagonal_patch(), ModelParams(beta=0.8, f_pull=0.15),
-                     Protocol(), RunOptions(arch="cpu", seed=3))
+                     Protocol(), RunOptions(arch=ARCH, seed=3))
     sim.run(steps=Protocol().n_pull_steps())
     return sim
 
@@ -154,7 +158,7 @@ def test_pull_phase_reaches_equilibrium_with_polarised_tension(pulled_hex):
 
 def test_guard_jump():
     sim = Simulation(hexagonal_patch(), ModelParams(f_pull=0.15),
-                     Protocol(dt=1.0, dt_pull=1.0), RunOptions(arch="cpu"))
+                     Protocol(dt=1.0, dt_pull=1.0), RunOptions(arch=ARCH))
     x0 = sim.snapshot()["x"]
     with pytest.raises(SimulationError) as err:
         sim.run(steps=10)
@@ -166,7 +170,7 @@ def test_guard_jump():
 
 
 def test_guard_nan():
-    sim = Simulation(hexagonal_patch(), ModelParams(), options=RunOptions(arch="cpu"))
+    sim = Simulation(hexagonal_patch(), ModelParams(), options=RunOptions(arch=ARCH))
     sim.run(steps=5)
     from t1taichi.engine.state import P_FPULL
 
@@ -184,7 +188,7 @@ def test_guard_inverted_cell_keeps_last_good_state():
     rng = np.random.default_rng(0)
     t = hexagonal_patch()
     t.x += 0.25 * rng.standard_normal(t.x.shape)
-    opts = RunOptions(arch="cpu", max_move=1e9, batch_steps=1000)
+    opts = RunOptions(arch=ARCH, max_move=1e9, batch_steps=1000)
     pr = Protocol(dt=0.6, dt_pull=0.6)
     sim = Simulation(t, ModelParams(f_pull=0.0, noise=0.0), pr, opts)
     with pytest.raises(SimulationError) as err:
@@ -204,7 +208,7 @@ def test_guard_inverted_cell_keeps_last_good_state():
 def test_guard_myosin():
     # Euler's myosin update diverges at dt >> tau_m ("exp" cannot: docs/STABILITY.md)
     sim = Simulation(hexagonal_patch(), ModelParams(tau_m=1e-4, f_pull=0.0),
-                     options=RunOptions(arch="cpu", integrator="euler"))
+                     options=RunOptions(arch=ARCH, integrator="euler"))
     with pytest.raises(SimulationError) as err:
         sim.run(steps=500)
     e = err.value

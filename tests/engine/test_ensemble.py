@@ -5,6 +5,7 @@ import numpy as np
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.mesh import Tissue, hex_special_junctions, hexagonal_patch
 from t1taichi.sweep.ensemble import unpack_frame
+from tests.arch import ARCH
 
 
 def _pack(tissues, shift=0.0):
@@ -41,12 +42,12 @@ def test_packed_copies_equal_lone_runs_through_t1s():
     pr = Protocol(t_pull=0.0)
     lone = []
     for s in seeds:
-        sim = Simulation(base, params, pr, RunOptions(arch="cpu", seed=s, max_move=5.0))
+        sim = Simulation(base, params, pr, RunOptions(arch=ARCH, seed=s, max_move=5.0))
         sim.set_phase(2)
         sim.run(steps=4000)
         lone.append(sim)
     packed, cell_copy = _pack([base, base])
-    ens = Simulation(packed, params, pr, RunOptions(arch="cpu", max_move=5.0),
+    ens = Simulation(packed, params, pr, RunOptions(arch=ARCH, max_move=5.0),
                      copies=(cell_copy, np.array(seeds)))
     ens.set_phase(2)
     ens.run(steps=4000)

@@ -15,6 +15,7 @@ from t1taichi.engine import flicker
 from t1taichi.engine.state import N_PARK
 from t1taichi.events import BACKWARD, COLLAPSE
 from t1taichi.scenes import load_scene
+from tests.arch import ARCH
 from tests.shared_data import need
 from tests.test_topology import _setup
 
@@ -69,7 +70,7 @@ def test_flickering_patch_same_events_and_state_as_the_host_path():
     runs = {}
     for device in (True, False):
         scene = load_scene(SCENE, overrides={"model.noise": 0.0, "model.t1_rule": "spec",
-                                             "run.device_t1": device, "run.arch": "cpu"})
+                                             "run.device_t1": device, "run.arch": ARCH})
         sim = scene.simulation()
         sim.run(steps=scene.protocol.n_pull_steps())
         sim.set_phase(2)
@@ -120,7 +121,7 @@ def test_two_sides_of_a_cell_parked_and_split_back_in_any_order(park_order, back
     assert not bnd[ev[[e1, e2]]].any() and not set(ev[e1]) & set(ev[e2])
     if park_order == "descending":
         e1, e2 = e2, e1
-    sim = Simulation(t, ModelParams(noise=0.0), options=RunOptions(arch="cpu"))
+    sim = Simulation(t, ModelParams(noise=0.0), options=RunOptions(arch=ARCH))
     s = sim.state
     _park_both_unpark(s, e1, e2, e1 if back == "first parked first" else e2)
     assert int(s.ctrl[N_PARK]) == 0

@@ -6,6 +6,7 @@ import pytest
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.engine import reference
 from t1taichi.mesh import hexagonal_patch, random_patch
+from tests.arch import ARCH
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def _perturbed(tissue, rng, amp=0.05, myo=True):
 def _active_sim(tissue, **kw):
     p = ModelParams(beta=0.8, f_pull=0.0, **kw)
     # all cells active so that the active term is exercised on every interior junction
-    sim = Simulation(tissue, p, options=RunOptions(arch="cpu", seed=1),
+    sim = Simulation(tissue, p, options=RunOptions(arch=ARCH, seed=1),
                      cell_params={"beta": np.full(tissue.n_cells, 0.8)})
     sim.set_phase(2)
     return sim
@@ -90,7 +91,7 @@ def test_steps_match_numpy_stepper(small_random):
     t.vertex_pull[5:10] = 1
     p = ModelParams(beta=0.8, f_pull=0.1)
     # the NumPy step is the paper's forward Euler / Euler-Maruyama
-    sim = Simulation(t, p, options=RunOptions(arch="cpu", seed=5, topology=False,
+    sim = Simulation(t, p, options=RunOptions(arch=ARCH, seed=5, topology=False,
                                               integrator="euler"))
     sim.set_phase(2)
     ref = reference.NumpyStepper(sim.tissue, sim.cell_params, p, dt=sim.dt, seed=5)
@@ -107,7 +108,7 @@ def test_passive_relaxation_never_increases_energy():
     rng = np.random.default_rng(4)
     t = _perturbed(hexagonal_patch(), rng, amp=0.08, myo=False)
     sim = Simulation(t, ModelParams(beta=0.0, noise=0.0, f_pull=0.0),
-                     options=RunOptions(arch="cpu"))
+                     options=RunOptions(arch=ARCH))
     energies = [sim.energy()]
     for _ in range(40):
         sim.run(steps=25)
@@ -121,7 +122,7 @@ def test_myosin_relaxes_to_closed_form_steady_state():
     """Regular patch at rest (T = 0 on every junction): m → M / (z (1 + F(0)))."""
     p = ModelParams(beta=0.0, noise=0.0, f_pull=0.0, tau_m=10.0)
     sim = Simulation(hexagonal_patch(), p, protocol=Protocol(dt=0.01),
-                     options=RunOptions(arch="cpu"))
+                     options=RunOptions(arch=ARCH))
     sim.run(t=400.0)
     frame = sim.snapshot()
     assert np.max(np.abs(frame["tension"])) < 1e-12
@@ -142,7 +143,7 @@ def test_pool_law_per_cell(small_random):
     t = _perturbed(small_random, rng, amp=0.02)
     p = ModelParams(beta=0.8, noise=0.0, f_pull=0.0)
     # the Euler form of the pool law (the "exp" integrator solves each side's update exactly)
-    sim = Simulation(t, p, options=RunOptions(arch="cpu", topology=False, integrator="euler"))
+    sim = Simulation(t, p, options=RunOptions(arch=ARCH, topology=False, integrator="euler"))
     sim.set_phase(2)
     f0 = sim.snapshot()
     sim.run(steps=1)

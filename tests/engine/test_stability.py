@@ -20,6 +20,7 @@ from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.errors import SimulationError
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import central_pair, hex_special_junctions, hexagonal_patch
+from tests.arch import ARCH
 
 DT = 0.01
 BASE = dict(noise=0.0)  # f_pull stays at its default 0.15 unless a case changes it
@@ -29,7 +30,7 @@ FROZEN = dict(tau_m=1e12, tau_v=1e12, noise=0.0)  # myosin and l0 held fixed
 def _options(**kw) -> RunOptions:
     """CPU run options; the paper's forward Euler unless ``integrator`` says otherwise (the
     cases and limits below are Euler's; "exp" is the default integrator)."""
-    return RunOptions(**{"arch": "cpu", "integrator": "euler", **kw})
+    return RunOptions(**{"arch": ARCH, "integrator": "euler", **kw})
 
 
 # --- checks -----------------------------------------------------------------------------------
@@ -304,6 +305,7 @@ def test_unstable_case_stops_with_documented_error(case):
         again.close()
 
 
+@pytest.mark.cpu_only
 def test_kept_state_after_myosin_error_is_a_replay_of_the_good_steps():
     """The myosin guard fires after the update (post-commit): the state kept is the one a
     fresh run stopped at that step reaches, bit for bit."""

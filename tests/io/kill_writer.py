@@ -17,6 +17,7 @@ frames.  ``--commit-interval``: the recorder's (default: the recorder's default)
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -139,7 +140,8 @@ def default_config() -> dict:
     return {
         "model": {"beta": 0.8, "f_pull": 0.15, "tau_m": 100.0, "type_overrides": {}},
         "protocol": {"t_pull": 1000.0, "t_active": None, "dt": DT},
-        "run": {"arch": "cpu", "seed": 7, "integrator": "euler"},
+        "run": {"arch": os.environ.get("T1TAICHI_TEST_ARCH", "cpu"), "seed": 7,
+                "integrator": "euler"},
         "seed": 7,
         "scene": {"name": "fake", "n_cells": 30},
     }

@@ -18,6 +18,7 @@ from t1taichi.engine.state import N_C
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import hexagonal_patch, random_patch
 from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners
+from tests.arch import ARCH
 
 #: The corner made by :func:`_pinched` (degrees) and the rule's threshold used here.
 CORNER, THRESHOLD = 3.0, 5.0
@@ -34,14 +35,14 @@ def _device_pinch(s: ti.template(), pin: ti.types.ndarray(), far: ti.types.ndarr
 def _sim(tissue, min_corner, device_t1=True):
     """A noise-free simulation at a small dt (the swung arm leaves large forces)."""
     sim = Simulation(tissue, ModelParams(noise=0.0, min_corner=min_corner),
-                     options=RunOptions(arch="cpu", device_t1=device_t1))
+                     options=RunOptions(arch=ARCH, device_t1=device_t1))
     sim.set_phase(1, dt=0.001)
     return sim
 
 
 def _device(tissue, min_corner):
     sim = Simulation(tissue, ModelParams(noise=0.0, min_corner=min_corner),
-                     options=RunOptions(arch="cpu"))
+                     options=RunOptions(arch=ARCH))
     pin = np.zeros(tissue.n_cells, np.int64)
     far = np.zeros(tissue.n_cells, np.int64)
     _device_pinch(sim.state, pin, far)

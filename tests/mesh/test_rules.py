@@ -15,6 +15,7 @@ from t1taichi.engine.state import N_E
 from t1taichi.mesh import Tissue, collapse_edge, hexagonal_patch, pairing_cells, split_vertex
 from t1taichi.mesh.rules import COLLAPSE, RESOLVE, WAIT, short_junction_actions
 from t1taichi.mesh.tissue import MeshError
+from tests.arch import ARCH
 
 
 @ti.kernel
@@ -24,7 +25,7 @@ def _device_actions(s: ti.template(), out: ti.types.ndarray()):
 
 
 def _device(tissue) -> np.ndarray:
-    sim = Simulation(tissue, ModelParams(noise=0.0), options=RunOptions(arch="cpu"))
+    sim = Simulation(tissue, ModelParams(noise=0.0), options=RunOptions(arch=ARCH))
     out = np.zeros(tissue.n_edges, np.int32)
     _device_actions(sim.state, out)
     sim.close()
