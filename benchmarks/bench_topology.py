@@ -44,7 +44,7 @@ def timed(make, steps, chunks=5):
         sim.run(steps=200)  # compile
         sim.warm_up_topology()
         sims[label] = sim
-        start[label] = (len(sim.events), sim.topology.host_entries)
+        start[label] = (len(sim.events), sim.t1pass.host_entries)
         wall[label] = 0.0
     for _ in range(chunks):
         for label, sim in sims.items():
@@ -54,7 +54,7 @@ def timed(make, steps, chunks=5):
     n = chunks * (steps // chunks)
     out = {label: {"us_per_step": wall[label] / n * 1e6,
                    "events": len(sim.events) - start[label][0],
-                   "host_entries": sim.topology.host_entries - start[label][1]}
+                   "host_entries": sim.t1pass.host_entries - start[label][1]}
            for label, sim in sims.items()}
     out["overhead"] = out["on"]["us_per_step"] / out["off"]["us_per_step"]
     out["overhead_host_path"] = out["on_host"]["us_per_step"] / out["off"]["us_per_step"]

@@ -71,7 +71,7 @@ class Simulation:
                  cell_params: dict | None = None, observers: Iterable[Observer] = (),
                  scene: dict | None = None, copies=None):
         from t1taichi.engine.device import DeviceTissue
-        from t1taichi.topology import TopologyPass
+        from t1taichi.t1pass import T1Pass
 
         self.params = params or ModelParams()
         self.protocol = protocol or Protocol()
@@ -80,9 +80,9 @@ class Simulation:
         tissue = tissue.copy()
         tissue.validate()
         self.clock = Clock(dt=self.protocol.pull_dt)
-        self.topology = TopologyPass(self.params, enabled=self.options.topology,
-                                     validate=self.options.validate_topology)
-        self.device = DeviceTissue(tissue, self.params, self.options, self.clock, self.topology,
+        self.t1pass = T1Pass(self.params, enabled=self.options.topology,
+                             validate=self.options.validate_topology)
+        self.device = DeviceTissue(tissue, self.params, self.options, self.clock, self.t1pass,
                                    cell_params=cell_params, copies=copies)
         self.engine, self.rt = self.device.engine, self.device.rt
         self.wall_time = 0.0

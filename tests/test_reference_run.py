@@ -85,4 +85,4 @@ def test_fig7_authors_follows_the_reference_code():
     assert ours_c == collapses
     assert ours_f == forwards
     assert len(ev) == len(collapses) + len(forwards)  # no backward split, as in the reference
-    assert len(sim.topology.records) == 1  # the collapse of t_a = 178.75 is still four-fold
+    assert len(sim.t1pass.records) == 1  # the collapse of t_a = 178.75 is still four-fold

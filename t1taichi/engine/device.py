@@ -4,7 +4,7 @@
 taken from the pool), the host mirror of the mesh (a :class:`~t1taichi.mesh.Tissue`), the
 per-cell parameters and the T1 pass.  It packs the model parameters into the device, runs
 batches of steps with either engine, and does the host side of topology changes: a T1 pass
-when the device asks for one (:mod:`t1taichi.topology`), the device's own collapses
+when the device asks for one (:mod:`t1taichi.t1pass`), the device's own collapses
 (:mod:`t1taichi.engine.flicker`) brought into the mirror when they are in the way or when the
 mirror must be the device's mesh again ("settling").  The run loop
 (:class:`~t1taichi.simulation.Simulation`) decides how far to step; this class does it.
@@ -78,16 +78,16 @@ class DeviceTissue:
         Per-cell overrides of :data:`t1taichi.config.PER_CELL_PARAMS`.
     copies : (cell_copy (C,) int, seeds (n,) int), optional
         A packed ensemble (:class:`~t1taichi.simulation.Simulation`).
-    topology : TopologyPass
+    t1pass : T1Pass
         The host T1 pass (its four-fold records are part of the mesh).
     """
 
     def __init__(self, tissue: Tissue, params: ModelParams, options: RunOptions, clock: Clock,
-                 topology, cell_params: dict | None = None, copies=None):
+                 t1pass, cell_params: dict | None = None, copies=None):
         from t1taichi.engine import runtime
 
         self.tissue = tissue
-        self.params, self.options, self.clock, self.topology = params, options, clock, topology
+        self.params, self.options, self.clock, self.t1pass = params, options, clock, t1pass
         self.events = EventLog()
         self.rt = runtime.init(options.arch, options.precision, options.threads)
         if options.engine == "auto":
@@ -184,7 +184,7 @@ class DeviceTissue:
         """Write the host mirror's topology (not x, l0, myosin), its live counts and the
         four-fold records into the device; no junction parked, no device event pending.
         (Also what a batch replay starts from: the host mirror is the batch-start topology.)"""
-        from t1taichi.topology import upload_patch
+        from t1taichi.t1pass import upload_patch
 
         s, t = self.state, self.tissue
         s.he_org.from_numpy(_pad(t.he_origin.astype(np.int32), 2 * s.ecap, -1))
@@ -201,7 +201,7 @@ class DeviceTissue:
         ctrl = np.zeros(st.N_CTRL, np.int32)
         ctrl[[st.N_V, st.N_E, st.N_C]] = t.n_vertices, t.n_edges, t.n_cells
         s.ctrl.from_numpy(ctrl)
-        upload_patch(s, t, self.topology.records, self.clock.step)
+        upload_patch(s, t, self.t1pass.records, self.clock.step)
 
     def set_dt(self, dt: float) -> None:
         """The time step the kernels use (t*)."""
@@ -214,9 +214,9 @@ class DeviceTissue:
             frame["x"], frame["edge_vertices"], frame["edge_cells"], frame["cell_offsets"],
             frame["cell_vertices"], frame["cell_type"], frame["vertex_pull"], frame["l0"],
             frame["myosin"])
-        self.topology.load_records(frame)
+        self.t1pass.load_records(frame)
         self.allocate(max_sides=max(self.state.maxs, int(tissue.cell_nsides().max()) + 4),
-                      ff_capacity=max(self.state.ffcap, 2 * len(self.topology.records)))
+                      ff_capacity=max(self.state.ffcap, 2 * len(self.t1pass.records)))
 
     @property
     def features(self) -> steppers.Features:
@@ -226,9 +226,9 @@ class DeviceTissue:
         return steppers.Features(
             noise=p.noise > 0, active=active, visco=self.clock.phase == 2,
             pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
-            topology=self.topology.enabled, exact=o.integrator in ("exp", "heun"),
+            topology=self.t1pass.enabled, exact=o.integrator in ("exp", "heun"),
             heun=o.integrator == "heun", substeps=o.noise_substeps,
-            device_t1=self.topology.enabled and o.device_t1)
+            device_t1=self.t1pass.enabled and o.device_t1)
 
     # --- stepping -------------------------------------------------------------------------
     def advance(self, n: int) -> GuardTrip | None:
@@ -331,7 +331,7 @@ class DeviceTissue:
     def _materialize(self, parked: np.ndarray, rest: np.ndarray) -> None:
         """Perform on the host mirror (x from the device) some of the collapses the device
         holds (``read_parked`` rows) and upload them; ``rest``: the others."""
-        self._apply(self.topology.materialize(self.tissue, parked, self._merged_x(parked)),
+        self._apply(self.t1pass.materialize(self.tissue, parked, self._merged_x(parked)),
                     pending=rest)
 
     def _merged_x(self, parked: np.ndarray) -> np.ndarray:
@@ -346,17 +346,17 @@ class DeviceTissue:
         rows; default: all the device holds).  A reallocated state starts from the host
         mirror, so they join it first (none was in the way of the pass: their indices stand).
         """
-        from t1taichi.topology import upload_patch
+        from t1taichi.t1pass import upload_patch
 
         for ev in patch.events:
             self.events.append(**ev)
         if patch.fits(self.state):
-            upload_patch(self.state, self.tissue, self.topology.records, self.clock.step, patch)
+            upload_patch(self.state, self.tissue, self.t1pass.records, self.clock.step, patch)
         else:
             if pending is None and int(self.state.ctrl[st.N_PARK]):
                 pending = self.state.read_parked()
             if pending is not None and len(pending):
-                patch = self.topology.materialize(self.tissue, pending, self._merged_x(pending))
+                patch = self.t1pass.materialize(self.tissue, pending, self._merged_x(pending))
             self.allocate(max_sides=max(self.state.maxs, patch.max_sides + 4),
                           ff_capacity=max(self.state.ffcap, 2 * patch.n_records))
 
@@ -366,7 +366,7 @@ class DeviceTissue:
         Of the collapses the device holds itself, those due a forward split or in the way of
         the pass are performed on the host first, and the step is redone (the device flags
         again what is still due); the others stay on the device."""
-        from t1taichi.topology import pinch_keep
+        from t1taichi.t1pass import pinch_keep
 
         s = self.state
         self.drain_events()
@@ -377,20 +377,20 @@ class DeviceTissue:
             dyn["keep"] = pinch_keep(s.c_pinch.to_numpy()[:nc], s.c_pinch_far.to_numpy()[:nc],
                                      dyn["length"], self.params.l_T1)
         if parked is not None:
-            need = self.topology.parked_in_the_way(self.tissue, parked, dyn, halt)
+            need = self.t1pass.parked_in_the_way(self.tissue, parked, dyn, halt)
             if need.any():
                 self._materialize(parked[need], parked[~need])
                 return
             dyn["parked"] = parked["junction"]
-        self._apply(self.topology.apply(self.tissue, dyn, halt, self.clock.step, self.clock.t))
+        self._apply(self.t1pass.apply(self.tissue, dyn, halt, self.clock.step, self.clock.t))
 
     def warm_up_topology(self) -> None:
         """Compile the kernels of a T1 pass now rather than at the first T1 (the patch that
         compiles the upload is empty: it rewrites what the device already holds)."""
-        from t1taichi.topology import upload_patch
+        from t1taichi.t1pass import upload_patch
 
         self.sync_host()
-        upload_patch(self.state, self.tissue, self.topology.records, self.clock.step)
+        upload_patch(self.state, self.tissue, self.t1pass.records, self.clock.step)
 
     # --- reading the state ----------------------------------------------------------------
     def sync_host(self) -> dict:
@@ -406,7 +406,7 @@ class DeviceTissue:
         """
         t = self.tissue
         return self._mirror(self.state.read_dynamic(t.n_vertices, t.n_edges,
-                                                    len(self.topology.records)))
+                                                    len(self.t1pass.records)))
 
     def refresh_and_sync(self) -> dict:
         """Geometry, tensions and forces at the current state, then :meth:`sync_host`, in one
@@ -417,7 +417,7 @@ class DeviceTissue:
         def pack(out, nv, ne, nk):
             steppers.refresh_and_pack(s, feat, out, nv, ne, nk)
 
-        return self._mirror(s.read_dynamic(t.n_vertices, t.n_edges, len(self.topology.records),
+        return self._mirror(s.read_dynamic(t.n_vertices, t.n_edges, len(self.t1pass.records),
                                            pack=pack))
 
     def _mirror(self, dyn: dict) -> dict:
@@ -458,7 +458,7 @@ class DeviceTissue:
             "step": int(clock.step),
             "phase": int(clock.phase),
         }
-        frame.update(self.topology.snapshot_records())
+        frame.update(self.t1pass.snapshot_records())
         if self.packed:
             frame["cell_copy"] = self.copies[0].copy()
         return frame

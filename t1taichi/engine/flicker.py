@@ -27,8 +27,8 @@ from the boundary).
 So the host mirror, which never saw the collapse, is exact again after the backward split.
 A host pass performs on its mirror only the parked collapses it must — one due a forward
 split, and any whose rows the pass could write
-(:meth:`t1taichi.topology.TopologyPass.parked_in_the_way`) — and the others stay parked; a
-snapshot performs them all (:meth:`~t1taichi.topology.TopologyPass.materialize`).  A replay
+(:meth:`t1taichi.t1pass.T1Pass.parked_in_the_way`) — and the others stay parked; a
+snapshot performs them all (:meth:`~t1taichi.t1pass.T1Pass.materialize`).  A replay
 from a batch start parks again those parked then (:func:`repark`).  Each collapse and
 backward split writes an event record into the device buffer (``ev_*``), which the host
 drains after every batch.

@@ -17,7 +17,7 @@ from t1taichi.events import BACKWARD, COLLAPSE
 from t1taichi.scenes import load_scene
 from tests.arch import ARCH
 from tests.shared_data import need
-from tests.test_topology import _setup
+from tests.test_t1pass import _setup
 
 SCENE = Path(__file__).resolve().parents[2] / "demos" / "scenes" / "fig7_authors.toml"
 
@@ -47,8 +47,8 @@ def test_collapse_and_backward_split_stay_on_the_device():
         sim.run(steps=50)
     assert [k for _, k, _ in _events(dev)][:2] == [COLLAPSE, BACKWARD]
     assert _events(dev) == _events(host)
-    assert dev.topology.host_entries == 0
-    assert host.topology.host_entries == len(_events(host))
+    assert dev.t1pass.host_entries == 0
+    assert host.t1pass.host_entries == len(_events(host))
     _same_state(dev, host, 1e-12)
 
 
@@ -80,7 +80,7 @@ def test_flickering_patch_same_events_and_state_as_the_host_path():
     ev = _events(dev)
     assert sum(k == BACKWARD for _, k, _ in ev) > 300
     assert ev == _events(host)
-    assert dev.topology.host_entries < 0.05 * host.topology.host_entries
+    assert dev.t1pass.host_entries < 0.05 * host.t1pass.host_entries
     _same_state(dev, host, 1e-12)
 
 

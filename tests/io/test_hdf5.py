@@ -283,11 +283,11 @@ class ScriptedSim(kw.FakeSim):
 
     def __init__(self, topology):
         super().__init__(vary=False)
-        self.topology = topology
+        self.t1pass = topology
 
     def goto(self, index: int) -> ScriptedSim:
         super().goto(index)
-        frame = kw.make_frame(self.topology[index], vary=False)
+        frame = kw.make_frame(self.t1pass[index], vary=False)
         for key in ("x", "l0", "myosin", "tension", "t", "step", "phase"):
             frame[key] = self._frame[key]
         self._frame = frame

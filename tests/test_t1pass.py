@@ -192,7 +192,7 @@ def test_balanced_fourfold_vertex_stays():
     sim.run(steps=5)
     kinds = list(sim.events.array["kind"])
     assert kinds == [COLLAPSE]
-    assert len(sim.topology.records) == 1
+    assert len(sim.t1pass.records) == 1
 
 
 @pytest.mark.parametrize("ends", [(3, 3), (2, 3)])
@@ -210,7 +210,7 @@ def test_short_boundary_junction_collapses(ends):
     sim.run(steps=1)
     ev = sim.events.array
     assert list(ev["kind"]) == [COLLAPSE] and -1 in ev["cells"][0][:2]
-    assert len(sim.topology.records) == (1 if ends == (3, 3) else 0)
+    assert len(sim.t1pass.records) == (1 if ends == (3, 3) else 0)
     sim.run(steps=200)
     sim.tissue.validate()
 
@@ -234,7 +234,7 @@ def test_short_junction_at_a_fourfold_vertex_resolves_it():
     sim, e = _setup(phase=2, central_myosin=[3.0, 3.0], central_l0=0.01, cell_params=params)
     sim.run(steps=5)
     assert list(sim.events.array["kind"]) == [COLLAPSE]  # stable, as in the test above
-    v = sim.topology.records[0].vertex
+    v = sim.t1pass.records[0].vertex
     sim.sync_host()
     t = sim.tissue
     arm = int(t.vertex_outgoing_rows([v])[0][0])

@@ -3,7 +3,7 @@
 The kernels raise a flag when a junction is shorter than l_T1 and may collapse, or when a
 four-fold vertex has become unstable (they also store the chosen pairing and the split
 direction F̂).  Only then does the host enter: the simulation reads the state back,
-:meth:`TopologyPass.apply` performs the collapses (or, in a pass without collapses, the
+:meth:`T1Pass.apply` performs the collapses (or, in a pass without collapses, the
 splits) on the numpy mirror and returns a :class:`Patch`, which the simulation uploads
 (:func:`upload_patch`), and the step is redone on the new topology.  Steps without topology
 change never enter Python.
@@ -36,7 +36,7 @@ from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
 from t1taichi.mesh.rules import short_junction_action
 
-__all__ = ["TopologyPass", "FourFold", "Patch", "upload_patch", "pinch_keep"]
+__all__ = ["T1Pass", "FourFold", "Patch", "upload_patch", "pinch_keep"]
 
 
 @dataclass
@@ -212,7 +212,7 @@ def upload_patch(state, tissue, records, step: int, patch: Patch | None = None) 
     _apply_patch(s, ints, reals)
 
 
-class TopologyPass:
+class T1Pass:
     """Host side of T1 transitions: the four-fold records and the surgery of a pass.
 
     It works on the host mirror of the mesh it is handed and on what the device brought
