@@ -8,7 +8,7 @@ noise seeds per point) and writes into ``-o`` (default ``out/demos/fig4``):
   ``points.jsonl`` and ``sweep.json`` (the run resumes where it stopped);
 - ``fig4_table.csv``: one row per (f_pull, β): P(central T1) and P(any T1) with Wilson
   intervals, mean τ_c and ε_xx − ε_yy at 400 t* with bootstrap intervals
-  (:func:`t1taichi.plots.reproduction.aggregate`);
+  (:func:`t1taichi.sweep.aggregate.aggregate`);
 - ``fig4_probability.png``: P(central T1) with the 50 % contour of P(any T1) (Fig. 4A),
   P(any T1), ε_xx − ε_yy against f_pull per β (Fig. 4B), τ_c (Fig. 4C).
 
@@ -39,7 +39,7 @@ PAPER = {"n_seeds": 32, "beta": [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
 
 
 def parse_args(argv=None):
-    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+    from t1taichi.sweep.reproduction import add_sweep_arguments, float_list
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="noise seeds per grid point "
@@ -61,7 +61,7 @@ def parse_args(argv=None):
 
 def build_spec(args):
     """The sweep of these arguments: the sweep file, resized."""
-    from t1taichi.plots.reproduction import edited_sweep
+    from t1taichi.sweep.reproduction import edited_sweep, set_given
 
     grid, fixed = {}, {}
     n_seeds = args.seeds
@@ -69,57 +69,37 @@ def build_spec(args):
         n_seeds = n_seeds or PAPER["n_seeds"]
         grid = {"model.beta": PAPER["beta"], "model.f_pull": PAPER["f_pull"]}
         fixed["protocol.t_active"] = None  # the scene's own 800 t*
-    if args.beta:
-        grid["model.beta"] = args.beta
-    if args.f_pull:
-        grid["model.f_pull"] = args.f_pull
-    if args.t_active is not None:
-        fixed["protocol.t_active"] = args.t_active
-    if args.t_pull is not None:
-        fixed["protocol.t_pull"] = args.t_pull
+    set_given(grid, args, {"beta": "model.beta", "f_pull": "model.f_pull"})
+    set_given(fixed, args, {"t_active": "protocol.t_active", "t_pull": "protocol.t_pull"})
     return edited_sweep(SWEEP, n_seeds=n_seeds, grid=grid, fixed=fixed)
 
 
 def main(argv=None) -> int:
     from t1taichi.analysis.summary import CE_TIME, CE_WINDOW
-    from t1taichi.plots.reproduction import (
-        AGGREGATE_COLUMNS,
-        aggregate,
-        fig_probability,
-        report_sweep,
-        run_demo_sweep,
-        write_csv,
-    )
+    from t1taichi.plots.reproduction import fig_probability
     from t1taichi.scenes import load_scene
+    from t1taichi.sweep.reproduction import report_demo, run_demo
 
     args = parse_args(argv)
     spec = build_spec(args)
     scene = load_scene(spec.scene, overrides=spec.fixed)
     t_active = scene.protocol.t_active_for(scene.params)
-    out = args.out
-    result, wall = run_demo_sweep(spec, args)
     if t_active >= CE_TIME + 0.5 * CE_WINDOW:   # the paper's ε: at 400 t*, over 10 t*
         eps_key, eps_label = "analysis.eps_xx_minus_yy_400", "at 400 $t^*$"
     else:                                       # a short run: its last frame
         eps_key, eps_label = "analysis.eps_xx_minus_yy", f"at {t_active:g} $t^*$ (end)"
-    agg = aggregate(result.rows, KEYS, eps_key=eps_key)
-    table = write_csv(agg, out / "fig4_table.csv", columns=[*KEYS, *AGGREGATE_COLUMNS])
-    n_seeds = len(spec.seeds)
-    title = (f"hexagonal inclusion (fig2_authors), {n_seeds} seeds per point, "
+    demo = run_demo(spec, args, KEYS, "fig4_table.csv", eps_key=eps_key)
+    title = (f"hexagonal inclusion (fig2_authors), {len(spec.seeds)} seeds per point, "
              f"{t_active:g} t* active (paper: 32 seeds)")
-    png = out / "fig4_probability.png"
-    fig_probability(agg, eps_label=eps_label, title=title).savefig(png)
-    report_sweep(result, wall)
-    for row in agg:
-        if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
-            print(f"beta = {row['model.beta']:g}, f_pull = {row['model.f_pull']:g}: "
-                  f"P(central T1) = {row['p_central']:.2f} "
-                  f"[{row['p_central_lo']:.2f}, {row['p_central_hi']:.2f}], "
-                  f"tau_c = {row['tau_c_mean']:.0f} t*, "
-                  f"eps_xx - eps_yy {eps_label.replace('$', '').replace('^', '')} = "
-                  f"{row['eps_mean']:.3f} "
-                  f"[{row['eps_lo']:.3f}, {row['eps_hi']:.3f}]")
-    print(f"wrote {result.table}, {table}, {png}")
+    png = args.out / "fig4_probability.png"
+    fig_probability(demo.agg, eps_label=eps_label, title=title).savefig(png)
+    report_demo(demo, DEFAULT_POINT, lambda row: (
+        f"beta = {row['model.beta']:g}, f_pull = {row['model.f_pull']:g}: "
+        f"P(central T1) = {row['p_central']:.2f} "
+        f"[{row['p_central_lo']:.2f}, {row['p_central_hi']:.2f}], "
+        f"tau_c = {row['tau_c_mean']:.0f} t*, "
+        f"eps_xx - eps_yy {eps_label.replace('$', '').replace('^', '')} = "
+        f"{row['eps_mean']:.3f} [{row['eps_lo']:.3f}, {row['eps_hi']:.3f}]"), png)
     return 0
 
 

@@ -9,7 +9,7 @@ Runs the sweep ``demos/sweeps/fig5_robustness.toml`` (the authors' Fig. 2 script
   ``points.jsonl`` and ``sweep.json`` (the run resumes where it stopped);
 - ``fig5_table.csv``: one row per (τ_v, τ_m): P(central T1), P(any T1) with Wilson
   intervals, mean τ_c and the peak (most negative) ε_xx − ε_yy with bootstrap intervals
-  (:func:`t1taichi.plots.reproduction.aggregate`);
+  (:func:`t1taichi.sweep.aggregate.aggregate`);
 - ``fig5_robustness.png``: P(central T1) over (τ_v, τ_m) (Fig. 5A), τ_c against τ_v per
   τ_m (Fig. 5B), peak ε_xx − ε_yy against τ_v per τ_m (Fig. 5C).
 
@@ -40,7 +40,7 @@ PAPER = {"n_seeds": 32, "tau_v": [1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0],
 
 
 def parse_args(argv=None):
-    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+    from t1taichi.sweep.reproduction import add_sweep_arguments, float_list
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="noise seeds per grid point "
@@ -65,7 +65,7 @@ def parse_args(argv=None):
 
 def build_spec(args):
     """The sweep of these arguments: the sweep file, resized."""
-    from t1taichi.plots.reproduction import edited_sweep
+    from t1taichi.sweep.reproduction import edited_sweep, set_given
 
     grid, fixed = {}, {}
     n_seeds = args.seeds
@@ -73,51 +73,33 @@ def build_spec(args):
         n_seeds = n_seeds or PAPER["n_seeds"]
         grid = {"model.tau_v": PAPER["tau_v"], "model.tau_m": PAPER["tau_m"]}
         fixed["protocol.t_active"] = PAPER["t_active"]
-    if args.tau_v:
-        grid["model.tau_v"] = args.tau_v
-    if args.tau_m:
-        grid["model.tau_m"] = args.tau_m
-    for key, value in (("model.beta", args.beta), ("model.f_pull", args.f_pull),
-                       ("protocol.t_active", args.t_active),
-                       ("protocol.t_pull", args.t_pull)):
-        if value is not None:
-            fixed[key] = value
+    set_given(grid, args, {"tau_v": "model.tau_v", "tau_m": "model.tau_m"})
+    set_given(fixed, args, {"beta": "model.beta", "f_pull": "model.f_pull",
+                            "t_active": "protocol.t_active", "t_pull": "protocol.t_pull"})
     return edited_sweep(SWEEP, n_seeds=n_seeds, grid=grid, fixed=fixed)
 
 
 def main(argv=None) -> int:
-    from t1taichi.plots.reproduction import (
-        AGGREGATE_COLUMNS,
-        aggregate,
-        fig_robustness,
-        report_sweep,
-        run_demo_sweep,
-        write_csv,
-    )
+    from t1taichi.plots.reproduction import fig_robustness
     from t1taichi.scenes import load_scene
+    from t1taichi.sweep.reproduction import report_demo, run_demo
 
     args = parse_args(argv)
     spec = build_spec(args)
     scene = load_scene(spec.scene, overrides=spec.fixed)
     t_active = scene.protocol.t_active_for(scene.params)
-    out = args.out
-    result, wall = run_demo_sweep(spec, args)
-    agg = aggregate(result.rows, KEYS, eps_key="analysis.eps_xx_minus_yy")
-    table = write_csv(agg, out / "fig5_table.csv", columns=[*KEYS, *AGGREGATE_COLUMNS])
+    demo = run_demo(spec, args, KEYS, "fig5_table.csv", eps_key="analysis.eps_xx_minus_yy")
     title = (f"hexagonal inclusion (fig2_authors), beta = {scene.params.beta:g}, "
              f"f_pull = {scene.params.f_pull:g}, {len(spec.seeds)} seeds per point, "
              f"{t_active:g} t* active (paper: 32 seeds)")
-    png = out / "fig5_robustness.png"
-    fig_robustness(agg, title=title).savefig(png)
-    report_sweep(result, wall)
-    for row in agg:
-        if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
-            print(f"tau_v = {row['model.tau_v']:g}, tau_m = {row['model.tau_m']:g}: "
-                  f"P(central T1) = {row['p_central']:.2f}, P(any T1) = "
-                  f"{row['p_any_t1']:.2f}, tau_c = {row['tau_c_mean']:.0f} t*, "
-                  f"peak eps_xx - eps_yy = {row['eps_peak_mean']:.3f} "
-                  f"[{row['eps_peak_lo']:.3f}, {row['eps_peak_hi']:.3f}]")
-    print(f"wrote {result.table}, {table}, {png}")
+    png = args.out / "fig5_robustness.png"
+    fig_robustness(demo.agg, title=title).savefig(png)
+    report_demo(demo, DEFAULT_POINT, lambda row: (
+        f"tau_v = {row['model.tau_v']:g}, tau_m = {row['model.tau_m']:g}: "
+        f"P(central T1) = {row['p_central']:.2f}, P(any T1) = {row['p_any_t1']:.2f}, "
+        f"tau_c = {row['tau_c_mean']:.0f} t*, "
+        f"peak eps_xx - eps_yy = {row['eps_peak_mean']:.3f} "
+        f"[{row['eps_peak_lo']:.3f}, {row['eps_peak_hi']:.3f}]"), png)
     return 0
 
 

@@ -10,7 +10,7 @@ several independent random patches) and writes into ``-o`` (default ``out/demos/
 - ``fig67_table.csv``: one row per (f_pull, β): ε_xx − ε_yy of the active cells at the end
   of the run and the tension, myosin and shape polarisation (xx, yy) with bootstrap
   intervals over patches, the mean numbers of net (flicker-filtered) and raw forward T1s
-  and of collapses after activation (:func:`t1taichi.plots.reproduction.aggregate`);
+  and of collapses after activation (:func:`t1taichi.sweep.aggregate.aggregate`);
 - ``fig67_random.png``: the phase diagram of snapshots (Fig. 6; first patch of each
   point, junctions coloured by myosin or tension) at ``--snapshot-time`` after activation,
   ε_xx − ε_yy against f_pull per β with 95 % bootstrap intervals (Fig. 7C), the
@@ -48,7 +48,7 @@ SNAPSHOT_TIME = 700.0
 
 
 def parse_args(argv=None):
-    from t1taichi.plots.reproduction import add_sweep_arguments, float_list
+    from t1taichi.sweep.reproduction import add_sweep_arguments, float_list
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="random patches per grid point "
@@ -77,7 +77,7 @@ def parse_args(argv=None):
 
 def build_spec(args):
     """The sweep of these arguments: the sweep file, resized."""
-    from t1taichi.plots.reproduction import edited_sweep
+    from t1taichi.sweep.reproduction import edited_sweep, set_given
 
     grid, fixed = {}, {}
     n_patches = args.seeds
@@ -87,14 +87,9 @@ def build_spec(args):
         fixed = {"mesh.n_cells": PAPER["n_cells"], "protocol.t_active": PAPER["t_active"]}
     if n_patches:
         grid["mesh.seed"] = list(range(1, n_patches + 1))
-    if args.beta:
-        grid["model.beta"] = args.beta
-    if args.f_pull:
-        grid["model.f_pull"] = args.f_pull
-    for key, value in (("mesh.n_cells", args.n_cells), ("protocol.t_active", args.t_active),
-                       ("protocol.t_pull", args.t_pull)):
-        if value is not None:
-            fixed[key] = value
+    set_given(grid, args, {"beta": "model.beta", "f_pull": "model.f_pull"})
+    set_given(fixed, args, {"n_cells": "mesh.n_cells", "t_active": "protocol.t_active",
+                            "t_pull": "protocol.t_pull"})
     return edited_sweep(SWEEP, grid=grid, fixed=fixed)
 
 
@@ -127,45 +122,33 @@ def snapshots(rows, out: Path, t_pull: float, when: float) -> dict:
 
 
 def main(argv=None) -> int:
-    from t1taichi.plots.reproduction import (
-        POLARISATION_COLUMNS,
-        aggregate,
-        fig_random,
-        report_sweep,
-        run_demo_sweep,
-        write_csv,
-    )
+    from t1taichi.plots.reproduction import fig_random
     from t1taichi.scenes import load_scene
+    from t1taichi.sweep.aggregate import POLARISATION_COLUMNS
+    from t1taichi.sweep.reproduction import report_demo, run_demo
 
     args = parse_args(argv)
     spec = build_spec(args)
     scene = load_scene(spec.scene, overrides={**spec.fixed, "mesh.seed": 1})
     t_active = scene.protocol.t_active_for(scene.params)
     types = np.bincount(np.asarray(scene.tissue.cell_type), minlength=3)
-    out = args.out
-    result, wall = run_demo_sweep(spec, args)
-    agg = aggregate(result.rows, KEYS, eps_key="analysis.eps_xx_minus_yy",
+    demo = run_demo(spec, args, KEYS, "fig67_table.csv", eps_key="analysis.eps_xx_minus_yy",
                     extra=POLARISATION_COLUMNS)
-    table = write_csv(agg, out / "fig67_table.csv")
     n_patches = len(spec.grid.get("mesh.seed", [None]))
     title = (f"random patch, {scene.tissue.n_cells} cells ({types[2]} active, first patch), "
              f"{n_patches} patches per point, {t_active:g} t* active "
              f"(paper: 600 cells, 33 patches, 1600 t*)")
-    snaps = snapshots(result.rows, out, scene.protocol.t_pull,
+    snaps = snapshots(demo.result.rows, args.out, scene.protocol.t_pull,
                       min(args.snapshot_time, t_active))
-    png = out / "fig67_random.png"
-    fig_random(agg, snaps, color=args.color, title=title).savefig(png)
-    report_sweep(result, wall)
-    for row in agg:
-        if all(abs(row[k] - v) < 1e-9 for k, v in DEFAULT_POINT.items()):
-            eps = row["eps_mean"]
-            print(f"beta = {row['model.beta']:g}, f_pull = {row['model.f_pull']:g}: "
-                  f"eps_xx - eps_yy (end) = {eps:.3f} [{row['eps_lo']:.3f}, "
-                  f"{row['eps_hi']:.3f}] over {row['eps_n']} patches; forward T1s after "
-                  f"activation per run: {row['n_t1_net_mean']:.1f} net, "
-                  f"{row['n_t1_raw_mean']:.0f} raw; {row['n_collapse_mean']:.0f} collapses"
-                  if math.isfinite(eps) else "no finished run at the paper's point")
-    print(f"wrote {result.table}, {table}, {png}")
+    png = args.out / "fig67_random.png"
+    fig_random(demo.agg, snaps, color=args.color, title=title).savefig(png)
+    report_demo(demo, DEFAULT_POINT, lambda row: (
+        f"beta = {row['model.beta']:g}, f_pull = {row['model.f_pull']:g}: "
+        f"eps_xx - eps_yy (end) = {row['eps_mean']:.3f} [{row['eps_lo']:.3f}, "
+        f"{row['eps_hi']:.3f}] over {row['eps_n']} patches; forward T1s after "
+        f"activation per run: {row['n_t1_net_mean']:.1f} net, "
+        f"{row['n_t1_raw_mean']:.0f} raw; {row['n_collapse_mean']:.0f} collapses"
+        if math.isfinite(row["eps_mean"]) else "no finished run at the paper's point"), png)
     return 0
 
 

@@ -1,5 +1,6 @@
 """The paper-reproduction demos run end to end on a tiny case (STYLE §11), and the helpers of
-:mod:`t1taichi.plots.reproduction` aggregate a table as documented.
+:mod:`t1taichi.sweep.aggregate` and :mod:`t1taichi.sweep.reproduction` aggregate a table and
+resize a sweep as documented.
 
 Each demo runs in this process (``--workers 0``) on one or two points with a few t* of
 pulling and activity, so that the three take seconds once Taichi's kernels are compiled.
@@ -12,14 +13,8 @@ import importlib.util
 import math
 from pathlib import Path
 
-import pytest
-
-from t1taichi.plots.reproduction import (
-    AGGREGATE_COLUMNS,
-    aggregate,
-    edited_sweep,
-    wilson_interval,
-)
+from t1taichi.sweep.aggregate import AGGREGATE_COLUMNS, aggregate
+from t1taichi.sweep.reproduction import edited_sweep
 
 DEMOS = Path(__file__).resolve().parents[1] / "demos"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -106,16 +101,6 @@ def test_fig67_random(tmp_path):
         assert math.isclose(float(row[f"pol_{name}_xx_mean"]) + float(row[f"pol_{name}_yy_mean"]),
                             1.0, rel_tol=1e-9)
     check_png(out / "fig67_random.png")
-
-
-def test_wilson_interval():
-    assert all(math.isnan(v) for v in wilson_interval(0, 0))
-    lo, hi = wilson_interval(16, 32)
-    assert lo < 0.5 < hi and math.isclose(0.5 - lo, hi - 0.5)
-    lo, hi = wilson_interval(0, 4)
-    assert lo == 0.0 and 0.45 < hi < 0.5   # 0.490 at 95 %
-    with pytest.raises(ValueError):
-        wilson_interval(1, 2, confidence=1.0)
 
 
 def test_aggregate_groups_and_counts():

@@ -1,37 +1,27 @@
-"""Figures of the paper's parameter scans, drawn from sweep tables (paper Figs. 4–7).
+"""Figures of the paper's parameter scans, drawn from aggregated sweep tables (Figs. 4–7).
 
 The demos ``demos/fig4_probability.py``, ``demos/fig5_robustness.py`` and
-``demos/fig67_random.py`` run a sweep (docs/SWEEPS.md) and then use this module to
-
-1. aggregate the sweep's ``results.csv`` over seeds into one row per grid point
-   (:func:`aggregate`: probabilities with Wilson intervals, means with percentile-bootstrap
-   intervals), written as a tidy CSV (:func:`write_csv`);
-2. draw the figure in the style of the paper's (:func:`fig_probability`,
-   :func:`fig_robustness`, :func:`fig_random`).
-
-The sweeps use :func:`reproduction_analysis` as their analysis step: the standard summary of
-:func:`t1taichi.analysis.summary.analyze` plus the extreme of ε_xx − ε_yy after activation
-(the "peak" of convergence–extension of paper Fig. 5C).  docs/REPRODUCTION.md shows the
-results.
+``demos/fig67_random.py`` run a sweep, aggregate it over seeds
+(:func:`t1taichi.sweep.aggregate.aggregate`; :mod:`t1taichi.sweep.reproduction`) and draw
+it here in the style of the paper's figures (:func:`fig_probability`,
+:func:`fig_robustness`, :func:`fig_random`).  The aggregate rows may hold native values or
+the strings of a CSV read back.  docs/REPRODUCTION.md shows the results.
 
 Every figure is a :class:`matplotlib.figure.Figure` on an Agg canvas; pyplot is never imported.
 
 Examples
 --------
->>> from t1taichi.sweep import read_table                                 # doctest: +SKIP
->>> rows = read_table("out/demos/fig4/sweep/results.csv")                 # doctest: +SKIP
+>>> from t1taichi.sweep.aggregate import aggregate                        # doctest: +SKIP
+>>> from t1taichi.sweep.table import read_table                           # doctest: +SKIP
+>>> rows = read_table("out/demos/fig4/results.csv")                       # doctest: +SKIP
 >>> agg = aggregate(rows, ["model.f_pull", "model.beta"])                 # doctest: +SKIP
 >>> fig_probability(agg).savefig("fig4.png")                              # doctest: +SKIP
 """
 
 from __future__ import annotations
 
-import copy
-import csv
-import json
 import math
 from collections.abc import Sequence
-from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -39,374 +29,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from t1taichi.plots.style import BASE_STYLE
+from t1taichi.sweep.table import cell_float
 
-__all__ = [
-    "AGGREGATE_COLUMNS",
-    "POLARISATION_COLUMNS",
-    "add_sweep_arguments",
-    "aggregate",
-    "draw_tissue",
-    "edited_sweep",
-    "fig_probability",
-    "fig_random",
-    "fig_robustness",
-    "float_list",
-    "report_sweep",
-    "reproduction_analysis",
-    "run_demo_sweep",
-    "wilson_interval",
-    "write_csv",
-]
-
-#: Columns of :func:`aggregate`'s rows after the grid keys, in order.
-AGGREGATE_COLUMNS = (
-    "n_runs", "n_ok", "n_failed",
-    "n_central", "p_central", "p_central_lo", "p_central_hi",
-    "n_any_t1", "p_any_t1", "p_any_t1_lo", "p_any_t1_hi",
-    "tau_c_mean", "tau_c_lo", "tau_c_hi", "tau_c_n",
-    "eps_mean", "eps_lo", "eps_hi", "eps_n",
-    "eps_peak_mean", "eps_peak_lo", "eps_peak_hi",
-    "n_t1_net_mean", "n_t1_raw_mean", "n_collapse_mean",
-    "run_wall_time_s_mean",
-)
-
-
-# --- the command line shared by the demos (demos/fig*_*.py) --------------------------------
-def float_list(text: str) -> list[float]:
-    """``"0.1,0.2"`` → ``[0.1, 0.2]`` (an argparse ``type``)."""
-    return [float(v) for v in text.split(",") if v.strip()]
-
-
-def add_sweep_arguments(ap, out_default: Path) -> None:
-    """The options every reproduction demo takes to run its sweep: ``--workers``,
-    ``--threads``, ``-o/--out``, ``--no-resume``, ``--quiet``."""
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (0: in this "
-                    "process)")
-    ap.add_argument("--threads", type=int, default=1, help="Taichi threads per worker")
-    ap.add_argument("-o", "--out", type=Path, default=out_default,
-                    help=f"output directory (default {out_default})")
-    ap.add_argument("--no-resume", action="store_true", help="run every point again")
-    ap.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def run_demo_sweep(spec, args):
-    """Run ``spec`` as the demo's options say; returns (SweepResult, wall time in s)."""
-    import time
-
-    from t1taichi.sweep import run_sweep
-
-    t0 = time.perf_counter()
-    result = run_sweep(spec, workers=args.workers, threads=args.threads, out_dir=args.out,
-                       resume=not args.no_resume, progress=not args.quiet)
-    return result, time.perf_counter() - t0
-
-
-def report_sweep(result, wall: float) -> None:
-    """Print how many points ran, were reused or failed (the first failures on stderr)."""
-    import sys
-
-    print(f"{result.n_points} runs ({result.n_run} now, {result.n_reused} reused, "
-          f"{result.n_failed} failed) in {wall:.0f} s")
-    for failed in result.failed[:5]:
-        print(f"failed: {failed.get('point_id')} {failed.get('error')}", file=sys.stderr)
-
-
-# --- the analysis step of the reproduction sweeps ------------------------------------------
-def reproduction_analysis(source, events, scene) -> dict:
-    """The sweep analysis of the reproduction demos (``[output] analysis``).
-
-    :func:`t1taichi.analysis.summary.analyze` (region ``auto``, flicker window 5 t*, t_pull
-    from the protocol) plus:
-
-    ``eps_peak``
-        The minimum of ε_xx − ε_yy of ε_tot over the frames from activation on (the largest
-        convergence–extension; paper Fig. 5C's "peak"); positive when the tissue only
-        extends along the pull.
-    ``eps_peak_time``
-        When it is reached, from t_pull (t*).
-
-    Parameters
-    ----------
-    source : Trajectory or list of dict
-        The point's frames (the sweep runner's analysis source).
-    events : (n,) EVENT_DTYPE
-        The event log.
-    scene : Scene
-        The point's scene.
-
-    Returns
-    -------
-    dict
-        JSON-ready (NaN as None).
-    """
-    from t1taichi.analysis.summary import run_analysis
-
-    result = run_analysis(source, events=events, t_pull=scene.protocol.t_pull)
-    summary = dict(result.summary)
-    series = result.texture
-    ce = series.eps_xx_minus_yy
-    after = np.flatnonzero((series.t >= result.t_pull) & np.isfinite(ce))
-    if len(after):
-        k = after[np.argmin(ce[after])]
-        summary["eps_peak"] = float(ce[k])
-        summary["eps_peak_time"] = float(series.t[k] - result.t_pull)
-    else:
-        summary["eps_peak"] = summary["eps_peak_time"] = None
-    return summary
-
-
-# --- the sweep files of the demos -------------------------------------------------------------
-def edited_sweep(path: str | Path, *, n_seeds: int | None = None, grid: dict | None = None,
-                 fixed: dict | None = None, name: str | None = None):
-    """Read a sweep file and change its size before validating it.
-
-    The demos scale their sweeps this way (``--seeds``, ``--paper``, ...): the edits act on
-    the file's TOML tables, so the result is validated exactly as the file would be, and the
-    points that the edited sweep shares with the file keep their ids (a larger run reuses
-    the points of a smaller one in the same output directory).
-
-    Parameters
-    ----------
-    path : path
-        The sweep file (relative scene paths stay relative to it).
-    n_seeds : int, optional
-        Replace ``seeds``/``n_seeds`` by ``n_seeds`` seeds from the file's first seed.
-    grid : dict, optional
-        Grid axes to set (key -> list of values); a key moves out of ``[fixed]``.
-    fixed : dict, optional
-        Fixed values to set (key -> value); ``None`` removes the key (the scene's own value
-        then applies), and a key moves out of ``[grid]``.
-    name : str, optional
-        The sweep's name.
-
-    Returns
-    -------
-    SweepSpec
-
-    Raises
-    ------
-    ConfigError
-        As :func:`t1taichi.sweep.load_sweep`.
-    """
-    import dataclasses
-
-    from t1taichi.config import load_toml
-    from t1taichi.sweep.spec import SweepSpec
-
-    path = Path(path)
-    tables = copy.deepcopy(load_toml(path))
-    sw = tables.setdefault("sweep", {})
-    if n_seeds is not None:
-        first = min(sw["seeds"]) if "seeds" in sw else sw.get("seed_start", 0)
-        sw.pop("seeds", None)
-        sw.update(n_seeds=int(n_seeds), seed_start=int(first))
-    g = tables.setdefault("grid", {})
-    fx = tables.setdefault("fixed", {})
-    for key, values in (grid or {}).items():
-        fx.pop(key, None)
-        g[key] = list(values)
-    for key, value in (fixed or {}).items():
-        g.pop(key, None)
-        if value is None:
-            fx.pop(key, None)
-        else:
-            fx[key] = value
-    if name is not None:
-        sw["name"] = name
-    spec = SweepSpec.from_dict(tables, base=path.resolve().parent, where=str(path),
-                               name=path.stem)
-    return dataclasses.replace(spec, source=str(path))
-
-
-# --- reading table cells ---------------------------------------------------------------------
-def _float(value) -> float:
-    """A table cell as a float: numbers and numeric strings; None, "" and junk give NaN."""
-    if value is None or isinstance(value, bool):
-        return float(value) if isinstance(value, bool) else math.nan
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def _truth(value) -> bool | None:
-    """``True``/``"True"`` -> True, ``False``/``"False"`` -> False, empty -> None."""
-    if value is None or value == "":
-        return None
-    if isinstance(value, str):
-        return {"true": True, "false": False}.get(value.strip().lower())
-    return bool(value)
-
-
-# --- statistics --------------------------------------------------------------------------------
-def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n.
-
-    Parameters
-    ----------
-    k, n : int
-        Successes and trials (n ≥ 0; with n = 0 the interval is (NaN, NaN)).
-    confidence : float
-        In (0, 1).
-
-    Returns
-    -------
-    (float, float)
-        Lower and upper end, in [0, 1].
-
-    Examples
-    --------
-    >>> lo, hi = wilson_interval(4, 4)
-    >>> round(lo, 3), hi
-    (0.51, 1.0)
-    """
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
-    if n <= 0:
-        return math.nan, math.nan
-    from scipy.stats import norm
-
-    z = float(norm.ppf(0.5 + 0.5 * confidence))
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def _mean_ci(values, n_resamples: int, seed: int, confidence: float):
-    """(mean, low, high, n) of the finite values; a percentile bootstrap of the mean."""
-    from t1taichi.analysis import bootstrap_ci
-
-    x = np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64)
-    if len(x) == 0:
-        return math.nan, math.nan, math.nan, 0
-    if len(x) == 1:
-        return float(x[0]), float(x[0]), float(x[0]), 1
-    ci = bootstrap_ci(x, n_resamples=n_resamples, confidence=confidence, seed=seed)
-    return float(ci.value), float(ci.low), float(ci.high), len(x)
-
-
-#: Polarisation columns of the random patch (paper Fig. 7D), for ``aggregate(extra=...)``:
-#: the normalised xx and yy components of the tension, myosin and shape tensors at the end.
-POLARISATION_COLUMNS = {f"pol_{t}_{c}": f"analysis.polarisation.{t}.{c}"
-                        for t in ("tension", "myosin", "shape") for c in ("xx", "yy")}
-
-
-def aggregate(rows: Sequence[dict], keys: Sequence[str], *,
-              eps_key: str = "analysis.eps_xx_minus_yy_400", extra: dict | None = None,
-              n_resamples: int = 1000, confidence: float = 0.95, seed: int = 0
-              ) -> list[dict]:
-    """One row per grid point of a sweep table, over its seeds.
-
-    Parameters
-    ----------
-    rows : sequence of dict
-        Rows of a sweep's ``results.csv`` (:func:`t1taichi.sweep.read_table`: strings) or
-        :attr:`SweepResult.rows` (native values).
-    keys : sequence of str
-        The grid columns to group by (e.g. ``["model.f_pull", "model.beta"]``).
-    eps_key : str
-        The column averaged as ε (``analysis.eps_xx_minus_yy_400`` for the hexagonal
-        inclusion, ``analysis.eps_xx_minus_yy`` — the last frame — for the random patch).
-    extra : dict, optional
-        More columns to average, ``{name: column}`` (e.g. :data:`POLARISATION_COLUMNS`):
-        each adds ``name_mean``, ``name_lo``, ``name_hi`` after the standard columns.
-    n_resamples, confidence, seed
-        Of the bootstrap intervals (:func:`t1taichi.analysis.bootstrap_ci`; paper §S1.4:
-        10³ resamples, 95 %), and the confidence of the Wilson intervals.
-
-    Returns
-    -------
-    list of dict
-        Sorted by the keys; each has the keys' values then :data:`AGGREGATE_COLUMNS`:
-
-        - ``p_central``: fraction of ok runs whose first T1 after activation is the central one
-          (paper Fig. 4A; NaN without a hexagonal inclusion), ``p_any_t1``: fraction with any
-          flicker-filtered T1 after activation; ``_lo``/``_hi``: Wilson intervals;
-        - ``tau_c_*``: τ_c (time of the central T1 from activation) over the runs that had one:
-          mean, bootstrap interval, count;
-        - ``eps_*``: ``eps_key``, ``eps_peak_*``: ``analysis.eps_peak``, mean and interval;
-        - ``n_t1_net_mean``, ``n_t1_raw_mean``: filtered and raw forward T1s after activation;
-          ``n_collapse_mean``; ``run_wall_time_s_mean``.
-
-        NaN where there is nothing to average.
-    """
-    groups: dict[tuple, list[dict]] = {}
-    for row in rows:
-        groups.setdefault(tuple(_float(row.get(k)) for k in keys), []).append(row)
-    out = []
-    for n_group, (values, members) in enumerate(sorted(groups.items())):
-        ok = [r for r in members if r.get("status") == "ok"]
-        n = len(ok)
-        central = [_truth(r.get("analysis.central_t1")) for r in ok]
-        n_central = sum(c is True for c in central)
-        n_incl = sum(c is not None for c in central)   # runs with a hexagonal inclusion
-        any_t1 = [_float(r.get("analysis.n_t1_active_filtered")) > 0 for r in ok]
-        n_any = sum(any_t1)
-        agg = dict(zip(keys, values, strict=True))
-        agg.update(n_runs=len(members), n_ok=n, n_failed=len(members) - n)
-        lo, hi = wilson_interval(n_central, n_incl, confidence)
-        agg.update(n_central=n_central, p_central=n_central / n_incl if n_incl else math.nan,
-                   p_central_lo=lo, p_central_hi=hi)
-        lo, hi = wilson_interval(n_any, n, confidence)
-        agg.update(n_any_t1=n_any, p_any_t1=n_any / n if n else math.nan,
-                   p_any_t1_lo=lo, p_any_t1_hi=hi)
-        bseed = seed + n_group
-        for name, col in (("tau_c", "analysis.tau_c"), ("eps", eps_key),
-                          ("eps_peak", "analysis.eps_peak")):
-            m, lo, hi, cnt = _mean_ci([_float(r.get(col)) for r in ok], n_resamples, bseed,
-                                      confidence)
-            agg.update({f"{name}_mean": m, f"{name}_lo": lo, f"{name}_hi": hi})
-            if name != "eps_peak":
-                agg[f"{name}_n"] = cnt
-        for name, col in (("n_t1_net_mean", "analysis.n_t1_active_filtered"),
-                          ("n_t1_raw_mean", "analysis.n_t1_active"),
-                          ("n_collapse_mean", "n_collapse"),
-                          ("run_wall_time_s_mean", "run_wall_time_s")):
-            vals = [v for v in (_float(r.get(col)) for r in ok) if math.isfinite(v)]
-            agg[name] = float(np.mean(vals)) if vals else math.nan
-        for name, col in (extra or {}).items():
-            m, lo, hi, _ = _mean_ci([_float(r.get(col)) for r in ok], n_resamples, bseed,
-                                    confidence)
-            agg.update({f"{name}_mean": m, f"{name}_lo": lo, f"{name}_hi": hi})
-        extra_cols = [f"{n}_{s}" for n in (extra or {}) for s in ("mean", "lo", "hi")]
-        out.append({k: agg[k] for k in (*keys, *AGGREGATE_COLUMNS, *extra_cols)})
-    return out
-
-
-def write_csv(rows: Sequence[dict], path: str | Path, columns: Sequence[str] | None = None
-              ) -> Path:
-    """Write rows as CSV (NaN and None empty; floats as Python writes them).
-
-    Parameters
-    ----------
-    rows : sequence of dict
-    path : path
-    columns : sequence of str, optional
-        Default: the first row's keys.
-
-    Returns
-    -------
-    Path
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cols = list(columns if columns is not None else (rows[0] if rows else []))
-
-    def cell(v):
-        if v is None or (isinstance(v, float) and not math.isfinite(v)):
-            return ""
-        if isinstance(v, (list, dict)):
-            return json.dumps(v)
-        return v
-
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(cols)
-        for row in rows:
-            w.writerow([cell(row.get(c)) for c in cols])
-    return path
+__all__ = ["draw_tissue", "fig_probability", "fig_random", "fig_robustness"]
 
 
 # --- drawing helpers ---------------------------------------------------------------------------
@@ -436,7 +61,7 @@ def _grid(agg: Sequence[dict], x: str, y: str, column: str):
     ys = sorted({r[y] for r in agg})
     Z = np.full((len(ys), len(xs)), np.nan)
     for r in agg:
-        Z[ys.index(r[y]), xs.index(r[x])] = _float(r.get(column))
+        Z[ys.index(r[y]), xs.index(r[x])] = cell_float(r.get(column))
     return np.asarray(xs), np.asarray(ys), Z
 
 
@@ -484,8 +109,8 @@ def _label(key: str) -> str:
 
 def _k_of_n(num: str, den: str = "n_ok"):
     def text(r):
-        n = int(_float(r.get(den)) or 0)
-        return f"{int(_float(r.get(num)))}/{n}" if n else ""
+        n = int(cell_float(r.get(den)) or 0)
+        return f"{int(cell_float(r.get(num)))}/{n}" if n else ""
     return text
 
 
@@ -497,13 +122,13 @@ def _lines(ax, agg, x, series, column, *, colors, label_fmt, log=False, min_n=1,
         if keep is not None:
             pts = [r for r in pts if keep(r)]
         if count is not None:
-            pts = [r for r in pts if _float(r.get(count)) >= min_n]
+            pts = [r for r in pts if cell_float(r.get(count)) >= min_n]
         if not pts:
             continue
         xv = np.array([r[x] for r in pts])
-        m = np.array([_float(r[f"{column}_mean"]) for r in pts])
-        lo = np.array([_float(r[f"{column}_lo"]) for r in pts])
-        hi = np.array([_float(r[f"{column}_hi"]) for r in pts])
+        m = np.array([cell_float(r[f"{column}_mean"]) for r in pts])
+        lo = np.array([cell_float(r[f"{column}_lo"]) for r in pts])
+        hi = np.array([cell_float(r[f"{column}_hi"]) for r in pts])
         c = colors[i % len(colors)]
         ax.errorbar(xv, m, yerr=[np.clip(m - lo, 0, None), np.clip(hi - m, 0, None)],
                     color=c, marker="o", ms=3, capsize=2, lw=1.1, label=label_fmt(s))
@@ -564,7 +189,7 @@ def fig_probability(agg: Sequence[dict], x: str = "model.f_pull", y: str = "mode
     Parameters
     ----------
     agg : sequence of dict
-        :func:`aggregate` rows over ``x`` and ``y``.
+        :func:`~t1taichi.sweep.aggregate.aggregate` rows over ``x`` and ``y``.
     x, y : str
         Grid columns on the horizontal and vertical axes.
     min_p_tau : float
@@ -599,14 +224,14 @@ def fig_probability(agg: Sequence[dict], x: str = "model.f_pull", y: str = "mode
         axes[2].set_ylabel(r"$\varepsilon^{tot}_{xx}-\varepsilon^{tot}_{yy}$ " + eps_label)
         axes[2].set_title("B  convergence–extension (mean, 95 % CI)")
         _legend(axes[2])
-        tau = [_float(r["tau_c_mean"]) for r in agg
-               if _float(r["p_central"]) >= min_p_tau]
+        tau = [cell_float(r["tau_c_mean"]) for r in agg
+               if cell_float(r["p_central"]) >= min_p_tau]
         finite = [v for v in tau if math.isfinite(v)]
         _heatmap(axes[3], agg, x, y, "tau_c_mean", cmap="magma_r",
                  vmin=min(finite) if finite else None, vmax=max(finite) if finite else None,
-                 text=lambda r: (f"{_float(r['tau_c_mean']):.0f}"
-                                 if _float(r["p_central"]) >= min_p_tau
-                                 and math.isfinite(_float(r["tau_c_mean"])) else ""),
+                 text=lambda r: (f"{cell_float(r['tau_c_mean']):.0f}"
+                                 if cell_float(r["p_central"]) >= min_p_tau
+                                 and math.isfinite(cell_float(r["tau_c_mean"])) else ""),
                  mask=_p_mask(agg, x, y, min_p_tau), label=r"$\tau_c$ ($t^*$)")
         axes[3].set_title(rf"C  $\tau_c$ where P(central) $\geq$ {min_p_tau:g}")
         for ax in (axes[0], axes[1], axes[3]):
@@ -640,7 +265,7 @@ def fig_robustness(agg: Sequence[dict], x: str = "model.tau_v", y: str = "model.
     Parameters
     ----------
     agg : sequence of dict
-        :func:`aggregate` rows over ``x`` and ``y``.
+        :func:`~t1taichi.sweep.aggregate.aggregate` rows over ``x`` and ``y``.
     x, y : str
         Grid columns (horizontal axis and line family).
     eps : str
@@ -653,12 +278,12 @@ def fig_robustness(agg: Sequence[dict], x: str = "model.tau_v", y: str = "model.
     matplotlib.figure.Figure
     """
     def cell_text(r):
-        n = int(_float(r.get("n_ok")) or 0)
+        n = int(cell_float(r.get("n_ok")) or 0)
         if not n:
             return ""
-        s = f"{int(_float(r['n_central']))}/{n}"
-        if _float(r["p_any_t1"]) < 1:
-            s += f"\n(any {int(_float(r['n_any_t1']))})"
+        s = f"{int(cell_float(r['n_central']))}/{n}"
+        if cell_float(r["p_any_t1"]) < 1:
+            s += f"\n(any {int(cell_float(r['n_any_t1']))})"
         return s
 
     with matplotlib.rc_context(BASE_STYLE):
@@ -673,11 +298,12 @@ def fig_robustness(agg: Sequence[dict], x: str = "model.tau_v", y: str = "model.
         cols = _colors(len(fams))
         _lines(axes[1], agg, x, y, "tau_c", colors=cols, log=True,
                label_fmt=lambda v: rf"$\tau_m$ = {v:g}", count="tau_c_n",
-               keep=lambda r: _float(r["p_central"]) >= min_p_tau)
+               keep=lambda r: cell_float(r["p_central"]) >= min_p_tau)
         axes[1].set_yscale("log")
         _plain_log_ticks(axes[1].yaxis)
-        pts = [(r[x], _float(r["tau_c_mean"])) for r in agg
-               if _float(r["p_central"]) >= min_p_tau and math.isfinite(_float(r["tau_c_mean"]))]
+        pts = [(r[x], cell_float(r["tau_c_mean"])) for r in agg
+               if cell_float(r["p_central"]) >= min_p_tau
+               and math.isfinite(cell_float(r["tau_c_mean"]))]
         if pts:
             xv = np.array(sorted({p[0] for p in pts}))
             ref = np.exp(np.mean([math.log(v) - 0.5 * math.log(u) for u, v in pts]))
@@ -768,13 +394,15 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
     cells at the end of the run against f_pull, one line per β, with 95 % bootstrap
     intervals over patches (Fig. 7C); the normalised xx (solid) and yy (dashed) components
     of the myosin, tension and shape tensors at the end against f_pull at β = ``pol_beta``
-    (Fig. 7D; drawn when ``agg`` has the :data:`POLARISATION_COLUMNS`); the net (filtered)
-    and raw forward T1s after activation.
+    (Fig. 7D; drawn when ``agg`` has the
+    :data:`~t1taichi.sweep.aggregate.POLARISATION_COLUMNS`); the net (filtered) and raw
+    forward T1s after activation.
 
     Parameters
     ----------
     agg : sequence of dict
-        :func:`aggregate` rows over ``x`` and ``y`` (with ``eps_key`` the end-of-run ε).
+        :func:`~t1taichi.sweep.aggregate.aggregate` rows over ``x`` and ``y`` (with
+        ``eps_key`` the end-of-run ε).
     snapshots : dict, optional
         ``{(x value, y value): frame}``; a frame may carry a ``"label"`` string (e.g. that the
         run stopped early).  Missing points are left blank.
@@ -813,10 +441,10 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
                     ax.set_xticks([])
                     ax.set_yticks([])
                 r = by.get((xv, yv))
-                net = _float(r["n_t1_net_mean"]) if r else math.nan
+                net = cell_float(r["n_t1_net_mean"]) if r else math.nan
                 if math.isfinite(net):
                     head = f"net T1s {net:.1f}"
-                elif r and _float(r["n_failed"]) > 0:
+                elif r and cell_float(r["n_failed"]) > 0:
                     head = "all runs stopped"
                 else:
                     head = "no run"
@@ -847,9 +475,9 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
                             ("shape", "k")):
                 for comp, ls in (("xx", "-"), ("yy", "--")):
                     col = f"pol_{name}_{comp}"
-                    m = np.array([_float(r[f"{col}_mean"]) for r in pts])
-                    lo = np.array([_float(r[f"{col}_lo"]) for r in pts])
-                    hi = np.array([_float(r[f"{col}_hi"]) for r in pts])
+                    m = np.array([cell_float(r[f"{col}_mean"]) for r in pts])
+                    lo = np.array([cell_float(r[f"{col}_lo"]) for r in pts])
+                    hi = np.array([cell_float(r[f"{col}_hi"]) for r in pts])
                     axp.errorbar([r[x] for r in pts], m, yerr=[np.clip(m - lo, 0, None),
                                                                 np.clip(hi - m, 0, None)],
                                  color=c, ls=ls, marker="o", ms=2.5, capsize=2, lw=1.0,
@@ -861,11 +489,11 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
         for k, yv in enumerate(ys):
             pts = sorted((r for r in agg if r[y] == yv), key=lambda r: r[x])
             xv = [r[x] for r in pts]
-            ax2.plot(xv, [_float(r["n_t1_net_mean"]) for r in pts], "o-", color=cols[k],
+            ax2.plot(xv, [cell_float(r["n_t1_net_mean"]) for r in pts], "o-", color=cols[k],
                      ms=3, label=rf"$\beta$ = {yv:g} net")
-            ax2.plot(xv, [_float(r["n_t1_raw_mean"]) for r in pts], "s:", color=cols[k],
+            ax2.plot(xv, [cell_float(r["n_t1_raw_mean"]) for r in pts], "s:", color=cols[k],
                      ms=2.5, lw=0.9)
-        raw = [_float(r["n_t1_raw_mean"]) for r in agg]
+        raw = [cell_float(r["n_t1_raw_mean"]) for r in agg]
         if max((v for v in raw if math.isfinite(v)), default=0.0) > 100:
             ax2.set_yscale("symlog", linthresh=10)
         ax2.set_xlabel(_label(x))

@@ -3,6 +3,9 @@
 - :mod:`.spec` — the sweep file: scene, grid, seeds, outputs; stable point ids;
 - :mod:`.runner` — local worker processes, incremental and resumable results;
 - :mod:`.dask` — the same on a Dask distributed cluster (optional ``dask`` extra);
+- :mod:`.table` — the results table: its columns, ``points.jsonl`` and ``results.csv``;
+- :mod:`.aggregate` — a table over seeds: one row per grid point, with intervals;
+- :mod:`.reproduction` — the sweeps of the paper-reproduction demos (``demos/fig*.py``);
 - :mod:`.ensemble` — n copies of a scene packed side by side in one mesh.
 
 Examples
@@ -13,8 +16,9 @@ Examples
 (8, PosixPath('out/sweeps/tiny/results.csv'))
 """
 
-from t1taichi.sweep.runner import SweepResult, read_table, run_sweep
+from t1taichi.sweep.runner import SweepResult, run_sweep
 from t1taichi.sweep.spec import OutputOptions, Point, SweepSpec, load_sweep
+from t1taichi.sweep.table import read_table
 
 __all__ = ["SweepSpec", "Point", "OutputOptions", "load_sweep", "run_sweep", "run_sweep_dask",
            "SweepResult", "read_table"]

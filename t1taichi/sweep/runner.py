@@ -8,9 +8,10 @@ Layout of a sweep's output directory (docs/SWEEPS.md)::
                               from points.jsonl at the end of every invocation)
     <out>/trajectories/<id>.h5   with [output] trajectories = true
 
-Only the parent process writes ``points.jsonl``; workers return rows.  A sweep killed at any
-moment leaves every finished point in ``points.jsonl`` (a half-written last line is dropped
-when the sweep resumes), and the next invocation runs only the points that have no row.
+(:mod:`t1taichi.sweep.table` reads and writes the two files of rows.)  Only the parent
+process writes ``points.jsonl``; workers return rows.  A sweep killed at any moment leaves
+every finished point in ``points.jsonl`` (a half-written last line is dropped when the
+sweep resumes), and the next invocation runs only the points that have no row.
 
 Worker processes are started with the ``spawn`` method (Taichi is initialised once per
 process and must not be inherited through ``fork``); each initialises Taichi at its first
@@ -21,18 +22,15 @@ process that dies gives the same for the point it held and is replaced.
 
 from __future__ import annotations
 
-import csv
 import importlib
-import io
 import json
-import math
 import multiprocessing as mp
 import os
 import signal
 import socket
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from multiprocessing.connection import wait
@@ -40,17 +38,11 @@ from pathlib import Path
 
 from t1taichi.errors import InputError
 from t1taichi.sweep.spec import SweepSpec
+from t1taichi.sweep.table import LAST_COLUMNS, ResultStore, json_ready
 
 __all__ = ["run_sweep", "execute_task", "make_tasks", "default_analysis", "AnalysisUnavailable",
-           "SweepResult", "ResultStore", "read_table", "VOLATILE_COLUMNS", "FIRST_COLUMNS",
-           "LAST_COLUMNS"]
+           "SweepResult"]
 
-#: Columns that differ between two runs of the same sweep (timing and placement).
-VOLATILE_COLUMNS = ("wall_time_s", "run_wall_time_s", "worker", "started_at", "finished_at")
-#: Leading columns of the table (then the grid keys, seed, scene, run summary, analysis).
-FIRST_COLUMNS = ("point_id", "index", "status")
-#: Trailing columns of the table.
-LAST_COLUMNS = ("trajectory", "note", "error") + VOLATILE_COLUMNS
 #: Run-summary keys (t1taichi.summary.run_summary) not copied into a row: the row has its own
 #: seed, scene, wall time and trajectory columns.
 _SUMMARY_SKIP = ("scene", "seed", "outputs", "wall_time_s")
@@ -356,141 +348,6 @@ def _run_analysis(task: dict, source, sim, scene) -> dict:
 
 
 # --- results ------------------------------------------------------------------------------------
-def _plain(value):
-    """JSON-ready: numpy scalars and arrays to Python, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
-        return _plain(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-class ResultStore:
-    """The rows of a sweep's output directory: ``points.jsonl`` and ``results.csv``.
-
-    Parameters
-    ----------
-    out_dir : path
-    resume : bool
-        Load the rows already in ``points.jsonl`` (dropping a half-written last line);
-        with False an existing ``points.jsonl`` is discarded.
-
-    Attributes
-    ----------
-    rows : dict of str to dict
-        The latest row of each point id.
-    """
-
-    def __init__(self, out_dir: str | Path, resume: bool = True):
-        self.dir = Path(out_dir)
-        self.dir.mkdir(parents=True, exist_ok=True)
-        self.jsonl = self.dir / "points.jsonl"
-        self.table = self.dir / "results.csv"
-        self.rows: dict[str, dict] = {}
-        self.dropped_lines = 0
-        if resume and self.jsonl.exists():
-            self._load()
-        elif self.jsonl.exists():
-            self.jsonl.unlink()
-        self._fh = open(self.jsonl, "a", encoding="utf-8")  # closed in close()
-
-    def _load(self) -> None:
-        good = []
-        with open(self.jsonl, "rb") as fh:
-            for raw in fh:
-                try:
-                    row = json.loads(raw)
-                    if not isinstance(row, dict) or "point_id" not in row:
-                        raise ValueError("not a row")
-                except ValueError:  # a line cut short by a kill
-                    self.dropped_lines += 1
-                    continue
-                if not raw.endswith(b"\n"):
-                    raw += b"\n"
-                good.append(raw)
-                self.rows[row["point_id"]] = row
-        if self.dropped_lines:
-            tmp = self.jsonl.with_suffix(".jsonl.tmp")
-            tmp.write_bytes(b"".join(good))
-            os.replace(tmp, self.jsonl)
-
-    def finished(self, retry_failed: bool = False) -> set[str]:
-        """Ids of points that need not run again (ok, and failed unless ``retry_failed``)."""
-        return {pid for pid, row in self.rows.items()
-                if row.get("status") == "ok" or (row.get("status") == "failed"
-                                                 and not retry_failed)}
-
-    def append(self, row: dict) -> None:
-        """Record a finished point: one line, flushed and synced before returning."""
-        row = _plain(row)
-        self._fh.write(json.dumps(row, allow_nan=False) + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self.rows[row["point_id"]] = row
-
-    def write_table(self, ids: Iterable[str]) -> Path:
-        """Write ``results.csv`` with the rows of ``ids`` (in that order), atomically.
-
-        Cells: numbers as Python writes them (exact round trip), booleans ``True``/``False``,
-        None empty, lists and tables as JSON.
-        """
-        rows = [self.rows[i] for i in ids if i in self.rows]
-        cols = table_columns(rows)
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(cols)
-        for row in rows:
-            w.writerow([_cell(row.get(c)) for c in cols])
-        tmp = self.table.with_suffix(".csv.tmp")
-        tmp.write_text(buf.getvalue(), encoding="utf-8")
-        os.replace(tmp, self.table)
-        return self.table
-
-    def close(self) -> None:
-        """Close ``points.jsonl``."""
-        self._fh.close()
-
-
-def table_columns(rows: list[dict]) -> list[str]:
-    """Column order: FIRST_COLUMNS, grid keys, seed, scene, run summary, ``analysis.*``,
-    anything else, LAST_COLUMNS (each group in order of first appearance)."""
-    seen: dict[str, None] = dict.fromkeys(FIRST_COLUMNS)
-    for row in rows:
-        seen.update(dict.fromkeys(row))
-    seen.update(dict.fromkeys(LAST_COLUMNS))
-    keys = list(seen)
-
-    def group(k):
-        if k in FIRST_COLUMNS:
-            return 0, FIRST_COLUMNS.index(k)
-        if k in LAST_COLUMNS:
-            return 4, LAST_COLUMNS.index(k)
-        if k.startswith("analysis."):
-            return 3, 0
-        return (1, 0) if keys.index(k) <= keys.index("seed") else (2, 0)
-
-    if "seed" not in keys:
-        keys.insert(len(FIRST_COLUMNS), "seed")
-    return sorted(keys, key=lambda k: (group(k), keys.index(k)))
-
-
-def _cell(value):
-    if value is None:
-        return ""
-    if isinstance(value, (list, dict)):
-        return json.dumps(value)
-    return value
-
-
-def read_table(path: str | Path) -> list[dict]:
-    """``results.csv`` back as a list of dicts of strings (for comparisons and tests)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
-
 
 @dataclass(frozen=True)
 class SweepResult:
@@ -577,7 +434,7 @@ def orchestrate(spec: SweepSpec, backend, out_dir=None, resume: bool = True,
     out.mkdir(parents=True, exist_ok=True)
     with _DirLock(out):
         tmp = out / "sweep.json.tmp"
-        tmp.write_text(json.dumps({"sweep": _plain(spec.to_dict()),
+        tmp.write_text(json.dumps({"sweep": json_ready(spec.to_dict()),
                                    "t1taichi_version": __version__}, indent=2) + "\n")
         os.replace(tmp, out / "sweep.json")
         store = ResultStore(out, resume=resume)

@@ -59,7 +59,7 @@ def cli(*args) -> list[str]:
 
 def strip_volatile(rows):
     """Rows sorted by point id, without timing and placement columns."""
-    from t1taichi.sweep.runner import VOLATILE_COLUMNS
+    from t1taichi.sweep.table import VOLATILE_COLUMNS
 
     return [{k: v for k, v in r.items() if k not in VOLATILE_COLUMNS}
             for r in sorted(rows, key=lambda r: r["point_id"])]

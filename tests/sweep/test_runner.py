@@ -12,7 +12,7 @@ import time
 import pytest
 
 from t1taichi.sweep import load_sweep, read_table, run_sweep
-from t1taichi.sweep.runner import LAST_COLUMNS, VOLATILE_COLUMNS
+from t1taichi.sweep.table import LAST_COLUMNS, VOLATILE_COLUMNS
 
 from .conftest import GRID, REPO, cli, env_with_repo, strip_volatile, write_sweep
 
