@@ -56,8 +56,9 @@ def sequence_figure(traj, t_center, path, offsets=(-60, -20, 0, 20, 60)):
 
 def main(argv=None):
     from t1taichi.analysis.summary import analyze, run_analysis
-    from t1taichi.io import Recorder, open_trajectory
+    from t1taichi.io import open_trajectory
     from t1taichi.plots.analysis_figs import write_analysis_figures
+    from t1taichi.runs import run_to_file
     from t1taichi.scenes import load_scene
     from t1taichi.summary import run_summary
 
@@ -75,10 +76,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     traj_path = out / "trajectory.h5"
-    sim = scene.simulation()
-    with Recorder(traj_path, every=scene.record.every) as rec:
-        sim.add_observer(rec)
-        sim.run_protocol(progress=True)
+    sim = run_to_file(scene, traj_path, progress=True)
     summary = run_summary(sim, scene, outputs={"trajectory": str(traj_path)})
     with open_trajectory(traj_path) as traj:
         analysis = run_analysis(traj)

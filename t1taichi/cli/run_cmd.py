@@ -1,10 +1,7 @@
 """``t1taichi run SCENE``: run a scene's protocol, record HDF5, optionally render a movie."""
 
 import json
-import time
 from pathlib import Path
-
-from t1taichi.errors import InputError
 
 _SHORTCUTS = {  # option -> dotted scene key
     "beta": "model.beta", "f_pull": "model.f_pull", "tau_v": "model.tau_v",
@@ -56,31 +53,17 @@ def _overrides(args) -> dict:
 
 
 def run(args) -> int:
-    from t1taichi.io import Recorder, open_trajectory
+    from t1taichi.io import open_trajectory
+    from t1taichi.runs import NotResumable, run_to_file
     from t1taichi.scenes import load_scene
     from t1taichi.summary import run_summary
 
     scene = load_scene(args.scene, overrides=_overrides(args))
-    out = args.resume or args.output or scene.record.path or f"out/{scene.name}.h5"
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sim = scene.simulation()
-    compression = None if scene.record.compression == "none" else scene.record.compression
-    if args.resume:
-        if not out.exists():
-            raise InputError(f"--resume {out}: no such file")
-        with open_trajectory(out) as traj:
-            if len(traj) == 0:
-                raise InputError(f"--resume {out}: the file has no complete frame")
-            sim.restore(traj.last_frame(), events=traj.events)
-        rec = Recorder(out, every=scene.record.every, mode="a", compression=compression)
-    else:
-        rec = Recorder(out, every=scene.record.every, mode="w", compression=compression)
-    start = time.perf_counter()
-    with rec:
-        sim.add_observer(rec)
-        sim.run_protocol(progress=not args.quiet)
-    wall = time.perf_counter() - start
+    out = Path(args.resume or args.output or scene.record.path or f"out/{scene.name}.h5")
+    try:
+        sim = run_to_file(scene, out, resume=bool(args.resume), progress=not args.quiet)
+    except NotResumable as err:
+        raise NotResumable(f"--resume {err}") from None
     outputs = {"trajectory": str(out)}
     movie = args.movie or scene.render.movie
     if movie:
@@ -100,12 +83,12 @@ def run(args) -> int:
             summary_figure(traj, args.summary, central=central_pair(scene.tissue),
                            t_pull=scene.protocol.t_pull)
         outputs["summary"] = str(args.summary)
-    summary = run_summary(sim, scene, wall_time=wall, outputs=outputs)
+    summary = run_summary(sim, scene, outputs=outputs)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         t1 = summary["first_t1_time"]
-        print(f"{scene.name}: {summary['steps']} steps in {wall:.1f} s; "
+        print(f"{scene.name}: {summary['steps']} steps in {summary['wall_time_s']:.1f} s; "
               f"{summary['n_t1']} T1 transitions"
               + (f", first {t1:.1f} t* after activation" if t1 is not None else "")
               + f"; wrote {', '.join(outputs.values())}")

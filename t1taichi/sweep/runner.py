@@ -233,36 +233,23 @@ def _simulate(scene, task: dict, holder: dict):
     of this point when ``task["resume"]`` (bit for bit as if never stopped), else write it
     afresh.
     """
-    from t1taichi.io import Recorder, open_trajectory
+    from t1taichi.runs import start_run
 
-    every = scene.record.every
     if task["trajectory"] is None:
-        collector = FrameCollector(every) if task["analysis"] else None
+        collector = FrameCollector(scene.record.every) if task["analysis"] else None
         sim = holder["sim"] = scene.simulation(
             observers=[collector] if collector is not None else [])
         sim.run_protocol()
         return collector
     path = Path(task["out_dir"]) / task["trajectory"]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    compression = None if scene.record.compression == "none" else scene.record.compression
     sim = None
     if task["resume"] and path.exists():
         try:
-            sim = holder["sim"] = scene.simulation()
-            with open_trajectory(path) as traj:
-                if len(traj) == 0:
-                    raise InputError("no complete frame")
-                sim.restore(traj.last_frame(), events=traj.events)
-            rec = Recorder(path, every=every, mode="a", compression=compression)
-            sim.add_observer(rec)
+            sim, rec = start_run(scene, path, resume=True)
         except (InputError, OSError, ValueError):  # not resumable: start this point afresh
-            if sim is not None:
-                sim.close()  # its device state back to the pool
             sim = None
     if sim is None:
-        sim = scene.simulation()
-        rec = Recorder(path, every=every, mode="w", compression=compression)
-        sim.add_observer(rec)
+        sim, rec = start_run(scene, path)
     holder["sim"] = sim
     with rec:
         sim.run_protocol()
