@@ -23,7 +23,6 @@ from t1taichi.analysis.t1stats import (
     central_t1,
     filter_flicker,
     first_t1,
-    forward_t1s,
     inclusion_cells,
     orientation_histogram,
     t1_orientations,
@@ -31,7 +30,7 @@ from t1taichi.analysis.t1stats import (
 from t1taichi.analysis.texture import TextureAccumulator, TextureSeries
 from t1taichi.errors import InputError
 
-__all__ = ["Analysis", "CE_TIME", "CE_WINDOW", "analyze", "run_analysis"]
+__all__ = ["Analysis", "CE_TIME", "CE_WINDOW", "analyze", "run_analysis", "t1_summary"]
 
 #: Time after activation at which the paper reports ε_xx − ε_yy (Fig. 3B), t*.
 CE_TIME = 400.0
@@ -95,6 +94,62 @@ def _pol(S):
     pol = polarisation(S)
     return {"p": _num(pol.p), "angle_deg": _num(np.degrees(pol.angle)), "xx": _num(pol.xx),
             "yy": _num(pol.yy)}
+
+
+def t1_summary(flicker: FlickerResult, t_pull: float, central_pair=None) -> dict:
+    """The T1 numbers of an event log: counts, the first T1 and the central T1.
+
+    The one definition of these numbers, for :func:`analyze` and for
+    :func:`t1taichi.summary.run_summary`: "first" is the first forward T1 at or after
+    activation that the flicker filter keeps; ``_raw`` names are before the filter.
+
+    Parameters
+    ----------
+    flicker : FlickerResult
+        The filtered log (:func:`t1taichi.analysis.t1stats.filter_flicker`).
+    t_pull : float
+        Activation time, t*.
+    central_pair : (int, int), optional
+        The two cells of a hexagonal inclusion's central junction; None without one.
+
+    Returns
+    -------
+    dict
+        ``n_t1``, ``n_t1_filtered``, ``n_t1_active``, ``n_t1_active_filtered``,
+        ``n_collapse``, ``n_backward``, ``flicker_window``, ``first_t1_time``,
+        ``first_t1_time_raw``, ``first_t1``, ``central_pair``, ``central_t1``,
+        ``central_t1_any``, ``tau_c``, ``tau_c_raw``, as documented in :func:`analyze`.
+    """
+    raw = flicker.forward
+    kept = flicker.events
+    first = first_t1(kept, t_pull)
+    first_raw = first_t1(raw, t_pull)
+    if central_pair is not None:
+        pair = tuple(sorted(int(c) for c in central_pair))
+        cen = central_t1(kept, pair, t_pull)
+        cen_raw = central_t1(raw, pair, t_pull)
+        is_central = bool(first is not None and first.lost == pair)
+        any_central = cen is not None
+    else:
+        pair = cen = cen_raw = None
+        is_central = any_central = None
+    return {
+        "n_t1": flicker.n_raw,
+        "n_t1_filtered": flicker.n_filtered,
+        "n_t1_active": int(np.count_nonzero(raw["t"] >= t_pull)),
+        "n_t1_active_filtered": int(np.count_nonzero(kept["t"] >= t_pull)),
+        "n_collapse": flicker.n_collapse,
+        "n_backward": flicker.n_backward,
+        "flicker_window": flicker.window,
+        "first_t1_time": None if first is None else first.time_from_activation,
+        "first_t1_time_raw": None if first_raw is None else first_raw.time_from_activation,
+        "first_t1": None if first is None else first.to_dict(),
+        "central_pair": None if pair is None else list(pair),
+        "central_t1": is_central,
+        "central_t1_any": any_central,
+        "tau_c": None if cen is None else cen.time_from_activation,
+        "tau_c_raw": None if cen_raw is None else cen_raw.time_from_activation,
+    }
 
 
 def run_analysis(traj_or_frames, events=None, region="auto", t_pull: float | None = None,
@@ -177,20 +232,7 @@ def run_analysis(traj_or_frames, events=None, region="auto", t_pull: float | Non
         raise InputError(f"region {reg.name!r}: {err}") from None
 
     flick = filter_flicker(events, flicker_window)
-    raw = forward_t1s(events)
-    kept = flick.events
-    active_raw = raw[raw["t"] >= t_pull]
-    active_kept = kept[kept["t"] >= t_pull]
-    first = first_t1(kept, t_pull)
-    first_raw = first_t1(raw, t_pull)
-    if cells is not None:
-        cen = central_t1(kept, cells.central, t_pull)
-        cen_raw = central_t1(raw, cells.central, t_pull)
-        is_central = bool(first is not None and first.lost == tuple(cells.central))
-        any_central = cen is not None
-    else:
-        cen = cen_raw = None
-        is_central = any_central = None
+    active_kept = flick.events[flick.events["t"] >= t_pull]
 
     ce = series.eps_xx_minus_yy
     t_end = float(series.t[-1])
@@ -217,21 +259,7 @@ def run_analysis(traj_or_frames, events=None, region="auto", t_pull: float | Non
         "U": _mat(series.U[-1]),
         "int_P": _mat(series.int_P[-1]),
         "balance_residual": _num(np.max(np.abs(resid))),
-        "n_t1": flick.n_raw,
-        "n_t1_filtered": flick.n_filtered,
-        "n_t1_active": int(len(active_raw)),
-        "n_t1_active_filtered": int(len(active_kept)),
-        "n_collapse": flick.n_collapse,
-        "n_backward": flick.n_backward,
-        "flicker_window": flick.window,
-        "first_t1_time": None if first is None else first.time_from_activation,
-        "first_t1_time_raw": None if first_raw is None else first_raw.time_from_activation,
-        "first_t1": None if first is None else first.to_dict(),
-        "central_pair": None if cells is None else list(cells.central),
-        "central_t1": is_central,
-        "central_t1_any": any_central,
-        "tau_c": None if cen is None else cen.time_from_activation,
-        "tau_c_raw": None if cen_raw is None else cen_raw.time_from_activation,
+        **t1_summary(flick, t_pull, None if cells is None else cells.central),
         "t1_histogram": {
             "bin_centres_deg": [_num(v) for v in np.degrees(centres)],
             "junction_lost": h_lost.tolist(),

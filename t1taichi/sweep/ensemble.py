@@ -544,7 +544,7 @@ class _CopyView:
         from t1taichi.events import EventLog
 
         self.events = EventLog(events)
-        self.protocol, self.phase, self.step, self.t = sim.protocol, sim.phase, sim.step, sim.t
+        self.protocol, self.step, self.t = sim.protocol, sim.step, sim.t
         self.wall_time = sim.wall_time
         self.options = SimpleNamespace(seed=seed)
         self.tissue = None

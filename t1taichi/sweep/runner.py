@@ -274,7 +274,8 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
     dict
         The row: ``point_id``, ``index``, ``status`` ("ok" or "failed"), the grid values,
         ``seed``, ``scene``, the run summary (``steps``, ``t``, ``n_t1``, ``n_collapse``,
-        ``n_backward``, ``first_t1_time``, ``first_t1_central``, ...), ``analysis.*``,
+        ``n_backward``, ``first_t1_time``, ``first_t1_time_raw``, ``first_t1_central``, ...;
+        :func:`t1taichi.summary.run_summary`), ``analysis.*``,
         ``trajectory``, ``note``, ``error``, ``wall_time_s`` (the whole point: scene, run,
         analysis), ``run_wall_time_s`` (stepping only), ``worker``, ``started_at``,
         ``finished_at`` (UTC, ISO 8601).

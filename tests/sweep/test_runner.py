@@ -25,8 +25,9 @@ def test_local_sweep_writes_one_row_per_point(local_sweep):
     cols = list(rows[0])
     assert cols[:6] == ["point_id", "index", "status", "model.beta", "model.f_pull", "seed"]
     assert cols[-len(LAST_COLUMNS) + 2:] == list(LAST_COLUMNS[2:])
-    for key in ("scene", "steps", "t", "n_t1", "first_t1_time", "analysis.eps_xx_minus_yy",
-                "analysis.n_t1_filtered", "analysis.polarisation.myosin.p"):
+    for key in ("scene", "steps", "t", "n_t1", "first_t1_time", "first_t1_time_raw",
+                "analysis.eps_xx_minus_yy", "analysis.n_t1_filtered",
+                "analysis.polarisation.myosin.p"):
         assert key in cols, key
     for r, p in zip(rows, spec.points(), strict=True):
         assert r["status"] == "ok" and r["error"] == "" and r["steps"] == "400"
@@ -34,6 +35,8 @@ def test_local_sweep_writes_one_row_per_point(local_sweep):
         assert float(r["analysis.eps_xx_minus_yy"]) == pytest.approx(
             float(r["analysis.eps_xx_minus_yy"]))  # a number
         assert float(r["wall_time_s"]) >= float(r["run_wall_time_s"]) > 0
+        for key in ("n_t1", "first_t1_time", "first_t1_time_raw"):  # one meaning per name
+            assert r[key] == r[f"analysis.{key}"], key
     assert len({r["worker"] for r in rows}) == 2  # both worker processes took points
     lines = (res.out_dir / "points.jsonl").read_text().splitlines()
     assert sorted(json.loads(line)["point_id"] for line in lines) == sorted(
