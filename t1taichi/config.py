@@ -53,6 +53,9 @@ __all__ = [
     "PER_CELL_PARAMS",
     "load_toml",
     "check_keys",
+    "Config",
+    "numeric",
+    "choice",
 ]
 
 
@@ -74,14 +77,15 @@ CELL_TYPES = tuple(t.name.lower() for t in CellType)
 PER_CELL_PARAMS = ("kappa", "gamma", "A0", "P0", "beta")
 
 
-def _num(lo=None, hi=None, *, lo_open=False, hi_open=False, optional=False, integer=False,
+def numeric(lo=None, hi=None, *, lo_open=False, hi_open=False, optional=False, integer=False,
          units="", doc=""):
     """Metadata for a numeric field with an accepted range."""
     return {"kind": "int" if integer else "num", "lo": lo, "hi": hi, "lo_open": lo_open,
             "hi_open": hi_open, "optional": optional, "units": units, "doc": doc}
 
 
-def _choice(*choices, doc=""):
+def choice(*choices, doc=""):
+    """Metadata for a field that takes one of ``choices``."""
     return {"kind": "choice", "choices": choices, "doc": doc}
 
 
@@ -148,7 +152,7 @@ def check_keys(given: Mapping[str, Any], allowed, where: str) -> None:
                               f"{', '.join(allowed)})")
 
 
-class _Config:
+class Config:
     """Mixin: validation from field metadata, dict round trip, construction from a table."""
 
     def __post_init__(self):
@@ -190,7 +194,7 @@ class _Config:
 
 
 @dataclass(frozen=True)
-class JunctionParams(_Config):
+class JunctionParams(Config):
     """Parameters of the single-junction model (SPEC §1, paper Table S1).
 
     Units: length a, time t* = ζ/k, force k a.
@@ -223,21 +227,21 @@ class JunctionParams(_Config):
         Initial junction length (a), rest length (a) and myosin.
     """
 
-    k: float = field(default=1.0, metadata=_num(0.0, lo_open=True, units="k"))
-    B: float = field(default=0.0, metadata=_num(0.0, units="k"))
-    beta: float = field(default=2.5, metadata=_num(0.0, units="k a"))
-    T_ext: float = field(default=0.5, metadata=_num(units="k a"))
-    tau_v: float = field(default=10.0, metadata=_num(0.0, lo_open=True, units="t*"))
-    tau_m: float = field(default=10.0, metadata=_num(0.0, lo_open=True, units="t*"))
-    m0: float = field(default=0.5, metadata=_num(0.0))
-    T_star: float = field(default=0.3, metadata=_num(units="k a"))
-    k0: float | None = field(default=None, metadata=_num(0.0, lo_open=True, optional=True))
-    alpha: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
-    zeta: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
-    a: float = field(default=1.0, metadata=_num(0.0, lo_open=True, units="a"))
-    l_init: float = field(default=1.0, metadata=_num(0.0, units="a"))
-    l0_init: float = field(default=1.0, metadata=_num(0.0, units="a"))
-    m_init: float = field(default=0.5, metadata=_num(0.0))
+    k: float = field(default=1.0, metadata=numeric(0.0, lo_open=True, units="k"))
+    B: float = field(default=0.0, metadata=numeric(0.0, units="k"))
+    beta: float = field(default=2.5, metadata=numeric(0.0, units="k a"))
+    T_ext: float = field(default=0.5, metadata=numeric(units="k a"))
+    tau_v: float = field(default=10.0, metadata=numeric(0.0, lo_open=True, units="t*"))
+    tau_m: float = field(default=10.0, metadata=numeric(0.0, lo_open=True, units="t*"))
+    m0: float = field(default=0.5, metadata=numeric(0.0))
+    T_star: float = field(default=0.3, metadata=numeric(units="k a"))
+    k0: float | None = field(default=None, metadata=numeric(0.0, lo_open=True, optional=True))
+    alpha: float = field(default=1.0, metadata=numeric(0.0, lo_open=True))
+    zeta: float = field(default=1.0, metadata=numeric(0.0, lo_open=True))
+    a: float = field(default=1.0, metadata=numeric(0.0, lo_open=True, units="a"))
+    l_init: float = field(default=1.0, metadata=numeric(0.0, units="a"))
+    l0_init: float = field(default=1.0, metadata=numeric(0.0, units="a"))
+    m_init: float = field(default=0.5, metadata=numeric(0.0))
 
     def _check(self):
         if self.k0 is None:
@@ -248,7 +252,7 @@ class JunctionParams(_Config):
 
 
 @dataclass(frozen=True)
-class ModelParams(_Config):
+class ModelParams(Config):
     """Parameters of the vertex model with active junctions (SPEC §2, paper Table S2).
 
     Units: length a, time t* = ζ/(Γ + k), force f* = (Γ + k) a.  ``kappa``, ``gamma``,
@@ -308,29 +312,29 @@ class ModelParams(_Config):
         Per-cell-type overrides of ``kappa``, ``gamma``, ``A0``, ``P0``, ``beta``.
     """
 
-    kappa: float = field(default=1.0, metadata=_num(0.0, units="f*/a^3"))
-    gamma: float = field(default=0.5, metadata=_num(0.0, units="f*/a"))
-    k: float = field(default=0.5, metadata=_num(0.0, units="f*/a"))
-    A0: float = field(default=3.0 * math.sqrt(3.0) / 2.0, metadata=_num(0.0, lo_open=True,
+    kappa: float = field(default=1.0, metadata=numeric(0.0, units="f*/a^3"))
+    gamma: float = field(default=0.5, metadata=numeric(0.0, units="f*/a"))
+    k: float = field(default=0.5, metadata=numeric(0.0, units="f*/a"))
+    A0: float = field(default=3.0 * math.sqrt(3.0) / 2.0, metadata=numeric(0.0, lo_open=True,
                                                                         units="a^2"))
-    P0: float = field(default=6.0, metadata=_num(0.0, units="a"))
-    zeta: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
-    beta: float = field(default=0.8, metadata=_num(0.0, units="f*"))
-    buffer_factor: float = field(default=0.5, metadata=_num(0.0))
-    f_pull: float = field(default=0.15, metadata=_num(0.0, units="f*"))
-    tau_v: float = field(default=20.0, metadata=_num(0.0, lo_open=True, units="t*"))
-    tau_m: float = field(default=100.0, metadata=_num(0.0, lo_open=True, units="t*"))
-    T_star: float = field(default=0.3, metadata=_num(units="f*"))
-    k0: float | None = field(default=None, metadata=_num(0.0, lo_open=True, optional=True))
-    m0: float = field(default=0.5, metadata=_num(0.0))
-    M: float = field(default=6.0, metadata=_num(0.0))
-    noise: float = field(default=1.0, metadata=_num(0.0))
-    alpha: float = field(default=0.1, metadata=_num(0.0))
-    l_T1: float = field(default=0.02, metadata=_num(0.0, lo_open=True, units="a"))
-    split_factor: float = field(default=1.1, metadata=_num(1.0, lo_open=True))
-    min_corner: float = field(default=5.0, metadata=_num(0.0, 45.0, units="deg"))
-    convention: str = field(default="reference", metadata=_choice("reference", "paper"))
-    t1_rule: str = field(default="spec", metadata=_choice("spec", "reference"))
+    P0: float = field(default=6.0, metadata=numeric(0.0, units="a"))
+    zeta: float = field(default=1.0, metadata=numeric(0.0, lo_open=True))
+    beta: float = field(default=0.8, metadata=numeric(0.0, units="f*"))
+    buffer_factor: float = field(default=0.5, metadata=numeric(0.0))
+    f_pull: float = field(default=0.15, metadata=numeric(0.0, units="f*"))
+    tau_v: float = field(default=20.0, metadata=numeric(0.0, lo_open=True, units="t*"))
+    tau_m: float = field(default=100.0, metadata=numeric(0.0, lo_open=True, units="t*"))
+    T_star: float = field(default=0.3, metadata=numeric(units="f*"))
+    k0: float | None = field(default=None, metadata=numeric(0.0, lo_open=True, optional=True))
+    m0: float = field(default=0.5, metadata=numeric(0.0))
+    M: float = field(default=6.0, metadata=numeric(0.0))
+    noise: float = field(default=1.0, metadata=numeric(0.0))
+    alpha: float = field(default=0.1, metadata=numeric(0.0))
+    l_T1: float = field(default=0.02, metadata=numeric(0.0, lo_open=True, units="a"))
+    split_factor: float = field(default=1.1, metadata=numeric(1.0, lo_open=True))
+    min_corner: float = field(default=5.0, metadata=numeric(0.0, 45.0, units="deg"))
+    convention: str = field(default="reference", metadata=choice("reference", "paper"))
+    t1_rule: str = field(default="spec", metadata=choice("spec", "reference"))
     type_overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
     def _check(self):
@@ -371,7 +375,7 @@ class ModelParams(_Config):
 
 
 @dataclass(frozen=True)
-class Protocol(_Config):
+class Protocol(Config):
     """The two-phase protocol (SPEC §4, paper Materials and Methods).
 
     Phase 1 pulls for ``t_pull`` with β = 0 and l0 frozen (myosin kinetics and noise run);
@@ -389,11 +393,11 @@ class Protocol(_Config):
         Time step of phase 1; ``None`` means ``dt`` (the authors' scripts use 0.1).
     """
 
-    t_pull: float = field(default=1000.0, metadata=_num(0.0, units="t*"))
-    t_active: float | None = field(default=None, metadata=_num(0.0, optional=True,
+    t_pull: float = field(default=1000.0, metadata=numeric(0.0, units="t*"))
+    t_active: float | None = field(default=None, metadata=numeric(0.0, optional=True,
                                                                units="t*"))
-    dt: float = field(default=0.01, metadata=_num(0.0, lo_open=True, units="t*"))
-    dt_pull: float | None = field(default=None, metadata=_num(0.0, lo_open=True,
+    dt: float = field(default=0.01, metadata=numeric(0.0, lo_open=True, units="t*"))
+    dt_pull: float | None = field(default=None, metadata=numeric(0.0, lo_open=True,
                                                               optional=True, units="t*"))
 
     def t_active_for(self, params: ModelParams) -> float:
@@ -417,7 +421,7 @@ class Protocol(_Config):
 
 
 @dataclass(frozen=True)
-class RunOptions(_Config):
+class RunOptions(Config):
     """How a simulation runs (not what it simulates).
 
     Attributes
@@ -467,19 +471,19 @@ class RunOptions(_Config):
         CPU threads for Taichi (None: Taichi's default).
     """
 
-    arch: str = field(default="auto", metadata=_choice("auto", "cpu", "gpu"))
-    precision: str = field(default="f64", metadata=_choice("f64", "f32"))
-    engine: str = field(default="auto", metadata=_choice("auto", "serial", "parallel"))
-    seed: int = field(default=0, metadata=_num(0, 2**31 - 1, integer=True))
-    batch_steps: int = field(default=2000, metadata=_num(1, integer=True))
-    integrator: str = field(default="exp", metadata=_choice("euler", "exp", "heun"))
-    noise_substeps: int = field(default=1, metadata=_num(1, 2**16, integer=True))
-    max_move: float = field(default=1.0, metadata=_num(0.0, lo_open=True))
-    myosin_guard: float = field(default=10.0, metadata=_num(1.0))
+    arch: str = field(default="auto", metadata=choice("auto", "cpu", "gpu"))
+    precision: str = field(default="f64", metadata=choice("f64", "f32"))
+    engine: str = field(default="auto", metadata=choice("auto", "serial", "parallel"))
+    seed: int = field(default=0, metadata=numeric(0, 2**31 - 1, integer=True))
+    batch_steps: int = field(default=2000, metadata=numeric(1, integer=True))
+    integrator: str = field(default="exp", metadata=choice("euler", "exp", "heun"))
+    noise_substeps: int = field(default=1, metadata=numeric(1, 2**16, integer=True))
+    max_move: float = field(default=1.0, metadata=numeric(0.0, lo_open=True))
+    myosin_guard: float = field(default=10.0, metadata=numeric(1.0))
     topology: bool = True
     device_t1: bool = True
     validate_topology: bool = False
-    threads: int | None = field(default=None, metadata=_num(1, 1024, integer=True,
+    threads: int | None = field(default=None, metadata=numeric(1, 1024, integer=True,
                                                             optional=True))
 
     def _check(self):

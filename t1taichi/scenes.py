@@ -56,15 +56,15 @@ from typing import Any
 import numpy as np
 
 from t1taichi.config import (
+    Config,
     ConfigError,
     ModelParams,
     Protocol,
     RunOptions,
-    _choice,
-    _Config,
-    _num,
     check_keys,
+    choice,
     load_toml,
+    numeric,
 )
 
 __all__ = ["Scene", "RecordOptions", "RenderOptions", "load_scene", "BUILTIN_SCENES",
@@ -72,7 +72,7 @@ __all__ = ["Scene", "RecordOptions", "RenderOptions", "load_scene", "BUILTIN_SCE
 
 
 @dataclass(frozen=True)
-class RecordOptions(_Config):
+class RecordOptions(Config):
     """HDF5 recording of a run.
 
     Attributes
@@ -86,13 +86,13 @@ class RecordOptions(_Config):
         topology and stores the floating-point state raw.
     """
 
-    every: int = field(default=1000, metadata=_num(1, integer=True))
+    every: int = field(default=1000, metadata=numeric(1, integer=True))
     path: str | None = None
-    compression: str = field(default="auto", metadata=_choice("auto", "gzip", "lzf", "none"))
+    compression: str = field(default="auto", metadata=choice("auto", "gzip", "lzf", "none"))
 
 
 @dataclass(frozen=True)
-class RenderOptions(_Config):
+class RenderOptions(Config):
     """Movie of a run, rendered from its recorded frames.
 
     Attributes
@@ -110,11 +110,11 @@ class RenderOptions(_Config):
     """
 
     movie: str | None = None
-    color: str = field(default="myosin", metadata=_choice("myosin", "tension"))
-    fill: str = field(default="type", metadata=_choice("type", "myosin"))
-    size: int = field(default=1024, metadata=_num(16, 8192, integer=True))
-    fps: int = field(default=10, metadata=_num(1, 240, integer=True))
-    backend: str = field(default="auto", metadata=_choice("auto", "raster", "ggui", "mpl"))
+    color: str = field(default="myosin", metadata=choice("myosin", "tension"))
+    fill: str = field(default="type", metadata=choice("type", "myosin"))
+    size: int = field(default=1024, metadata=numeric(16, 8192, integer=True))
+    fps: int = field(default=10, metadata=numeric(1, 240, integer=True))
+    backend: str = field(default="auto", metadata=choice("auto", "raster", "ggui", "mpl"))
 
 
 @dataclass
@@ -159,8 +159,8 @@ BUILTIN_SCENES = {
                "random centroidal-Voronoi patch, 600 cells (paper Figs. 6-7)"),
 }
 
-_SECTIONS = ("scene", "mesh", "model", "protocol", "run", "record", "render")
-_MESH_KEYS = {
+SCENE_SECTIONS = ("scene", "mesh", "model", "protocol", "run", "record", "render")
+MESH_KEYS = {
     "hex": ("source", "n_columns", "n_rows"),
     "random": ("source", "n_cells", "seed", "box"),
     "json": ("source", "path", "use_file_A0"),
@@ -183,7 +183,7 @@ def parse_set(items) -> dict[str, Any]:
         key = key.strip()
         if "." not in key:
             raise ConfigError(f"--set {item!r}: expected section.key=value (sections: "
-                              f"{', '.join(_SECTIONS)})")
+                              f"{', '.join(SCENE_SECTIONS)})")
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
@@ -195,7 +195,7 @@ def parse_set(items) -> dict[str, Any]:
 def _apply_overrides(tables: dict, overrides: dict) -> None:
     for key, value in (overrides or {}).items():
         parts = key.split(".")
-        check_keys({parts[0]: None}, _SECTIONS, "the scene (--set)")
+        check_keys({parts[0]: None}, SCENE_SECTIONS, "the scene (--set)")
         node = tables.setdefault(parts[0], {})
         for p in parts[1:-1]:
             node = node.setdefault(p, {})
@@ -245,7 +245,7 @@ def load_scene(name_or_path: str | Path, overrides: dict | None = None) -> Scene
         base, where, source = path.parent, str(path), str(path)
     tables = copy.deepcopy(tables)
     _apply_overrides(tables, overrides)
-    check_keys(tables, _SECTIONS, where)
+    check_keys(tables, SCENE_SECTIONS, where)
     for sec, table in tables.items():
         if not isinstance(table, dict):
             raise ConfigError(f"{where}: [{sec}] must be a table, got {table!r}")
@@ -278,9 +278,9 @@ def _build_mesh(table: dict, base: Path, where: str, params: ModelParams):
     from t1taichi import mesh
 
     src = table.get("source", "hex")
-    if src not in _MESH_KEYS:
-        check_keys({src: None}, _MESH_KEYS, f"{where} source")
-    check_keys(table, _MESH_KEYS[src], f"{where} (source = {src!r})")
+    if src not in MESH_KEYS:
+        check_keys({src: None}, MESH_KEYS, f"{where} source")
+    check_keys(table, MESH_KEYS[src], f"{where} (source = {src!r})")
     info = {"source": src}
     cell_params = None
     if src == "hex":

@@ -20,8 +20,9 @@ Examples
 
 from t1taichi.analysis.junctions import inclusion_traces, junction_traces
 from t1taichi.analysis.links import cell_centroids, links_of_frame, neighbour_pairs
-from t1taichi.analysis.polarity import bootstrap_ci, polarisation, polarity_series
+from t1taichi.analysis.polarity import polarisation, polarity_series
 from t1taichi.analysis.regions import REGIONS, resolve_region
+from t1taichi.analysis.stats import bootstrap_ci
 from t1taichi.analysis.summary import Analysis, analyze, run_analysis
 from t1taichi.analysis.t1stats import (
     DEFAULT_FLICKER_WINDOW,

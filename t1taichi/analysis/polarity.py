@@ -18,8 +18,7 @@ with the orientation of λ_L's eigenvector; its normalised components ``xx = S_x
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,9 +27,7 @@ from t1taichi.analysis.texture import principal_axes
 from t1taichi.frame import cell_areas, polygon_moments
 
 __all__ = [
-    "BootstrapCI",
     "Polarisation",
-    "bootstrap_ci",
     "cell_myosin_tensors",
     "cell_shape_tensors",
     "cell_tension_tensors",
@@ -234,70 +231,4 @@ def polarity_series(frames: Iterable, region="auto") -> dict:
             acc = PolarityAccumulator(reg.mask)
         acc.add(frame)
     return acc.result() if acc is not None else PolarityAccumulator([]).result()
-
-
-@dataclass(frozen=True)
-class BootstrapCI:
-    """An ensemble statistic with a percentile-bootstrap confidence interval.
-
-    Attributes
-    ----------
-    value, low, high : float or ndarray
-        The statistic of the samples and the interval's bounds.
-    confidence : float
-    n_samples, n_resamples : int
-    """
-
-    value: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
-    confidence: float
-    n_samples: int
-    n_resamples: int
-
-
-def bootstrap_ci(samples, *, statistic: Callable = np.nanmean, n_resamples: int = 1000,
-                 confidence: float = 0.95, seed: int = 0) -> BootstrapCI:
-    """Percentile-bootstrap confidence interval of an ensemble statistic (paper §S1.4: 95 %,
-    10³ resamples).
-
-    Parameters
-    ----------
-    samples : (n, ...) float64
-        One row per ensemble member (a number or a whole time trace each).
-    statistic : callable
-        ``statistic(array, axis=0)``; NaN-ignoring mean by default (members without a value,
-        e.g. no central T1, are NaN).
-    n_resamples : int
-    confidence : float
-        In (0, 1).
-    seed : int
-        Seed of ``numpy.random.default_rng``: the same seed gives the same interval.
-
-    Returns
-    -------
-    BootstrapCI
-
-    Examples
-    --------
-    >>> ci = bootstrap_ci([1.0, 2.0, 3.0, 4.0], seed=1)
-    >>> float(ci.value), bool(ci.low < 2.5 < ci.high)
-    (2.5, True)
-    """
-    x = np.asarray(samples, dtype=np.float64)
-    if x.ndim == 0 or len(x) < 1:
-        raise ValueError("bootstrap_ci needs at least one sample")
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
-    rng = np.random.default_rng(seed)
-    n = len(x)
-    idx = rng.integers(0, n, size=(n_resamples, n))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)   # an all-NaN resample gives NaN
-        boot = np.stack([statistic(x[i], axis=0) for i in idx])
-        value = statistic(x, axis=0)
-        alpha = 0.5 * (1.0 - confidence)
-        low, high = np.nanquantile(boot, [alpha, 1.0 - alpha], axis=0)
-    return BootstrapCI(np.asarray(value)[()], np.asarray(low)[()], np.asarray(high)[()],
-                       float(confidence), int(n), int(n_resamples))
 

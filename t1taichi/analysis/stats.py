@@ -2,8 +2,8 @@
 
 The reproduction tables (:func:`t1taichi.sweep.aggregate.aggregate`, paper §S1.4) give a
 probability with its Wilson score interval (:func:`wilson_interval`) and a mean with a
-percentile-bootstrap interval (:func:`mean_ci`, over
-:func:`t1taichi.analysis.polarity.bootstrap_ci`).  Missing values are NaN and are left out.
+percentile-bootstrap interval (:func:`mean_ci`, over :func:`bootstrap_ci`).  Missing values
+are NaN and are left out.
 
 Examples
 --------
@@ -17,13 +17,14 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
-from t1taichi.analysis.polarity import bootstrap_ci
-
-__all__ = ["finite_mean", "mean_ci", "proportion", "wilson_interval"]
+__all__ = ["BootstrapCI", "bootstrap_ci", "finite_mean", "mean_ci", "proportion",
+           "wilson_interval"]
 
 
 def proportion(k: int, n: int) -> float:
@@ -84,7 +85,7 @@ def mean_ci(values: Iterable[float], n_resamples: int = 1000, seed: int = 0,
     values : iterable of float
         One per run; NaN (no value, e.g. no central T1) is left out.
     n_resamples, seed, confidence
-        Of :func:`t1taichi.analysis.polarity.bootstrap_ci` (paper §S1.4: 10³, 95 %).
+        Of :func:`bootstrap_ci` (paper §S1.4: 10³, 95 %).
 
     Returns
     -------
@@ -98,3 +99,69 @@ def mean_ci(values: Iterable[float], n_resamples: int = 1000, seed: int = 0,
         return float(x[0]), float(x[0]), float(x[0]), 1
     ci = bootstrap_ci(x, n_resamples=n_resamples, confidence=confidence, seed=seed)
     return float(ci.value), float(ci.low), float(ci.high), len(x)
+
+
+@dataclass(frozen=True)
+class BootstrapCI:
+    """An ensemble statistic with a percentile-bootstrap confidence interval.
+
+    Attributes
+    ----------
+    value, low, high : float or ndarray
+        The statistic of the samples and the interval's bounds.
+    confidence : float
+    n_samples, n_resamples : int
+    """
+
+    value: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    confidence: float
+    n_samples: int
+    n_resamples: int
+
+
+def bootstrap_ci(samples, *, statistic: Callable = np.nanmean, n_resamples: int = 1000,
+                 confidence: float = 0.95, seed: int = 0) -> BootstrapCI:
+    """Percentile-bootstrap confidence interval of an ensemble statistic (paper §S1.4: 95 %,
+    10³ resamples).
+
+    Parameters
+    ----------
+    samples : (n, ...) float64
+        One row per ensemble member (a number or a whole time trace each).
+    statistic : callable
+        ``statistic(array, axis=0)``; NaN-ignoring mean by default (members without a value,
+        e.g. no central T1, are NaN).
+    n_resamples : int
+    confidence : float
+        In (0, 1).
+    seed : int
+        Seed of ``numpy.random.default_rng``: the same seed gives the same interval.
+
+    Returns
+    -------
+    BootstrapCI
+
+    Examples
+    --------
+    >>> ci = bootstrap_ci([1.0, 2.0, 3.0, 4.0], seed=1)
+    >>> float(ci.value), bool(ci.low < 2.5 < ci.high)
+    (2.5, True)
+    """
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim == 0 or len(x) < 1:
+        raise ValueError("bootstrap_ci needs at least one sample")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence!r}")
+    rng = np.random.default_rng(seed)
+    n = len(x)
+    idx = rng.integers(0, n, size=(n_resamples, n))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # an all-NaN resample gives NaN
+        boot = np.stack([statistic(x[i], axis=0) for i in idx])
+        value = statistic(x, axis=0)
+        alpha = 0.5 * (1.0 - confidence)
+        low, high = np.nanquantile(boot, [alpha, 1.0 - alpha], axis=0)
+    return BootstrapCI(np.asarray(value)[()], np.asarray(low)[()], np.asarray(high)[()],
+                       float(confidence), int(n), int(n_resamples))

@@ -349,7 +349,7 @@ def check_scene_key(key: str, where: str) -> None:
     ConfigError
         Naming the key, with a "did you mean" hint.
     """
-    from t1taichi.scenes import _MESH_KEYS, _SECTIONS, RecordOptions, RenderOptions
+    from t1taichi.scenes import MESH_KEYS, SCENE_SECTIONS, RecordOptions, RenderOptions
 
     if not isinstance(key, str) or "." not in key:
         raise ConfigError(f"{where}: {key!r} is not a dotted scene key (section.key, e.g. "
@@ -358,7 +358,7 @@ def check_scene_key(key: str, where: str) -> None:
         raise ConfigError(f"{where}: {key!r}: {_RESERVED[key]}")
     parts = key.split(".")
     section = parts[0]
-    check_keys({section: None}, _SECTIONS, f"{where} {key!r}")
+    check_keys({section: None}, SCENE_SECTIONS, f"{where} {key!r}")
     if section == "model" and parts[1] == "type_overrides":
         if len(parts) != 4:
             raise ConfigError(f"{where}: {key!r}: expected model.type_overrides.<cell "
@@ -370,7 +370,7 @@ def check_scene_key(key: str, where: str) -> None:
         raise ConfigError(f"{where}: {key!r} has {len(parts)} parts: expected section.key")
     allowed = {
         "scene": ("name", "description"),
-        "mesh": sorted({k for keys in _MESH_KEYS.values() for k in keys}),
+        "mesh": sorted({k for keys in MESH_KEYS.values() for k in keys}),
         "model": [f.name for f in dataclasses.fields(ModelParams)],
         "protocol": [f.name for f in dataclasses.fields(Protocol)],
         "run": [f.name for f in dataclasses.fields(RunOptions)],

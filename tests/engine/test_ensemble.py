@@ -32,6 +32,7 @@ def _pack(tissues, shift=0.0):
     return packed, np.concatenate(copy)
 
 
+@pytest.mark.cpu_only
 def test_packed_copies_equal_lone_runs_through_t1s():
     base = hexagonal_patch(7, 7)
     e, shoulders = hex_special_junctions(base)

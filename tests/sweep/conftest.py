@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.arch import ARCH
+
 REPO = Path(__file__).resolve().parents[2]
 
 #: A 7 x 7 hexagonal inclusion (46 cells), 2 t* of pulling then 2 t* of activity: 400 steps,
@@ -15,7 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 #: compiled its kernels.  One Taichi thread everywhere: Taichi's offline kernel cache is per
 #: thread count, so every worker process of every test reuses the same compiled kernels.
 FIXED = {"mesh.n_columns": 7, "mesh.n_rows": 7, "protocol.t_pull": 2.0,
-         "protocol.t_active": 2.0, "run.arch": "cpu", "run.threads": 1, "record.every": 100}
+         "protocol.t_active": 2.0, "run.arch": ARCH, "run.threads": 1, "record.every": 100}
 
 
 def toml_value(v) -> str:

@@ -26,6 +26,7 @@ from t1taichi.mesh import (
     split_vertex,
 )
 from t1taichi.sweep import ensemble as ens
+from tests.arch import ARCH
 
 
 def strip(n: int) -> Tissue:
@@ -246,6 +247,7 @@ def test_pack_cell_params_and_layout():
     assert shifts.tolist() == [[0.0, 0.0], [3.0, 0.0]]
 
 
+@pytest.mark.cpu_only
 def test_packed_scene_reports_every_copy_as_its_lone_run():
     """With the engine (Simulation(copies=...)): frames, events and summaries per copy equal
     lone runs bit for bit, through T1s."""
@@ -254,7 +256,7 @@ def test_packed_scene_reports_every_copy_as_its_lone_run():
 
     ov = {"mesh.n_columns": 7, "mesh.n_rows": 7, "protocol.t_pull": 0.0,
           "protocol.t_active": 40.0, "model.beta": 0.8, "model.f_pull": 0.05,
-          "run.arch": "cpu", "run.max_move": 5.0}
+          "run.arch": ARCH, "run.max_move": 5.0}
 
     def scene_for(seed):
         sc = load_scene("hex", overrides=dict(ov, **{"run.seed": seed}))
