@@ -1,6 +1,7 @@
 """Copies packed in one mesh evolve exactly as they do alone (SPEC §4 ensembles)."""
 
 import numpy as np
+import pytest
 
 from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.mesh import Tissue, hex_special_junctions, hexagonal_patch
