@@ -1,4 +1,4 @@
-"""Tension, myosin and shape tensors, polarisation, bootstrap (t1taichi/analysis/polarity.py)."""
+"""Tension, myosin and shape tensors and polarisation (t1taichi/analysis/polarity.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from t1taichi.analysis.polarity import (
-    bootstrap_ci,
     cell_myosin_tensors,
     cell_shape_tensors,
     cell_tension_tensors,
@@ -64,23 +63,3 @@ def test_polarity_series_region_mask():
     s = polarity_series(frames, "active")
     assert s["tension"].shape == (2, 2, 2)
     assert np.allclose(s["tension"][1], 2 / SQ3 * 2.0 * np.eye(2))
-
-
-def test_bootstrap_ci_seeded_and_sensible():
-    rng = np.random.default_rng(0)
-    x = rng.normal(1.0, 2.0, size=400)
-    a = bootstrap_ci(x, seed=7)
-    b = bootstrap_ci(x, seed=7)
-    c = bootstrap_ci(x, seed=8)
-    assert (a.low, a.high) == (b.low, b.high) and (a.low, a.high) != (c.low, c.high)
-    assert a.low < a.value < a.high and a.value == pytest.approx(x.mean())
-    # the 95 % interval of a mean is ≈ ±1.96 s/√n; 10³ resamples estimate it to ≈ 10 %
-    assert a.high - a.low == pytest.approx(2 * 1.96 * x.std() / 20, rel=0.15)
-    const = bootstrap_ci(np.full(10, 3.0))
-    assert const.low == const.value == const.high == 3.0
-    traces = np.stack([np.linspace(0, 1, 5) + k for k in range(6)])
-    traces[0, 2] = np.nan                                     # a member without a value
-    tr = bootstrap_ci(traces, n_resamples=200)
-    assert tr.value.shape == (5,) and np.all(tr.low <= tr.high)
-    with pytest.raises(ValueError):
-        bootstrap_ci([1.0, 2.0], confidence=1.5)

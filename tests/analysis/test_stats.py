@@ -2,9 +2,10 @@
 
 import math
 
+import numpy as np
 import pytest
 
-from t1taichi.analysis.stats import finite_mean, mean_ci, proportion, wilson_interval
+from t1taichi.analysis.stats import bootstrap_ci, finite_mean, mean_ci, proportion, wilson_interval
 
 
 def test_wilson_interval():
@@ -25,3 +26,23 @@ def test_proportion_and_means_leave_out_what_is_missing():
     m, lo, hi, n = mean_ci([1.0, 2.0, 3.0, 4.0, math.nan], n_resamples=200, seed=3)
     assert (m, n) == (2.5, 4) and lo < m < hi
     assert mean_ci([1.0, 2.0, 3.0, 4.0], n_resamples=200, seed=3)[1:3] == (lo, hi)
+
+
+def test_bootstrap_ci_seeded_and_sensible():
+    rng = np.random.default_rng(0)
+    x = rng.normal(1.0, 2.0, size=400)
+    a = bootstrap_ci(x, seed=7)
+    b = bootstrap_ci(x, seed=7)
+    c = bootstrap_ci(x, seed=8)
+    assert (a.low, a.high) == (b.low, b.high) and (a.low, a.high) != (c.low, c.high)
+    assert a.low < a.value < a.high and a.value == pytest.approx(x.mean())
+    # the 95 % interval of a mean is ≈ ±1.96 s/√n; 10³ resamples estimate it to ≈ 10 %
+    assert a.high - a.low == pytest.approx(2 * 1.96 * x.std() / 20, rel=0.15)
+    const = bootstrap_ci(np.full(10, 3.0))
+    assert const.low == const.value == const.high == 3.0
+    traces = np.stack([np.linspace(0, 1, 5) + k for k in range(6)])
+    traces[0, 2] = np.nan                                     # a member without a value
+    tr = bootstrap_ci(traces, n_resamples=200)
+    assert tr.value.shape == (5,) and np.all(tr.low <= tr.high)
+    with pytest.raises(ValueError):
+        bootstrap_ci([1.0, 2.0], confidence=1.5)
