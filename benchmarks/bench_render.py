@@ -92,7 +92,7 @@ def moving_frames(base, n):
 def time_backend(backend, frames, size, tmp):
     """Start-up seconds and frames per second of a movie (render + encode) for one backend."""
     from t1taichi.render import FrameRenderer, render_frames
-    from t1taichi.render.scene import union_bounds
+    from t1taichi.render.drawing import union_bounds
 
     bounds = union_bounds(frames)
     t0 = time.perf_counter()

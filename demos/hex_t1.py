@@ -58,9 +58,8 @@ def main(argv=None):
     from t1taichi.analysis.summary import analyze, run_analysis
     from t1taichi.io import open_trajectory
     from t1taichi.plots.analysis_figs import write_analysis_figures
-    from t1taichi.runs import run_to_file
+    from t1taichi.runs import run_summary, run_to_file
     from t1taichi.scenes import load_scene
-    from t1taichi.summary import run_summary
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paper", action="store_true", help="the paper text's parameters")

@@ -14,8 +14,8 @@ from t1taichi import ModelParams, Protocol, RunOptions, Simulation
 from t1taichi.analysis.summary import analyze, run_analysis
 from t1taichi.events import FORWARD
 from t1taichi.io import Recorder, open_trajectory
+from t1taichi.runs import run_summary
 from t1taichi.scenes import load_scene
-from t1taichi.summary import run_summary
 from tests.arch import ARCH
 from tests.shared_data import need
 

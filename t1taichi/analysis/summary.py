@@ -100,7 +100,7 @@ def t1_summary(flicker: FlickerResult, t_pull: float, central_pair=None) -> dict
     """The T1 numbers of an event log: counts, the first T1 and the central T1.
 
     The one definition of these numbers, for :func:`analyze` and for
-    :func:`t1taichi.summary.run_summary`: "first" is the first forward T1 at or after
+    :func:`t1taichi.runs.run_summary`: "first" is the first forward T1 at or after
     activation that the flicker filter keeps; ``_raw`` names are before the filter.
 
     Parameters

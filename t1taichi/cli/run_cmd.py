@@ -54,9 +54,8 @@ def _overrides(args) -> dict:
 
 def run(args) -> int:
     from t1taichi.io import open_trajectory
-    from t1taichi.runs import NotResumable, run_to_file
+    from t1taichi.runs import NotResumable, run_summary, run_to_file
     from t1taichi.scenes import load_scene
-    from t1taichi.summary import run_summary
 
     scene = load_scene(args.scene, overrides=_overrides(args))
     out = Path(args.resume or args.output or scene.record.path or f"out/{scene.name}.h5")

@@ -112,8 +112,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         if s.ctrl[HALT] != 0:
             break
         for e in range(s.ctrl[N_E]):
-            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun,
-                                     feat.device_t1)
+            physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
+                                     keep=feat.heun, device=feat.device_t1)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
                 for e in range(s.ctrl[N_E]):
@@ -125,7 +125,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                         physics.cell_geometry(s, c, step)
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                                 keep=feat.heun, device=False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -145,7 +146,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                         physics.cell_geometry(s, c, step)
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                                 keep=feat.heun, device=False)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
@@ -160,7 +162,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
             for c in range(s.ctrl[N_C]):
                 physics.cell_geometry(s, c, step + 1)
             for e in range(s.ctrl[N_E]):
-                physics.junction_tension(s, e, step, feat.active, False, False, False)
+                physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
+                                         device=False)
             for v in range(s.ctrl[N_V]):
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
             for v in range(s.ctrl[N_V]):
@@ -195,8 +198,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     gate = s.ctrl[HALT]
     for e in range(s.ctrl[N_E]):
         if gate == 0:
-            physics.junction_tension(s, e, step, feat.active, feat.topology, feat.heun,
-                                     feat.device_t1)
+            physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
+                                     keep=feat.heun, device=feat.device_t1)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
         park_gate = 0
         if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
@@ -211,7 +214,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 physics.cell_geometry(s, c, step)
         for e in range(s.ctrl[N_E]):
             if park_gate != 0 and physics.by_touched_cell(s, e, step):
-                physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                         keep=feat.heun, device=False)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
             if gate == 0:
@@ -235,7 +239,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 physics.cell_geometry(s, c, step)
         for e in range(s.ctrl[N_E]):
             if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
-                physics.junction_tension(s, e, step, feat.active, False, feat.heun, False)
+                physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                         keep=feat.heun, device=False)
         gate = s.ctrl[HALT]
     for v in range(s.ctrl[N_V]):
         if gate == 0:
@@ -253,7 +258,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 physics.cell_geometry(s, c, step + 1)
         for e in range(s.ctrl[N_E]):
             if gate == 0:
-                physics.junction_tension(s, e, step, feat.active, False, False, False)
+                physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
+                                         device=False)
         for v in range(s.ctrl[N_V]):
             if gate == 0:
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
@@ -302,7 +308,8 @@ def refresh_func(s: ti.template(), feat: ti.template()):
         physics.cell_geometry(s, c, step + 1)
     ti.loop_config(serialize=s.serial_copies)
     for e in range(s.ctrl[N_E]):
-        physics.junction_tension(s, e, step, feat.active, False, False, False)
+        physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
+                                 device=False)
     ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)

@@ -149,7 +149,7 @@ def write_cells_vtp(frame, path, encoding="binary"):
     -------
     pathlib.Path
     """
-    from t1taichi.render.scene import cell_m_act
+    from t1taichi.render.drawing import cell_m_act
 
     _require(frame, "x", "cell_offsets", "cell_vertices", "cell_type", "edge_cells", "myosin")
     offsets = np.asarray(frame["cell_offsets"], dtype=np.int64)
@@ -177,7 +177,7 @@ def write_junctions_vtp(frame, path, encoding="binary"):
     -------
     pathlib.Path
     """
-    from t1taichi.render.scene import junction_myosin_mean
+    from t1taichi.render.drawing import junction_myosin_mean
 
     _require(frame, "x", "edge_vertices", "edge_cells", "myosin", "tension", "l0")
     ev = np.asarray(frame["edge_vertices"], dtype=np.int64).reshape(-1, 2)

@@ -332,8 +332,8 @@ def draw_tissue(ax, frame: dict, color: str = "myosin", linewidth: float = 1.2):
     """Draw one frame: cells filled grey by type, junctions coloured by myosin or tension.
 
     Junction myosin is the mean over the sides that face a cell (the outside has none), on
-    the renderer's fixed scale (:data:`t1taichi.render.style.MYOSIN`, 0 … 2); tension on
-    :data:`t1taichi.render.style.TENSION` (−0.2 … 0.8 f*).
+    the renderer's fixed scale (:data:`t1taichi.render.colors.MYOSIN`, 0 … 2); tension on
+    :data:`t1taichi.render.colors.TENSION` (−0.2 … 0.8 f*).
 
     Parameters
     ----------
@@ -352,7 +352,7 @@ def draw_tissue(ax, frame: dict, color: str = "myosin", linewidth: float = 1.2):
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.colors import Normalize, TwoSlopeNorm
 
-    from t1taichi.render import style
+    from t1taichi.render import colors
 
     if color not in ("myosin", "tension"):
         raise ValueError(f"color must be 'myosin' or 'tension', not {color!r}")
@@ -360,7 +360,7 @@ def draw_tissue(ax, frame: dict, color: str = "myosin", linewidth: float = 1.2):
     off = np.asarray(frame["cell_offsets"])
     cv = np.asarray(frame["cell_vertices"])
     polys = [x[cv[off[c]:off[c + 1]]] for c in range(len(off) - 1)]
-    fills = style.type_rgb(frame["cell_type"])
+    fills = colors.type_rgb(frame["cell_type"])
     ax.add_collection(PolyCollection(polys, facecolors=fills, edgecolors="none"))
     ev = np.asarray(frame["edge_vertices"])
     if color == "myosin":
@@ -369,7 +369,7 @@ def draw_tissue(ax, frame: dict, color: str = "myosin", linewidth: float = 1.2):
         values = np.where(inside, my, 0.0).sum(1) / np.maximum(inside.sum(1), 1)
     else:
         values = np.asarray(frame["tension"], dtype=np.float64)
-    scale = style.SCALES[color]
+    scale = colors.SCALES[color]
     norm = (TwoSlopeNorm(scale.vcenter, scale.vmin, scale.vmax) if scale.vcenter is not None
             else Normalize(scale.vmin, scale.vmax))
     lines = LineCollection(x[ev], array=values, cmap=scale.cmap, norm=norm,
@@ -417,7 +417,7 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
     -------
     matplotlib.figure.Figure
     """
-    from t1taichi.render import style
+    from t1taichi.render import colors
 
     xs = sorted({r[x] for r in agg})
     ys = sorted({r[y] for r in agg})
@@ -458,7 +458,7 @@ def fig_random(agg: Sequence[dict], snapshots: dict | None = None,
         if mappable is not None:
             bar = fig.colorbar(mappable, ax=fig.axes[:], location="bottom", shrink=0.35,
                                pad=0.01, aspect=30)
-            bar.set_label(style.SCALES[color].label)
+            bar.set_label(colors.SCALES[color].label)
         ax = fig.add_subplot(right[0])
         cols = _colors(ny)
         _lines(ax, agg, x, y, "eps", colors=cols, label_fmt=lambda b: rf"$\beta$ = {b:g}",

@@ -27,7 +27,7 @@ def _traces(traj, pair):
         mean tension, over all junctions); with a pair, ``l``, ``l0``, ``T``, ``m1``, ``m2``
         (length and rest length in a, tension in f*, the myosin on each cell's side).
     """
-    from t1taichi.render.scene import junction_myosin_mean
+    from t1taichi.render.drawing import junction_myosin_mean
 
     n = len(traj)
     out = {k: np.full(n, np.nan) for k in ("m_mean", "T_mean", "l", "l0", "T", "m1", "m2")}
@@ -84,8 +84,8 @@ def summary_figure(traj, path, central=None, t_pull=None):
     """
     import matplotlib
 
+    from t1taichi.render.drawing import union_bounds
     from t1taichi.render.movie import FrameRenderer
-    from t1taichi.render.scene import union_bounds
 
     times = np.asarray(traj.times)
     ev = traj.events

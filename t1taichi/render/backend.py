@@ -1,6 +1,6 @@
 """What every drawing backend offers: raster (Taichi kernels), GGUI (Vulkan) and matplotlib.
 
-A backend is made for one picture size and draws :class:`~t1taichi.render.scene.Drawing`
+A backend is made for one picture size and draws :class:`~t1taichi.render.drawing.Drawing`
 objects into RGB pictures of that size: the tissue only, as the panel (time, colour bars,
 legend) is composed over it afterwards by :class:`~t1taichi.render.overlay.Panel`.
 :class:`~t1taichi.render.movie.FrameRenderer` picks one by name.
@@ -42,7 +42,7 @@ class Backend(abc.ABC):
 
         Parameters
         ----------
-        drawing : t1taichi.render.scene.Drawing
+        drawing : t1taichi.render.drawing.Drawing
 
         Returns
         -------

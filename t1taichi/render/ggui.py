@@ -31,7 +31,7 @@ import weakref
 
 import numpy as np
 
-from t1taichi.render import style
+from t1taichi.render import colors
 from t1taichi.render.backend import Backend
 
 __all__ = ["GGUIBackend", "ensure_taichi"]
@@ -186,7 +186,7 @@ class GGUIBackend(Backend):
         w = self.size[0]  # line widths are relative to the window's res[1], the width
         canvas = self._canvas
         no_indices = _field_info(None)
-        canvas.set_background_color(style.BACKGROUND)
+        canvas.set_background_color(colors.BACKGROUND)
         tri, tri_rgb = drawing.fan_triangles()
         if len(tri):
             canvas.triangles(self._cells.fill(self._ndc(tri), tri_rgb), no_indices, True,
@@ -197,9 +197,9 @@ class GGUIBackend(Backend):
                          (0.0, 0.0, 0.0), drawing.line_width / w)
         if len(drawing.arrow_shafts):
             canvas.lines(self._shafts.fill(self._ndc(drawing.arrow_shafts)), no_indices, False,
-                         style.ARROW_COLOR, drawing.arrow_width / w)
+                         colors.ARROW_COLOR, drawing.arrow_width / w)
             canvas.triangles(self._heads.fill(self._ndc(drawing.arrow_heads)), no_indices, False,
-                             style.ARROW_COLOR)
+                             colors.ARROW_COLOR)
         with _QuietCapture():
             buf = self._window.get_image_buffer_as_numpy()
         # (height, width, 4) float32 in [0, 1]  ->  (height, width, 3) uint8; in place, as

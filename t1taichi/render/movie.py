@@ -26,10 +26,10 @@ from typing import NamedTuple
 import numpy as np
 
 from t1taichi.errors import InputError
-from t1taichi.render import style
+from t1taichi.render import colors
+from t1taichi.render.drawing import Layout, build_drawing, frame_bounds, union_bounds
 from t1taichi.render.encode import Mp4Writer, paste_yuv420, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
-from t1taichi.render.scene import Layout, build_drawing, frame_bounds, union_bounds
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
            "render_frames"]
@@ -165,7 +165,7 @@ class FrameRenderer:
         Width and height in pixels.
     color : {"myosin", "tension"}
         Junction colour: mean myosin over the sides facing a cell (scale 0 … 2), or the
-        tension (−0.2 … 0.8 f*); see :mod:`t1taichi.render.style`.
+        tension (−0.2 … 0.8 f*); see :mod:`t1taichi.render.colors`.
     fill : {"type", "myosin"}
         Cell fill: greys by type, or m_act^C (0 … 6).
     bounds : (xmin, xmax, ymin, ymax) or None
@@ -207,7 +207,7 @@ class FrameRenderer:
                                         not (self.bounds[1] > self.bounds[0] and
                                              self.bounds[3] > self.bounds[2])):
             raise InputError(f"bounds must be (xmin, xmax, ymin, ymax), not {bounds!r}")
-        self._scales = [style.SCALES[color]] + ([style.M_ACT] if fill == "myosin" else [])
+        self._scales = [colors.SCALES[color]] + ([colors.M_ACT] if fill == "myosin" else [])
         self._panels = {}
         self._backdrops = {}
         self._backend = _make_backend(backend, self.size)
@@ -267,7 +267,7 @@ class FrameRenderer:
         if id(panel) not in self._backdrops:
             w, h = self.size
             rgb = np.empty((h, w, 3), dtype=np.uint8)
-            rgb[:] = [int(255 * c + 0.5) for c in style.BACKGROUND]
+            rgb[:] = [int(255 * c + 0.5) for c in colors.BACKGROUND]
             self._backdrops[id(panel)] = rgb_to_yuv420(panel.compose(rgb, []))
         return self._backdrops[id(panel)]
 

@@ -1,4 +1,4 @@
-"""Matplotlib (Agg) backend: the CPU fallback, drawing the same :class:`~.scene.Drawing`.
+"""Matplotlib (Agg) backend: the CPU fallback, drawing the same :class:`~.drawing.Drawing`.
 
 Matplotlib's cost is per path, not per vertex, so cells and junctions are grouped by colour
 (colours come from 256-entry tables, so there are at most a few hundred groups) and each
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from t1taichi.render import style
+from t1taichi.render import colors
 from t1taichi.render.backend import Backend
 
 __all__ = ["MplBackend"]
@@ -84,18 +84,18 @@ class MplBackend(Backend):
 
         super().__init__(size)
         w, h = self.size
-        self._fig = Figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI, facecolor=style.BACKGROUND)
+        self._fig = Figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI, facecolor=colors.BACKGROUND)
         self._canvas = FigureCanvasAgg(self._fig)
         ax = self._fig.add_axes((0.0, 0.0, 1.0, 1.0))
         ax.set_axis_off()
         ax.set_xlim(0, w)
         ax.set_ylim(h, 0)  # pixel coordinates: y down
-        ax.set_facecolor(style.BACKGROUND)
+        ax.set_facecolor(colors.BACKGROUND)
         self._cells = PathCollection([], edgecolors="none", antialiaseds=False, zorder=1)
         self._lines = PathCollection([], facecolors="none", capstyle="round", zorder=2)
-        self._shafts = LineCollection([], colors=[style.ARROW_COLOR], capstyle="butt",
+        self._shafts = LineCollection([], colors=[colors.ARROW_COLOR], capstyle="butt",
                                       zorder=3)
-        self._heads = PolyCollection([], facecolors=[style.ARROW_COLOR], edgecolors="none",
+        self._heads = PolyCollection([], facecolors=[colors.ARROW_COLOR], edgecolors="none",
                                      zorder=4)
         for c in (self._cells, self._lines, self._shafts, self._heads):
             # paths are already in data (pixel) coordinates: no per-path offset transform

@@ -2,7 +2,7 @@
 
 GGUI does not draw ImGui widgets offscreen, so no backend draws text or colour bars itself:
 each renders only the tissue, and :class:`Panel` paints the panel box of the picture (beside
-or below the tissue, see :class:`t1taichi.render.scene.Layout`) over the result, or hands it
+or below the tissue, see :class:`t1taichi.render.drawing.Layout`) over the result, or hands it
 to the raster backend to paste while it composes.  The static part (colour bars, ticks,
 titles, legend) is drawn once per panel; only the time label is drawn per frame.
 
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from t1taichi.config import CELL_TYPES
-from t1taichi.render import style
+from t1taichi.render import colors
 
 __all__ = ["Panel"]
 
@@ -74,9 +74,9 @@ class Panel:
 
     Parameters
     ----------
-    layout : t1taichi.render.scene.Layout
+    layout : t1taichi.render.drawing.Layout
         Gives the panel box and side.
-    scales : list of t1taichi.render.style.Scale
+    scales : list of t1taichi.render.colors.Scale
         Colour bars (the junction scale, then the cell scale if cells are coloured by m_act).
     legend_types : bool
         Whether to show the three cell-type fills as a legend (for ``fill="type"``).
@@ -97,7 +97,7 @@ class Panel:
         self.box = (x0, y0, x0 + w, y0 + h)
         self.unit = u = layout.unit
         self.pad = max(4, 2 * int(round(7 * u)))  # even: the time box stays on 2 x 2 blocks
-        img = Image.new("RGB", (w, h), _rgb8(style.BACKGROUND))
+        img = Image.new("RGB", (w, h), _rgb8(colors.BACKGROUND))
         draw = ImageDraw.Draw(img)
         pad = self.pad
         n_time_lines = 3
@@ -130,8 +130,8 @@ class Panel:
         used."""
         bx, by, bw, _ = box
         y = by
-        lines = ([(scale.quantity, style.TEXT_COLOR), (f"({scale.unit})", _MUTED)] if vertical
-                 else [(scale.label, style.TEXT_COLOR)])
+        lines = ([(scale.quantity, colors.TEXT_COLOR), (f"({scale.unit})", _MUTED)] if vertical
+                 else [(scale.label, colors.TEXT_COLOR)])
         for text, colour in lines:
             font = _fitted(text, TEXT_PX * self.unit, bw)
             if font is not None:
@@ -156,7 +156,7 @@ class Panel:
             for t, label in zip(scale.ticks, labels, strict=True):
                 ty = top + (1.0 - scale.normalize(t)) * (length - 1)
                 draw.line([(bx + thick, ty), (bx + thick + mark, ty)], fill=(0, 0, 0))
-                draw.text((bx + thick + mark + 2, ty), label, fill=style.TEXT_COLOR, font=tick,
+                draw.text((bx + thick + mark + 2, ty), label, fill=colors.TEXT_COLOR, font=tick,
                           anchor="lm")
         else:  # left = vmin, ticks and labels below
             half = int(max(tick.getlength(labels[0]), tick.getlength(labels[-1])) / 2) + 1
@@ -168,7 +168,7 @@ class Panel:
             for t, label in zip(scale.ticks, labels, strict=True):
                 tx = left + scale.normalize(t) * (length - 1)
                 draw.line([(tx, top + thick), (tx, top + thick + mark)], fill=(0, 0, 0))
-                draw.text((tx, top + thick + mark + 1), label, fill=style.TEXT_COLOR, font=tick,
+                draw.text((tx, top + thick + mark + 1), label, fill=colors.TEXT_COLOR, font=tick,
                           anchor="mt")
 
     def _legend(self, draw, box):
@@ -178,12 +178,12 @@ class Panel:
         step = bh / rows
         font = _fitted(max(CELL_TYPES, key=len) + " cells", TEXT_PX * self.unit,
                        bw - sw - self.pad)
-        for k, (name, rgb) in enumerate(zip(CELL_TYPES, style.TYPE_COLORS, strict=True)):
+        for k, (name, rgb) in enumerate(zip(CELL_TYPES, colors.TYPE_COLORS, strict=True)):
             y = int(by + k * step + 0.5 * (step - sw))
             draw.rectangle([bx, y, bx + sw, y + sw], fill=_rgb8(rgb), outline=(0, 0, 0))
             if font is not None:
                 draw.text((bx + sw + self.pad // 2, y + sw / 2), f"{name} cells",
-                          fill=style.TEXT_COLOR, font=font, anchor="lm")
+                          fill=colors.TEXT_COLOR, font=font, anchor="lm")
 
     def image(self, text_lines):
         """The panel with a time label.
@@ -191,7 +191,7 @@ class Panel:
         Parameters
         ----------
         text_lines : list of str
-            The time label (:func:`t1taichi.render.scene.time_label`): time, phase, step.
+            The time label (:func:`t1taichi.render.drawing.time_label`): time, phase, step.
             The first is drawn large and bold, the last muted.
 
         Returns
@@ -238,7 +238,7 @@ class Panel:
             font = _fitted(line, (TIME_PX if first else TEXT_PX) * self.unit, bw, bold=first)
             if font is None:
                 continue
-            colour = _MUTED if k == len(text_lines) - 1 and k > 0 else style.TEXT_COLOR
+            colour = _MUTED if k == len(text_lines) - 1 and k > 0 else colors.TEXT_COLOR
             draw.text((bx, y), line, fill=colour, font=font)
             y += int(1.3 * font.size)
 

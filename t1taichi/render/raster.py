@@ -28,7 +28,7 @@ runtime (:func:`t1taichi.render.ggui.ensure_taichi`), on the CPU or a GPU.  (No
 import numpy as np
 import taichi as ti
 
-from t1taichi.render import style
+from t1taichi.render import colors
 from t1taichi.render.backend import Backend
 from t1taichi.render.encode import YUV_COEFFICIENTS
 
@@ -151,14 +151,14 @@ def _fill_heads(tri: _F32_2D, layer: ti.i32, w: ti.i32, h: ti.i32, cover: _I32_1
 def _pixel(i, cell_id: ti.template(), cover: ti.template(), cell_rgb: ti.template(),
            line_rgb: ti.template()):
     """Colour in [0, 1] of flat pixel ``i``; clears both buffers there for the next frame."""
-    rgb = ti.Vector(style.BACKGROUND)
+    rgb = ti.Vector(colors.BACKGROUND)
     c = cell_id[i]
     if c >= 0:
         rgb = ti.Vector([cell_rgb[3 * c], cell_rgb[3 * c + 1], cell_rgb[3 * c + 2]])
     key = cover[i]
     if key > 0:
         a = ((key >> _COVERAGE_SHIFT) & _COVERAGE_LEVELS) / _COVERAGE_LEVELS
-        top = ti.Vector(style.ARROW_COLOR)
+        top = ti.Vector(colors.ARROW_COLOR)
         if key < _LAYER_BIT:
             e = key & _INDEX_MASK
             top = ti.Vector([line_rgb[3 * e], line_rgb[3 * e + 1], line_rgb[3 * e + 2]])
@@ -279,7 +279,7 @@ class RasterBackend(Backend):
         """Draw the tissue (:meth:`Backend.draw`): rasterise, then compose into RGB."""
         w, h = self.size
         out = np.empty((h, w, 3), dtype=np.uint8)
-        out[:] = [int(255 * c + 0.5) for c in style.BACKGROUND]
+        out[:] = [int(255 * c + 0.5) for c in colors.BACKGROUND]
         cell_rgb, line_rgb, region = self._rasterise(drawing)
         _compose_rgb(self._cell_id, self._cover, cell_rgb, line_rgb, w, region, out.ravel())
         return out
@@ -289,7 +289,7 @@ class RasterBackend(Backend):
 
         Parameters
         ----------
-        drawing : t1taichi.render.scene.Drawing
+        drawing : t1taichi.render.drawing.Drawing
         backdrop : (width * height * 3 // 2,) uint8
             The frame without the tissue (:func:`t1taichi.render.encode.rgb_to_yuv420`).
         keep : (x0, y0, x1, y1)

@@ -536,7 +536,7 @@ def pack_scene(scene, seeds) -> Ensemble:
 
 
 class _CopyView:
-    """What :func:`t1taichi.summary.run_summary` reads of a simulation, for one copy."""
+    """What :func:`t1taichi.runs.run_summary` reads of a simulation, for one copy."""
 
     def __init__(self, sim, events, seed):
         from types import SimpleNamespace
@@ -551,12 +551,12 @@ class _CopyView:
 
 
 def copy_summaries(sim, ensemble: Ensemble, scene) -> list[dict]:
-    """:func:`t1taichi.summary.run_summary` of every copy of a packed simulation.
+    """:func:`t1taichi.runs.run_summary` of every copy of a packed simulation.
 
     ``scene`` is the lone scene (its tissue gives the copy's central junction in local ids);
     each summary has the copy's own seed and events; ``wall_time_s`` is the whole ensemble's.
     """
-    from t1taichi.summary import run_summary
+    from t1taichi.runs import run_summary
 
     ev = sim.events.array
     return [run_summary(_CopyView(sim, ensemble.split_events(ev, i), ensemble.seeds[i]), scene)

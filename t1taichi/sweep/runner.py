@@ -43,7 +43,7 @@ from t1taichi.sweep.table import LAST_COLUMNS, ResultStore, json_ready
 __all__ = ["run_sweep", "execute_task", "make_tasks", "default_analysis", "AnalysisUnavailable",
            "SweepResult"]
 
-#: Run-summary keys (t1taichi.summary.run_summary) not copied into a row: the row has its own
+#: Run-summary keys (t1taichi.runs.run_summary) not copied into a row: the row has its own
 #: seed, scene, wall time and trajectory columns.
 _SUMMARY_SKIP = ("scene", "seed", "outputs", "wall_time_s")
 _ERROR_CHARS = 500
@@ -275,13 +275,13 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
         The row: ``point_id``, ``index``, ``status`` ("ok" or "failed"), the grid values,
         ``seed``, ``scene``, the run summary (``steps``, ``t``, ``n_t1``, ``n_collapse``,
         ``n_backward``, ``first_t1_time``, ``first_t1_time_raw``, ``first_t1_central``, ...;
-        :func:`t1taichi.summary.run_summary`), ``analysis.*``,
+        :func:`t1taichi.runs.run_summary`), ``analysis.*``,
         ``trajectory``, ``note``, ``error``, ``wall_time_s`` (the whole point: scene, run,
         analysis), ``run_wall_time_s`` (stepping only), ``worker``, ``started_at``,
         ``finished_at`` (UTC, ISO 8601).
     """
+    from t1taichi.runs import run_summary
     from t1taichi.scenes import load_scene
-    from t1taichi.summary import run_summary
 
     row = base_row(task)
     row["worker"] = worker or f"{socket.gethostname()}:{os.getpid()}"

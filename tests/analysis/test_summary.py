@@ -109,13 +109,13 @@ def test_run_summary_names_mean_what_they_mean_in_analyze(monkeypatch):
 
     from t1taichi.config import Protocol
     from t1taichi.events import EventLog
-    from t1taichi.summary import run_summary
+    from t1taichi.runs import run_summary
 
     frames, cells = _frames(300.0)
     ev = _events(cells)
     s = analyze(frames, ev, t_pull=T_PULL)
     # the synthetic patch is no Tissue: its central pair comes from the frames
-    monkeypatch.setattr("t1taichi.summary.central_pair", lambda tissue: tuple(cells[:2]))
+    monkeypatch.setattr("t1taichi.mesh.central_pair", lambda tissue: tuple(cells[:2]))
     sim = SimpleNamespace(events=EventLog(ev), protocol=Protocol(t_pull=T_PULL), step=30000,
                           t=300.0, wall_time=1.0, options=SimpleNamespace(seed=5))
     r = run_summary(sim, SimpleNamespace(name="fake", tissue=None))

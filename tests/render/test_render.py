@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from t1taichi.errors import InputError
-from t1taichi.render import FrameRenderer, movie, render_frames, style, vulkan_available
+from t1taichi.render import FrameRenderer, colors, movie, render_frames, vulkan_available
+from t1taichi.render.drawing import Layout, union_bounds
 from t1taichi.render.encode import rgb_to_yuv420
 from t1taichi.render.movie import VulkanProbe
-from t1taichi.render.scene import Layout, union_bounds
 
 SIDE = float(np.sqrt(2.0 / (3.0 * np.sqrt(3.0))))  # unit-area hexagon
 SIZE = (520, 440)  # not square, so that a transposed picture fails the checks
@@ -92,7 +92,7 @@ def test_cells_filled_by_type(backend):
         px = r.layout(frame).to_pixels(centres)
     assert r.backend == backend
     assert image.shape == (SIZE[1], SIZE[0], 3) and image.dtype == np.uint8
-    expected = style.TYPE_COLORS[frame["cell_type"]]
+    expected = colors.TYPE_COLORS[frame["cell_type"]]
     np.testing.assert_allclose(colours_at(image, px), expected, atol=2.5 / 255)
 
 
@@ -102,7 +102,7 @@ def test_cells_filled_by_m_act(backend):
     with FrameRenderer(SIZE, fill="myosin", color="tension", backend=backend) as r:
         image = r.render(frame)
         px = r.layout(frame).to_pixels(centres)
-    np.testing.assert_allclose(colours_at(image, px), style.M_ACT.rgb(m_act), atol=2.5 / 255)
+    np.testing.assert_allclose(colours_at(image, px), colors.M_ACT.rgb(m_act), atol=2.5 / 255)
 
 
 def test_junctions_coloured_by_myosin_mean(backend):
@@ -115,7 +115,7 @@ def test_junctions_coloured_by_myosin_mean(backend):
         image = r.render(frame)
         mid = r.layout(frame).to_pixels(frame["x"][ev[inner]].mean(axis=1))
     got = colours_at(image, mid)
-    err = np.abs(got - style.MYOSIN.rgb(expected)).max(axis=1)
+    err = np.abs(got - colors.MYOSIN.rgb(expected)).max(axis=1)
     assert np.mean(err < 12 / 255) > 0.95, f"junction colours off: max error {err.max():.3f}"
 
 
@@ -128,7 +128,7 @@ def test_arrows_and_panel_are_drawn(backend):
         layout = r.layout(frame)
         base = layout.to_pixels(frame["x"][right])
     # a point along each arrow shaft, a quarter of the way out, is black
-    shaft = base + np.array([0.25 * 0.2 * style.ARROW_LENGTH_PER_FORCE * layout.scale, 0.0])
+    shaft = base + np.array([0.25 * 0.2 * colors.ARROW_LENGTH_PER_FORCE * layout.scale, 0.0])
     assert (colours_at(image, shaft) < 0.15).all()
     x0, y0, x1, y1 = r._panel(layout).box
     panel = (slice(y0, y1), slice(x0, x1))
@@ -152,11 +152,11 @@ def test_buffers_follow_changing_counts(backend):
         px_big = r.layout(big).to_pixels(big_centres)
     m_small = 6.0 * (np.arange(len(small_centres)) % 7) / 6.0
     m_big = 6.0 * (np.arange(len(big_centres)) % 7) / 6.0
-    np.testing.assert_allclose(colours_at(image, px), style.M_ACT.rgb(m_small), atol=2.5 / 255)
-    np.testing.assert_allclose(colours_at(again, px_big), style.M_ACT.rgb(m_big), atol=2.5 / 255)
+    np.testing.assert_allclose(colours_at(image, px), colors.M_ACT.rgb(m_small), atol=2.5 / 255)
+    np.testing.assert_allclose(colours_at(again, px_big), colors.M_ACT.rgb(m_big), atol=2.5 / 255)
     # nothing of the big frame is left over where the small one has no cells
     outside = r.layout(big).to_pixels(big_centres[-1:])
-    np.testing.assert_allclose(colours_at(image, outside), [style.BACKGROUND], atol=1 / 255)
+    np.testing.assert_allclose(colours_at(image, outside), [colors.BACKGROUND], atol=1 / 255)
 
 
 @pytest.mark.parametrize("other", ["ggui", "raster"])
@@ -177,14 +177,14 @@ def test_scales_are_the_stated_colormaps():
     import matplotlib
 
     viridis, plasma, rdbu = (matplotlib.colormaps[n] for n in ("viridis", "plasma", "RdBu_r"))
-    np.testing.assert_allclose(style.M_ACT.rgb([0.0, 6.0, 9.0]),
+    np.testing.assert_allclose(colors.M_ACT.rgb([0.0, 6.0, 9.0]),
                                [viridis(0.0)[:3], viridis(1.0)[:3], viridis(1.0)[:3]])
-    np.testing.assert_allclose(style.MYOSIN.rgb([-1.0, 2.0]), [plasma(0.0)[:3], plasma(1.0)[:3]])
+    np.testing.assert_allclose(colors.MYOSIN.rgb([-1.0, 2.0]), [plasma(0.0)[:3], plasma(1.0)[:3]])
     # tension: the diverging map's centre (white) sits at T = 0, not mid-range
-    np.testing.assert_allclose(style.TENSION.rgb([0.0]), [rdbu(0.5)[:3]], atol=0.01)
-    np.testing.assert_allclose(style.TENSION.rgb([-0.2, 0.8]), [rdbu(0.0)[:3], rdbu(1.0)[:3]])
+    np.testing.assert_allclose(colors.TENSION.rgb([0.0]), [rdbu(0.5)[:3]], atol=0.01)
+    np.testing.assert_allclose(colors.TENSION.rgb([-0.2, 0.8]), [rdbu(0.0)[:3], rdbu(1.0)[:3]])
     # equal steps either side of 0 are equally far from white: the scale is centred at 0
-    lo, hi = style.TENSION.normalize([-0.1, 0.4])
+    lo, hi = colors.TENSION.normalize([-0.1, 0.4])
     assert lo == pytest.approx(0.25) and hi == pytest.approx(0.75)
 
 

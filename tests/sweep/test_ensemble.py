@@ -251,8 +251,8 @@ def test_pack_cell_params_and_layout():
 def test_packed_scene_reports_every_copy_as_its_lone_run():
     """With the engine (Simulation(copies=...)): frames, events and summaries per copy equal
     lone runs bit for bit, through T1s."""
+    from t1taichi.runs import run_summary
     from t1taichi.scenes import load_scene
-    from t1taichi.summary import run_summary
 
     ov = {"mesh.n_columns": 7, "mesh.n_rows": 7, "protocol.t_pull": 0.0,
           "protocol.t_active": 40.0, "model.beta": 0.8, "model.f_pull": 0.05,

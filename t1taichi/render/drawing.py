@@ -19,7 +19,7 @@ import numpy as np
 
 from t1taichi.errors import InputError
 from t1taichi.frame import csr_sides, polygon_moments
-from t1taichi.render import style
+from t1taichi.render import colors
 
 __all__ = ["MARGIN", "Layout", "Drawing", "build_drawing", "frame_bounds", "union_bounds",
            "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world",
@@ -110,7 +110,7 @@ def arrows_world(frame):
 
     An arrow is drawn at every vertex with ``vertex_pull != 0`` (all vertices if the frame
     has no ``vertex_pull``) and a nonzero ``f_ext``; its length is
-    :data:`style.ARROW_LENGTH_PER_FORCE` × |f_ext|, at least :data:`style.ARROW_MIN_LENGTH`.
+    :data:`colors.ARROW_LENGTH_PER_FORCE` × |f_ext|, at least :data:`colors.ARROW_MIN_LENGTH`.
 
     Returns
     -------
@@ -128,7 +128,7 @@ def arrows_world(frame):
         mask &= np.asarray(pull).ravel() != 0
     base = x[mask]
     fn = norm[mask]
-    length = np.maximum(style.ARROW_LENGTH_PER_FORCE * fn, style.ARROW_MIN_LENGTH)
+    length = np.maximum(colors.ARROW_LENGTH_PER_FORCE * fn, colors.ARROW_MIN_LENGTH)
     tip = base + f[mask] * (length / fn)[:, None]
     return base, tip
 
@@ -393,15 +393,15 @@ def build_drawing(frame, layout, color="myosin", fill="type"):
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
     _, centroid = cell_areas_centroids(frame)
     if fill == "type":
-        cell_rgb = style.type_rgb(frame["cell_type"])
+        cell_rgb = colors.type_rgb(frame["cell_type"])
     elif fill == "myosin":
-        cell_rgb = style.M_ACT.rgb(cell_m_act(frame))
+        cell_rgb = colors.M_ACT.rgb(cell_m_act(frame))
     else:
         raise ValueError(f"fill must be 'type' or 'myosin', not {fill!r}")
     if color == "myosin":
-        seg_rgb = style.MYOSIN.rgb(junction_myosin_mean(frame))
+        seg_rgb = colors.MYOSIN.rgb(junction_myosin_mean(frame))
     elif color == "tension":
-        seg_rgb = style.TENSION.rgb(np.asarray(frame["tension"], dtype=np.float64))
+        seg_rgb = colors.TENSION.rgb(np.asarray(frame["tension"], dtype=np.float64))
     else:
         raise ValueError(f"color must be 'myosin' or 'tension', not {color!r}")
     ev = np.asarray(frame["edge_vertices"], dtype=np.int64).reshape(-1, 2)
