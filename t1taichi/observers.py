@@ -1,7 +1,7 @@
 """Observers: what a simulation hands its state to while it runs.
 
 An observer is anything with an ``every`` (a positive int) and the three calls of
-:class:`Observer`; the recorder (:class:`t1taichi.io.hdf5.Recorder`), the sweep's
+:class:`Observer`; the recorder (:class:`t1taichi.io.Recorder`), the sweep's
 frame collector and :class:`ProgressObserver` are observers.  A :class:`Schedule` holds a
 simulation's observers and fires each after every step whose number is a multiple of its
 ``every``, and once more at the end of a phase for those that have not seen its last state.

@@ -21,7 +21,7 @@ import pytest
 from t1taichi.errors import InputError
 from t1taichi.events import EVENT_DTYPE
 from t1taichi.io import Recorder, Trajectory, open_trajectory
-from t1taichi.io.hdf5 import SCHEMA_VERSION
+from t1taichi.io.schema import SCHEMA_VERSION
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
