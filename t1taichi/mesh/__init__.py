@@ -1,16 +1,12 @@
-"""Host-side mesh: the half-edge :class:`Tissue`, builders, the reference JSON format."""
+"""Host-side mesh: the half-edge :class:`Tissue`, its T1 primitives, builders, the reference JSON
+format."""
 
 from t1taichi.mesh.hexagonal import central_pair, hex_special_junctions, hexagonal_patch
 from t1taichi.mesh.reference_json import authors_mesh_hint, read_ajm_json, write_ajm_json
-from t1taichi.mesh.tissue import (
-    ACTIVE,
-    BUFFER,
-    CELL_TYPE_NAMES,
-    PASSIVE,
+from t1taichi.mesh.tissue import ACTIVE, BUFFER, CELL_TYPE_NAMES, PASSIVE, MeshError, Tissue
+from t1taichi.mesh.topology import (
     CollapseResult,
-    MeshError,
     SplitResult,
-    Tissue,
     collapse_edge,
     fourfold_arms,
     pairing_cells,

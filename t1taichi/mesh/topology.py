@@ -1,0 +1,235 @@
+"""The two topology primitives of a T1 on a :class:`~t1taichi.mesh.Tissue` (SPEC §3).
+
+:func:`collapse_edge` merges a short junction's ends into one vertex (four-fold, or of lower
+degree at a boundary corner); :func:`split_vertex` opens a four-fold vertex into a new
+junction along one of its two pairings (:func:`pairing_cells`).  Both change the tissue in
+place, keep the arrays compact (an element is removed by moving the last one into its slot)
+and mark what they touched in the tissue's dirty sets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from t1taichi.mesh.tissue import MeshError, Tissue
+
+__all__ = ["CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
+           "pairing_cells"]
+
+
+@dataclass(frozen=True)
+class CollapseResult:
+    """What :func:`collapse_edge` did (indices after renumbering)."""
+
+    vertex: int                   # the merged vertex
+    degree: int                   # its degree: 4 (four-fold) or, at a boundary corner, 2-3
+    cells_lost: tuple             # (left cell of 2e, left cell of 2e+1): they lost the contact
+    cells_end: tuple              # the cells at the junction's two ends
+    l0: float
+    myosin_by_cell: dict          # {cell: myosin on its side of the junction}
+    angle: float                  # orientation of the removed junction, [0, π)
+    moved_edge: dict              # old index -> new index of the junction that moved
+    moved_vertex: dict            # likewise for vertices
+
+
+@dataclass(frozen=True)
+class SplitResult:
+    """What :func:`split_vertex` did."""
+
+    edge: int                     # the new junction (half-edges 2e: A→B, 2e+1: B→A)
+    vertex_a: int
+    vertex_b: int
+    cells_gained: tuple           # the two cells that the new junction separates
+    cells_other: tuple            # the two cells that stay at A only / B only
+
+
+def _mark_around(t: Tissue, v: int) -> None:
+    """Mark v, its junctions, their other ends and its cells dirty."""
+    hs = np.flatnonzero(t.he_origin == v)
+    t.dirty_vertices.add(int(v))
+    for h in hs:
+        t.dirty_edges.add(int(h) >> 1)
+        t.dirty_vertices.add(int(t.he_origin[h ^ 1]))
+        for f in (t.he_face[h], t.he_face[h ^ 1]):
+            if f >= 0:
+                t.dirty_cells.add(int(f))
+
+
+def _remove_edge_slot(t: Tissue, e: int) -> dict:
+    """Move the last junction into slot e (whose half-edges are unlinked); shrink."""
+    last = t.n_edges - 1
+    moved = {}
+    if e != last:
+        for s in range(2):
+            old, new = 2 * last + s, 2 * e + s
+            t.he_origin[new] = t.he_origin[old]
+            t.he_face[new] = t.he_face[old]
+            t.he_next[new] = t.he_next[old]
+            t.myosin[new] = t.myosin[old]
+        t.l0[e] = t.l0[last]
+        for s in range(2):
+            old, new = 2 * last + s, 2 * e + s
+            t.he_next[t.he_next == old] = new
+            t.cell_he[t.cell_he == old] = new
+        moved[last] = e
+    n = 2 * last
+    t.he_origin, t.he_face = t.he_origin[:n].copy(), t.he_face[:n].copy()
+    t.he_next, t.myosin, t.l0 = t.he_next[:n].copy(), t.myosin[:n].copy(), t.l0[:last].copy()
+    return moved
+
+
+def _remove_vertex_slot(t: Tissue, v: int) -> dict:
+    """Move the last vertex into slot v (which is unused); shrink."""
+    last = t.n_vertices - 1
+    moved = {}
+    if v != last:
+        t.x[v] = t.x[last]
+        t.vertex_pull[v] = t.vertex_pull[last]
+        t.he_origin[t.he_origin == last] = v
+        moved[last] = v
+    t.x, t.vertex_pull = t.x[:last].copy(), t.vertex_pull[:last].copy()
+    return moved
+
+
+def collapse_edge(t: Tissue, e: int) -> CollapseResult:
+    """Merge the two ends of junction e at its midpoint (SPEC §3.1; on the boundary too).
+
+    Allowed when :func:`t1taichi.mesh.rules.short_junction_action` says ``COLLAPSE``;
+    otherwise MeshError, tissue unchanged.  The merged vertex keeps a pull if either end had
+    one.  Its degree is ``deg(a) + deg(b) − 2``: 4 (a four-fold vertex, also on the boundary)
+    unless an end was a two-fold boundary corner.
+    """
+    from t1taichi.mesh.rules import ACTION_NAMES, COLLAPSE, short_junction_action
+
+    if not 0 <= e < t.n_edges:
+        raise MeshError(f"junction {e} does not exist ({t.n_edges} junctions)")
+    h, g = 2 * e, 2 * e + 1
+    a, b = int(t.he_origin[h]), int(t.he_origin[g])
+    L, R = int(t.he_face[h]), int(t.he_face[g])
+    deg = t.vertex_degree()
+    bnd = t.vertex_boundary()
+    ns = t.cell_nsides()
+    action = short_junction_action((L, R), (deg[a], deg[b]), (bnd[a], bnd[b]),
+                                   (ns[L] if L >= 0 else 0, ns[R] if R >= 0 else 0))
+    if action != COLLAPSE:
+        why = {"resolve": f"an end is four-fold (degrees {deg[a]}, {deg[b]}): no degree > 4",
+               "wait": ("a side is a triangle, which would be left with two sides"
+                        if min(ns[c] for c in (L, R) if c >= 0) <= 3 else
+                        "both ends are on the boundary: the patch would be pinched")}
+        raise MeshError(f"junction {e} may not collapse: {why[ACTION_NAMES[action]]}")
+    prev = t.he_prev()
+    hp, hn, gp, gn = int(prev[h]), int(t.he_next[h]), int(prev[g]), int(t.he_next[g])
+    end_a = int(t.he_face[hp ^ 1])
+    end_b = int(t.he_face[gp ^ 1])
+    d = t.x[b] - t.x[a]
+    angle = float(math.atan2(d[1], d[0]) % math.pi)
+    result_l0 = float(t.l0[e])
+    mbc = {L: float(t.myosin[h]), R: float(t.myosin[g])}  # the outside's is 0
+    # unlink the junction, merge b into a at the midpoint
+    t.he_next[hp] = hn
+    t.he_next[gp] = gn
+    if L >= 0 and t.cell_he[L] == h:
+        t.cell_he[L] = hn
+    if R >= 0 and t.cell_he[R] == g:
+        t.cell_he[R] = gn
+    t.x[a] = 0.5 * (t.x[a] + t.x[b])
+    if t.vertex_pull[a] == 0:
+        t.vertex_pull[a] = t.vertex_pull[b]
+    t.he_origin[t.he_origin == b] = a
+    t.he_origin[h] = a
+    t.he_origin[g] = a
+    moved_e = _remove_edge_slot(t, e)
+    moved_v = _remove_vertex_slot(t, b)
+    a_new = moved_v.get(a, a)
+    _mark_around(t, a_new)
+    for new in moved_e.values():
+        t.dirty_edges.add(new)
+        for s in range(2):
+            t.dirty_vertices.add(int(t.he_origin[2 * new + s]))
+            f = t.he_face[2 * new + s]
+            if f >= 0:
+                t.dirty_cells.add(int(f))
+    for new in moved_v.values():
+        if new < t.n_vertices:
+            _mark_around(t, new)
+    t.dirty_cells.update(c for c in (L, R) if c >= 0)
+    return CollapseResult(vertex=int(a_new), degree=int(deg[a] + deg[b] - 2),
+                          cells_lost=(L, R), cells_end=(end_a, end_b),
+                          l0=result_l0, myosin_by_cell=mbc, angle=angle, moved_edge=moved_e,
+                          moved_vertex=moved_v)
+
+
+def fourfold_arms(t: Tissue, v: int) -> np.ndarray:
+    """(4,) outgoing half-edges of four-fold vertex v, CCW (as ``vertex_outgoing``)."""
+    arms = t.vertex_outgoing_rows([v])[0]
+    if np.any(arms < 0):
+        raise MeshError(f"vertex {v} is not four-fold (degree {np.count_nonzero(arms >= 0)})")
+    return arms
+
+
+def pairing_cells(t: Tissue, v: int, k: int):
+    """For pairing k of four-fold vertex v: (cells that gain the new junction, the others).
+
+    Arms (k, k+1) go to new vertex A, arms (k+2, k+3) to B; the new junction separates
+    ``he_face[arm k+1]`` and ``he_face[arm k+3]``.
+    """
+    arms = fourfold_arms(t, v)
+    f = t.he_face[arms]
+    return ((int(f[(k + 1) % 4]), int(f[(k + 3) % 4])), (int(f[k % 4]), int(f[(k + 2) % 4])))
+
+
+def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
+                 myosin_by_cell: dict) -> SplitResult:
+    """Split four-fold vertex v with pairing k along ``direction`` (SPEC §3.2).
+
+    A (keeps index v) moves to x_v + length/2 d̂ with arms (k, k+1); B (a new vertex, last
+    index) to x_v − length/2 d̂ with arms (k+2, k+3); the new junction (last index) gets
+    ``l0`` and the myosin ``myosin_by_cell[cell]`` on each cell's side (0 on the outside's).
+    A four-fold vertex on the boundary splits too; a pull it had stays with those of A and B
+    that are still on the boundary.
+    """
+    if k not in (0, 1):
+        raise MeshError(f"pairing {k} is not 0 or 1")
+    arms = fourfold_arms(t, v)
+    d = np.asarray(direction, np.float64)
+    norm = float(np.hypot(d[0], d[1]))
+    if not norm > 0:
+        raise MeshError(f"split direction {direction} has no length")
+    d = d / norm
+    a0, a1, a2, a3 = (int(arms[(k + j) % 4]) for j in range(4))
+    P, Q = int(t.he_face[a1]), int(t.he_face[a3])
+    others = (int(t.he_face[a0]), int(t.he_face[a2]))
+    myosin_by_cell = {**myosin_by_cell, -1: 0.0}
+    missing = {P, Q} - set(myosin_by_cell)
+    if missing:
+        raise MeshError(f"myosin_by_cell lacks cells {sorted(missing)} of the new junction")
+    prev = t.he_prev()
+    in_p = int(prev[a1])  # = twin(a2): enters v in P
+    in_q = int(prev[a3])  # = twin(a0): enters v in Q
+    B = t.n_vertices
+    e = t.n_edges
+    n0, n1 = 2 * e, 2 * e + 1
+    xv = t.x[v].copy()
+    t.x = np.vstack([t.x, xv - 0.5 * length * d])
+    t.x[v] = xv + 0.5 * length * d
+    pull = t.vertex_pull[v]
+    a_out = -1 in (int(t.he_face[a0]), int(t.he_face[a1]), Q)  # faces around A: a0, a1, new
+    b_out = -1 in (int(t.he_face[a2]), int(t.he_face[a3]), P)
+    t.vertex_pull[v] = pull if a_out else 0
+    t.vertex_pull = np.append(t.vertex_pull, np.int8(pull if b_out else 0))
+    t.he_origin = np.append(t.he_origin, np.array([v, B], np.int32))
+    t.he_face = np.append(t.he_face, np.array([Q, P], np.int32))
+    t.he_next = np.append(t.he_next, np.array([a3, a1], np.int32))
+    t.myosin = np.append(t.myosin, [float(myosin_by_cell[Q]), float(myosin_by_cell[P])])
+    t.l0 = np.append(t.l0, float(l0))
+    t.he_next[in_q] = n0
+    t.he_next[in_p] = n1
+    t.he_origin[a2] = B
+    t.he_origin[a3] = B
+    for vv in (v, B):
+        _mark_around(t, vv)
+    return SplitResult(edge=e, vertex_a=int(v), vertex_b=int(B), cells_gained=(P, Q),
+                       cells_other=others)

@@ -1,0 +1,73 @@
+"""The topology primitives: refused collapses leave the tissue as it was; collapse then split."""
+
+import numpy as np
+import pytest
+
+from t1taichi.mesh import (
+    MeshError,
+    Tissue,
+    central_pair,
+    collapse_edge,
+    hex_special_junctions,
+    hexagonal_patch,
+    pairing_cells,
+    split_vertex,
+)
+
+
+def test_collapse_refusals_leave_the_tissue_unchanged():
+    t = hexagonal_patch(7, 7)
+    snap = t.copy()
+    e, shoulders = hex_special_junctions(t)
+    pair = set(central_pair(t))
+    collapse_edge(t, e)
+    # a shoulder now ends at the four-fold vertex: refused (no degree > 4)
+    ec = t.edge_cells()
+    touching = [j for j in range(t.n_edges) if pair & set(ec[j]) and
+                4 in t.vertex_degree()[t.edge_vertices()[j]]]
+    before = t.copy()
+    with pytest.raises(MeshError, match="degree"):
+        collapse_edge(t, touching[0])
+    for name in ("x", "he_origin", "he_next", "l0"):
+        assert np.array_equal(getattr(t, name), getattr(before, name))
+    assert snap.n_edges == t.n_edges + 1
+
+
+def test_triangle_refusal():
+    # a triangle inside a triangle of three quads: its junctions end at three-fold interior
+    # vertices, so only the triangle rule refuses them
+    x = [[0, 0], [4, 0], [2, 3.46], [1.5, 0.8], [2.5, 0.8], [2, 1.7]]
+    t = Tissue.from_polygons(x, [[3, 4, 5], [0, 1, 4, 3], [1, 2, 5, 4], [2, 0, 3, 5]])
+    e = int(np.flatnonzero((np.sort(t.edge_vertices(), axis=1) == [3, 4]).all(axis=1))[0])
+    with pytest.raises(MeshError, match="triangle"):
+        collapse_edge(t, e)
+
+
+def test_collapse_then_split_both_ways():
+    t = hexagonal_patch(7, 7)
+    e, _ = hex_special_junctions(t)
+    pair = set(central_pair(t))
+    ns0 = t.cell_nsides()
+    res = collapse_edge(t, e)
+    t.validate()
+    assert set(res.cells_lost) == pair
+    v = res.vertex
+    ks = {frozenset(pairing_cells(t, v, k)[0]): k for k in (0, 1)}
+    back = ks[frozenset(pair)]
+    fwd = 1 - back
+    gain, _ = pairing_cells(t, v, fwd)
+    # forward: a real T1
+    t1 = t.copy()
+    sres = split_vertex(t1, v, fwd, [0, 1], 0.022, 0.022, {gain[0]: 0.5, gain[1]: 0.5})
+    t1.validate()
+    ns = t1.cell_nsides()
+    assert all(ns[c] == ns0[c] - 1 for c in pair)
+    assert all(ns[c] == ns0[c] + 1 for c in gain)
+    assert t1.edge_lengths()[sres.edge] == pytest.approx(0.022)
+    # backward: the original neighbours again
+    t2 = t.copy()
+    split_vertex(t2, v, back, [1, 0], 0.022, 0.7, {c: 0.3 for c in pair})
+    t2.validate()
+    assert np.array_equal(t2.cell_nsides(), ns0)
+    with pytest.raises(MeshError, match="four-fold|degree"):
+        split_vertex(t1, sres.vertex_a, 0, [1, 0], 0.022, 0.022, {})
