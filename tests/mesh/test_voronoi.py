@@ -1,5 +1,4 @@
-"""The random CVT patch: convergence checked independently, determinism, the energy's
-derivatives against finite differences, the repaired triangulation against Qhull, errors."""
+"""The random CVT patch: convergence checked independently, determinism, errors."""
 
 import math
 
@@ -7,18 +6,9 @@ import numpy as np
 import pytest
 
 from t1taichi.config import CellType
-from t1taichi.mesh import random_patch, voronoi
-from t1taichi.mesh.voronoi import _ClippedVoronoi, poisson_points
+from t1taichi.mesh import cvt, random_patch
 
 A0 = 1.5 * math.sqrt(3.0)
-
-
-def _relaxed_cells(n, seed, lloyd_steps=20):
-    side = math.sqrt(n * A0)
-    cells = _ClippedVoronoi(poisson_points(n, side, 1.0, np.random.default_rng(seed)), side)
-    for _ in range(lloyd_steps):
-        cells = _ClippedVoronoi(cells.centroids, side, previous=cells)
-    return cells
 
 
 def _check_cvt(t, tol, side):
@@ -74,7 +64,7 @@ def test_given_box_and_length_unit():
 
 def test_tiled_start_for_large_patches(monkeypatch):
     # a 400-cell patch cut into 2 x 2 tiles, as 3200 cells would be by default
-    monkeypatch.setattr(voronoi, "_TILE_CELLS", 100)
+    monkeypatch.setattr(cvt, "TILE_CELLS", 100)
     t = random_patch(400, seed=5)
     _check_cvt(t, 5e-5, math.sqrt(400 * A0))
 
@@ -84,45 +74,6 @@ def test_deterministic():
     assert np.array_equal(a.x, b.x) and np.array_equal(a.he_origin, b.he_origin)
     c = random_patch(120, seed=8)
     assert c.x.shape != a.x.shape or not np.array_equal(c.x, a.x)
-
-
-def test_gradient_and_hessian_match_finite_differences():
-    """Central differences: ∂E/∂p from E, and H from the gradient.
-
-    With h = 1e-6 a, the truncation error is O(h²) ~ 1e-12 and the round-off
-    ~ eps·|g|/h ~ 1e-10; 1e-7 of the largest entry leaves a wide margin.
-    """
-    cells = _relaxed_cells(40, seed=3)
-    p, side, h = cells.pts, cells.side, 1e-6
-    g, hess = cells.gradient(), cells.hessian().toarray()
-    assert np.abs(hess - hess.T).max() < 1e-12 * np.abs(hess).max()
-    g_fd, h_fd = np.zeros_like(g), np.zeros_like(hess)
-    for k in range(len(g)):
-        z = p.ravel().copy()
-        z[k] += h
-        plus = _ClippedVoronoi(z.reshape(-1, 2), side)
-        z[k] -= 2 * h
-        minus = _ClippedVoronoi(z.reshape(-1, 2), side)
-        g_fd[k] = (plus.energy - minus.energy) / (2 * h)
-        h_fd[:, k] = (plus.gradient() - minus.gradient()) / (2 * h)
-    assert np.abs(g - g_fd).max() < 1e-7 * np.abs(g).max()
-    assert np.abs(hess - h_fd).max() < 1e-7 * np.abs(hess).max()
-
-
-def test_repaired_triangulation_matches_qhull():
-    cells = _relaxed_cells(200, seed=4)
-    rng = np.random.default_rng(0)
-    flipped = 0
-    for amp in (1e-4, 1e-2, 0.1, 0.3):
-        q = np.clip(cells.pts + amp * rng.standard_normal(cells.pts.shape), 1e-3,
-                    cells.side - 1e-3)
-        repaired = _ClippedVoronoi(q, cells.side, previous=cells)
-        fresh = _ClippedVoronoi(q, cells.side)
-        flipped += repaired.simplices is not cells.simplices
-        assert repaired.energy == pytest.approx(fresh.energy, rel=1e-12)
-        assert np.allclose(repaired.mass, fresh.mass, rtol=0, atol=1e-12)
-        assert np.allclose(repaired.offset, fresh.offset, rtol=0, atol=1e-12)
-    assert flipped >= 2
 
 
 def test_not_converged_warns_and_records():
