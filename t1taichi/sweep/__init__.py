@@ -1,6 +1,7 @@
 """Parameter sweeps and packed ensembles (SPEC §4, §8; docs/SWEEPS.md).
 
 - :mod:`.spec` — the sweep file: scene, grid, seeds, outputs; stable point ids;
+- :mod:`.point` — one point: its task, the worker function that runs it, its row;
 - :mod:`.runner` — local worker processes, incremental and resumable results;
 - :mod:`.dask` — the same on a Dask distributed cluster (optional ``dask`` extra);
 - :mod:`.table` — the results table: its columns, ``points.jsonl`` and ``results.csv``;

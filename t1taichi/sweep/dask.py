@@ -22,7 +22,8 @@ import threading
 import uuid
 
 from t1taichi.errors import InputError
-from t1taichi.sweep.runner import execute_task, failed_row, one_line, orchestrate, usable_cpus
+from t1taichi.sweep.point import execute_task, failed_row, one_line
+from t1taichi.sweep.runner import orchestrate, usable_cpus
 from t1taichi.sweep.spec import SweepSpec
 
 __all__ = ["run_sweep_dask", "run_point_task", "DaskBackend"]
@@ -47,12 +48,12 @@ def _host(address: str) -> str:
 
 
 def run_point_task(task: dict) -> dict:
-    """The Dask task of one point: :func:`t1taichi.sweep.runner.execute_task` in the worker.
+    """The Dask task of one point: :func:`t1taichi.sweep.point.execute_task` in the worker.
 
     Parameters
     ----------
     task : dict
-        From :func:`t1taichi.sweep.runner.make_tasks`.
+        From :func:`t1taichi.sweep.point.make_tasks`.
 
     Returns
     -------

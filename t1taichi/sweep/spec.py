@@ -79,7 +79,7 @@ class OutputOptions:
         Write each point's HDF5 trajectory to ``<out>/trajectories/<point id>.h5``.
     analysis : bool or str
         Run an analysis on each point and add its numbers (``analysis.*`` columns): ``True``
-        for :func:`t1taichi.sweep.runner.default_analysis`, ``False`` for none, or
+        for :func:`t1taichi.sweep.point.default_analysis`, ``False`` for none, or
         ``"package.module:function"`` for a function of the same signature.
     """
 
