@@ -1,18 +1,14 @@
-"""HDF5 trajectories: exact round trip, events, resume, crash safety, bad files, volume."""
+"""HDF5 trajectories: exact round trip, events, writer refusals, resume, volume, the format
+doc's examples (damaged files and crash safety: test_damaged_files.py)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
-import random
 import re
 import shutil
-import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -22,60 +18,15 @@ from t1taichi.errors import InputError
 from t1taichi.events import EVENT_DTYPE
 from t1taichi.io import Recorder, Trajectory, open_trajectory
 from t1taichi.io.schema import SCHEMA_VERSION
-
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parents[1]
-WRITER = HERE / "kill_writer.py"
-
-_spec = importlib.util.spec_from_file_location("t1taichi_tests_kill_writer", WRITER)
-kw = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(kw)
-
-
-# ---------------------------------------------------------------------------------------------
-# helpers
-
-
-def assert_frame_equal(got: dict, want: dict, where: str = "") -> None:
-    assert list(got) == list(want), where
-    for key, value in want.items():
-        value, read = np.asarray(value), np.asarray(got[key])
-        assert read.dtype == value.dtype, f"{where} {key}: {read.dtype} != {value.dtype}"
-        assert read.shape == value.shape, f"{where} {key}: {read.shape} != {value.shape}"
-        assert np.array_equal(read, value), f"{where} {key} differs"
-
-
-def assert_events_equal(got: np.ndarray, want: np.ndarray) -> None:
-    assert got.dtype == EVENT_DTYPE
-    assert len(got) == len(want)
-    for name in EVENT_DTYPE.names:
-        assert np.array_equal(got[name], want[name], equal_nan=got[name].dtype.kind == "f"), name
-
-
-def record(path, indices, mode="w", sim=None, **kwargs) -> Recorder:
-    """Record frames ``indices`` of a FakeSim (the first through ``start``)."""
-    sim = sim or kw.FakeSim()
-    indices = list(indices)
-    with Recorder(path, every=kw.EVERY, mode=mode, **kwargs) as rec:
-        rec.start(sim.goto(indices[0]))
-        for i in indices[1:]:
-            rec(sim.goto(i))
-    return rec
-
-
-def env_with_repo() -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return env
-
-
-def assert_one_line_naming(err: pytest.ExceptionInfo, path: Path, *words: str) -> None:
-    message = str(err.value)
-    assert "\n" not in message
-    assert message.startswith(str(path)), message
-    for word in words:
-        assert word in message, message
-
+from tests.io.hdf5_helpers import (
+    REPO,
+    assert_events_equal,
+    assert_frame_equal,
+    assert_one_line_naming,
+    check_file_against_script,
+    kw,
+    record,
+)
 
 # ---------------------------------------------------------------------------------------------
 # round trip
@@ -406,209 +357,6 @@ def test_append_refuses_another_schema_version(tmp_path):
     with pytest.raises(InputError) as err:
         record(path, range(1, 3), mode="a")
     assert_one_line_naming(err, path, "schema version 2")
-
-
-# ---------------------------------------------------------------------------------------------
-# bad files
-
-
-def test_refuses_to_replace_what_is_not_a_regular_file(tmp_path):
-    (tmp_path / "dir.h5").mkdir()
-    for path in (Path("/dev/null"), tmp_path / "dir.h5"):
-        with pytest.raises(InputError) as err:
-            Recorder(path, every=kw.EVERY).start(kw.FakeSim().goto(0))
-        assert_one_line_naming(err, path, "not a regular file")
-    assert Path("/dev/null").is_char_device()
-
-
-def test_missing_directory_and_garbage_files(tmp_path):
-    with pytest.raises(InputError) as err:
-        open_trajectory(tmp_path / "nope.h5")
-    assert_one_line_naming(err, tmp_path / "nope.h5", "no such file")
-    with pytest.raises(InputError) as err:
-        open_trajectory(tmp_path)
-    assert_one_line_naming(err, tmp_path, "directory")
-    garbage = tmp_path / "garbage.h5"
-    garbage.write_bytes(np.random.default_rng(0).bytes(5000))
-    with pytest.raises(InputError) as err:
-        open_trajectory(garbage)
-    assert_one_line_naming(err, garbage, "not an HDF5 file")
-    empty = tmp_path / "empty.h5"
-    empty.write_bytes(b"")
-    with pytest.raises(InputError) as err:
-        open_trajectory(empty)
-    assert_one_line_naming(err, empty, "not an HDF5 file")
-
-
-def test_corrupt_hdf5_body(tmp_path):
-    path = tmp_path / "run.h5"
-    record(path, range(4))
-    data = bytearray(path.read_bytes())
-    data[48:] = np.random.default_rng(1).bytes(len(data) - 48)   # keep only the superblock
-    path.write_bytes(bytes(data))
-    with pytest.raises(InputError) as err:
-        open_trajectory(path)
-    assert_one_line_naming(err, path, "corrupt")
-
-
-@pytest.mark.parametrize("keep", [0.999, 0.6, 0.1, 30 / 1e9])
-def test_truncated_file(tmp_path, keep):
-    path = tmp_path / "run.h5"
-    record(path, range(6))
-    size = path.stat().st_size
-    with path.open("r+b") as fh:
-        fh.truncate(max(20, int(size * keep)))
-    with pytest.raises(InputError) as err:
-        open_trajectory(path)
-    assert_one_line_naming(err, path, "truncated")
-
-
-def test_truncated_file_left_by_a_killed_writer(tmp_path):
-    """A killed SWMR writer's file skips HDF5's own truncation check; ours still applies."""
-    path = tmp_path / "run.h5"
-    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--frames", "50"],
-                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
-    for _ in range(5):
-        proc.stdout.readline()
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate()
-    with path.open("r+b") as fh:
-        fh.truncate(path.stat().st_size // 2)
-    with pytest.raises(InputError) as err:
-        open_trajectory(path)
-    assert_one_line_naming(err, path, "truncated")
-
-
-def test_hdf5_files_that_are_not_trajectories(tmp_path):
-    other = tmp_path / "other.h5"
-    with h5py.File(other, "w") as f:
-        f["x"] = np.arange(3)
-    with pytest.raises(InputError) as err:
-        open_trajectory(other)
-    assert_one_line_naming(err, other, "not a t1taichi trajectory")
-    future = tmp_path / "future.h5"
-    record(future, range(2))
-    with h5py.File(future, "r+") as f:
-        f.attrs["schema_version"] = 2
-    with pytest.raises(InputError) as err:
-        open_trajectory(future)
-    assert_one_line_naming(err, future, "schema version 2 is not supported")
-    broken = tmp_path / "broken.h5"
-    record(broken, range(2))
-    with h5py.File(broken, "r+") as f:
-        del f["index/x"]
-    with pytest.raises(InputError) as err:
-        open_trajectory(broken)
-    assert_one_line_naming(err, broken, "missing dataset")
-
-
-# ---------------------------------------------------------------------------------------------
-# crash safety
-
-
-def check_file_against_script(path: Path, at_least: int, n_cells: int) -> int:
-    with open_trajectory(path) as traj:
-        n = len(traj)
-        assert n >= max(1, at_least), (n, at_least)
-        assert np.array_equal(traj.steps, np.arange(n) * kw.EVERY)
-        for i in range(n):
-            assert_frame_equal(traj[i], kw.make_frame(i, n_cells), f"frame {i}")
-        assert_events_equal(traj.events, kw.events_until(n - 1))
-        assert np.array_equal(traj.event_counts,
-                              np.cumsum([len(kw.events_before(i)) for i in range(n)]))
-    return n
-
-
-def test_sigkill_at_random_moments_leaves_a_readable_file(tmp_path):
-    """Kill a writer (new or resuming) with SIGKILL at random moments, 10 times.
-
-    Each kill lands either at a random time after launch (possibly while the file is being
-    set up) or at a random time after the writer reported its first committed frame.  Every
-    time, the file must hold at least the frames the writer had reported, each equal to what
-    was written, and the resumed writers must have continued exactly where the file ended.
-    """
-    path, n_cells = tmp_path / "killed.h5", 150
-    rng = random.Random(2024)
-    kills = []
-    for attempt in range(10):
-        resume = path.exists() and attempt % 3 != 0
-        cmd = [sys.executable, str(WRITER), str(path), "--cells", str(n_cells)]
-        proc = subprocess.Popen(cmd + (["--resume"] if resume else []),
-                                stdout=subprocess.PIPE, text=True, env=env_with_repo())
-        after_commit = attempt % 2 == 1
-        if after_commit:
-            assert proc.stdout.readline().startswith("committed")
-            time.sleep(rng.uniform(0.0, 0.25))
-        else:
-            time.sleep(rng.uniform(0.0, 1.0))
-        proc.send_signal(signal.SIGKILL)
-        out, _ = proc.communicate()
-        assert proc.returncode == -signal.SIGKILL
-        reported = [int(line.split()[1]) for line in out.splitlines() if line.strip()]
-        committed = reported[-1] if reported else (1 if after_commit else 0)
-        if not path.exists():                              # killed before its first frame
-            assert committed == 0 and not resume
-            kills.append((resume, None))
-            continue
-        kills.append((resume, check_file_against_script(path, committed, n_cells)))
-    assert len(kills) == 10
-    assert sum(n is not None for _, n in kills) >= 5
-    assert any(resume for resume, _ in kills)
-    print(f"\nSIGKILL test: {kills} (resumed?, complete frames)")
-
-
-def test_readable_while_being_written(tmp_path):
-    path = tmp_path / "live.h5"
-    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.005",
-                             "--frames", "150", "--commit-interval", "0.02"],
-                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
-    try:
-        for _ in range(3):
-            proc.stdout.readline()
-        with open_trajectory(path) as traj:
-            first = len(traj)
-            assert first >= 3
-            for i in range(first):
-                assert_frame_equal(traj[i], kw.make_frame(i), f"frame {i}")
-            time.sleep(0.05)
-            assert len(traj) == first      # a snapshot until refreshed
-            seen = [first]
-            while proc.poll() is None and len(seen) < 40:
-                with open_trajectory(path) as other:   # readers come and go as it writes
-                    n = len(other)
-                    assert n >= seen[-1]
-                    assert_frame_equal(other.last_frame(), kw.make_frame(n - 1))
-                    assert len(other.events) == int(other.event_counts[-1])
-                now = traj.refresh()
-                assert now >= n
-                assert_frame_equal(traj[now - 1], kw.make_frame(now - 1))
-                seen.append(now)
-            assert seen[-1] > first
-            assert_events_equal(traj.events, kw.events_until(seen[-1] - 1))
-        proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 0
-    assert check_file_against_script(path, 150, kw.FakeSim().n_cells) == 150
-
-
-def test_refuses_to_take_over_a_file_a_live_writer_holds(tmp_path):
-    path = tmp_path / "live.h5"
-    proc = subprocess.Popen([sys.executable, str(WRITER), str(path), "--sleep", "0.05",
-                             "--frames", "200"],
-                            stdout=subprocess.PIPE, text=True, env=env_with_repo())
-    try:
-        proc.stdout.readline()
-        for mode in ("a", "w"):
-            with pytest.raises(InputError) as err:
-                Recorder(path, every=kw.EVERY, mode=mode).start(kw.FakeSim().goto(0))
-            assert_one_line_naming(err, path, f"process {proc.pid}")
-    finally:
-        proc.kill()
-        proc.communicate()
-    record(path, range(3), mode="w")       # once the writer is gone the file can be replaced
 
 
 # ---------------------------------------------------------------------------------------------
