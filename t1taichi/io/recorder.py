@@ -350,7 +350,12 @@ class Recorder:
         return filters
 
     def _resumed_copy(self, tmp: Path, sim, snapshot, layout: Layout, config) -> h5py.File:
-        """Check that ``sim`` continues the file; copy its complete frames into ``tmp``."""
+        """Check that ``sim`` continues the file; copy its complete frames into ``tmp``.
+
+        Reads the open :class:`~t1taichi.io.Trajectory`'s private state (its h5py file, layout,
+        row index and event dataset): the reader has already checked them, and the copy needs
+        the datasets themselves, which the reader's public interface does not hand out.
+        """
         with open_trajectory(self.path) as old:
             where = f"{self.path}: cannot resume"
             diff = old._layout.difference(layout)
