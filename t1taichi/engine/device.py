@@ -39,7 +39,7 @@ from t1taichi.engine import steppers
 from t1taichi.events import EventLog
 from t1taichi.mesh import Tissue
 
-__all__ = ["DeviceTissue", "GuardTrip", "pack_params", "SERIAL_MAX_CELLS",
+__all__ = ["DeviceTissue", "GuardTrip", "pack_params", "step_params", "SERIAL_MAX_CELLS",
            "PARALLEL_CHECK_EVERY"]
 
 #: Below this many cells the serial multi-step kernel is faster on a CPU (TAICHI_NOTES).
@@ -204,8 +204,9 @@ class DeviceTissue:
         upload_patch(s, t, self.t1pass.records, self.clock.step)
 
     def set_dt(self, dt: float) -> None:
-        """The time step the kernels use (t*)."""
-        self.state.par[st.P_DT] = dt
+        """The time step the kernels use (t*), with what is derived from it."""
+        for i, value in step_params(self.params, dt).items():
+            self.state.par[i] = value
 
     def load(self, frame: dict) -> None:
         """Replace the mesh by that of ``frame`` (a snapshot), four-fold records included, and
@@ -488,7 +489,8 @@ def pack_params(p: ModelParams, options: RunOptions, dt: float, myosin_max: floa
 
     par = np.zeros(st.N_PAR)
     reference = p.convention == "reference"
-    par[st.P_DT] = dt
+    for i, value in step_params(p, dt).items():
+        par[i] = value
     par[st.P_ZETA] = p.zeta
     par[st.P_KE] = 2.0 * p.k if reference else p.k
     par[st.P_M0] = p.m0
@@ -511,6 +513,13 @@ def pack_params(p: ModelParams, options: RunOptions, dt: float, myosin_max: floa
     ipar[st.I_ACT_BOTH] = 1 if reference else 0
     ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
     return par, ipar
+
+
+def step_params(p: ModelParams, dt: float) -> dict[int, float]:
+    """The entries of ``par`` that depend on the time step: dt itself and the exact decay
+    factors of myosin and rest length over one step, exp(−dt/τ_m) and exp(−dt/τ_v)."""
+    return {st.P_DT: dt, st.P_DECAY_M: math.exp(-dt / p.tau_m),
+            st.P_DECAY_V: math.exp(-dt / p.tau_v)}
 
 
 def _pad(a: np.ndarray, n: int, fill=0) -> np.ndarray:

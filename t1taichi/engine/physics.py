@@ -34,6 +34,8 @@ from t1taichi.engine.state import (
     I_T1REF,
     P_ACT_HALF,
     P_ALPHA,
+    P_DECAY_M,
+    P_DECAY_V,
     P_DT,
     P_FPULL,
     P_K0,
@@ -405,6 +407,25 @@ def myosin_rate(s: ti.template(), h: ti.i32, F):
 
 
 @ti.func
+def int_power(q, n: ti.i32):
+    """q**n for an integer n ≥ 0, by repeated squaring (a few multiplications, no exp/log):
+    branch-free over the four low bits of n, a loop for any higher ones."""
+    r = 1.0
+    b = q
+    k = n
+    for _ in ti.static(range(4)):
+        r *= ti.select(k & 1, b, 1.0)
+        b *= b
+        k >>= 1
+    while k > 0:
+        if k & 1:
+            r *= b
+        b *= b
+        k >>= 1
+    return r
+
+
+@ti.func
 def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
                     visco: ti.template(), exact: ti.template(), substeps: ti.template(),
                     heun: ti.template()):
@@ -429,6 +450,11 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     if ti.static(heun):
         T = s.tension0[e]
     F = unbinding(s, T)  # one exp per junction, shared by both sides
+    # exact step: each side decays by exp(−(1 + z F) dt/τ_m) = exp(−dt/τ_m) q^z, with
+    # q = exp(−F dt/τ_m) shared by both sides and z the side's cell's number of sides
+    q = 1.0
+    if ti.static(exact):
+        q = ti.exp(-F * dt / tau_m)
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise):
@@ -445,9 +471,10 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
             if ti.static(exact):
                 # τ_m dm = (a − λ m) dt + √f dW, a = M − m_act + m (own term excluded from
                 # the frozen pool), λ = 1 + z F(T): exact OU step.
-                lam = 1.0 + s.c_ns[c] * F
+                z = s.c_ns[c]
+                lam = 1.0 + z * F
                 a = s.par[P_MPOOL] - s.c_mact[c] + m
-                decay = ti.exp(-lam * dt / tau_m)
+                decay = s.par[P_DECAY_M] * int_power(q, z)
                 m_inf = a / lam
                 m = m_inf + (m - m_inf) * decay
                 if ti.static(noise):
@@ -463,7 +490,7 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     if ti.static(visco):
         l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()
         if ti.static(exact):
-            s.l0[e] = l + (s.l0[e] - l) * ti.exp(-dt / s.par[P_TAU_V])
+            s.l0[e] = l + (s.l0[e] - l) * s.par[P_DECAY_V]
         else:
             s.l0[e] += (dt / s.par[P_TAU_V]) * (l - s.l0[e])
 
