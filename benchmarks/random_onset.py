@@ -1,8 +1,8 @@
 """Onset, net forward T1s and convergence–extension of the random-patch runs (paper Figs. 6–7).
 
-    python benchmarks/random_onset.py [--out out/bench_random_runs]
+    python -m benchmarks.random_onset [--out out/bench_random_runs]
 
-Reads the trajectories that ``benchmarks/bench_random_runs.py`` wrote (600-cell built-in
+Reads the trajectories that :mod:`benchmarks.random_runs` wrote (600-cell built-in
 patches and the authors' 615-cell mesh, 8 runs per point, 1600 t* of activity) and, per run,
 with :func:`t1taichi.analysis.summary.run_analysis` (active cells, flicker window 5 t*):
 
@@ -19,14 +19,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 RESULT = ROOT / "benchmarks" / "results" / "random_onset.json"
 WINDOWS = (100.0, 300.0, 700.0)
@@ -67,7 +65,8 @@ def analyse(path: Path) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench_random_runs")
     ap.add_argument("--min-cells", type=int, default=600)
     args = ap.parse_args(argv)

@@ -553,7 +553,8 @@ def write(json_path: Path = DEFAULT_JSON, md: Path = DEFAULT_MD,
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=str(DEFAULT_JSON))
     ap.add_argument("--md", default=str(DEFAULT_MD))
     ap.add_argument("--figdir", default=str(DEFAULT_FIGDIR))

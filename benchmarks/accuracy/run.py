@@ -32,15 +32,13 @@ import time
 from pathlib import Path
 
 from benchmarks.accuracy import common
+from benchmarks.machine import machine
 
 DEFAULT_JSON = common.ROOT / "benchmarks" / "results" / "accuracy.json"
 CASES = ("a", "b", "c", "d", "t")
 
 
 def _machine() -> dict:
-    sys.path.insert(0, str(common.ROOT / "benchmarks"))
-    from _machine import machine
-
     info = machine()
     import taichi
 
@@ -55,7 +53,8 @@ def _log(msg: str) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="short horizons, few steps and paths (a smoke run)")
     ap.add_argument("--cases", default=",".join(CASES),

@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_sweep.py               # the tiny demo sweep, 2 repeats
-    python benchmarks/bench_sweep.py --long        # also with a 10x longer active phase
+    python -m benchmarks.sweep               # the tiny demo sweep, 2 repeats
+    python -m benchmarks.sweep --long        # also with a 10x longer active phase
 
 Each configuration runs ``demos/sweeps/tiny.toml`` (8 points, 7 x 7 hexagonal inclusion,
 4000 steps a point) from scratch into a temporary directory with :func:`run_sweep`, so the
@@ -28,14 +28,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+from t1taichi.sweep import load_sweep, run_sweep
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from _machine import machine  # noqa: E402
-
-from t1taichi.sweep import load_sweep, run_sweep  # noqa: E402
-
 SWEEP = ROOT / "demos" / "sweeps" / "tiny.toml"
 OUT = ROOT / "benchmarks" / "results" / "sweep.json"
 
@@ -89,7 +85,8 @@ def table(rows) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--long", action="store_true",
                     help="also the tiny sweep with t_active = 200 t* (22 000 steps a point)")

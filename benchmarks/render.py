@@ -9,7 +9,7 @@ backend, window or figure creation) is timed separately: the first frame is rend
 before the clock starts.  The backends are interleaved ``--repeats`` times and the best run
 kept (the development machine is shared and noisy).
 
-Run ``python benchmarks/bench_render.py`` (``--frames N`` per case).  Prints a table and writes
+Run ``python -m benchmarks.render`` (``--frames N`` per case).  Prints a table and writes
 ``benchmarks/results/render.json``.  Targets: ≥ 50 frames/s at 158 cells and ≥ 20 frames/s at
 10⁴ cells on two CPU cores.
 """
@@ -26,10 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.machine import machine
+
 ROOT = Path(__file__).resolve().parents[1]
-for _p in (ROOT, ROOT / "benchmarks"):
-    if str(_p) not in sys.path:
-        sys.path.insert(0, str(_p))
 
 SIDE = float(np.sqrt(2.0 / (3.0 * np.sqrt(3.0))))  # hexagon of unit area
 
@@ -110,14 +109,13 @@ def time_backend(backend, frames, size, tmp):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=60, help="frames per case")
     parser.add_argument("--repeats", type=int, default=2, help="best of this many runs")
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "render.json"))
     args = parser.parse_args(argv)
-
-    from _machine import machine
 
     from t1taichi.render import probe_vulkan
     from t1taichi.render.encode import CRF, PRESET

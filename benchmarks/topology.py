@@ -1,6 +1,6 @@
 """Cost of T1 handling: µs/step with T1s happening versus the same run with T1s impossible.
 
-    python benchmarks/bench_topology.py
+    python -m benchmarks.topology
 
 Hexagonal scene (the authors' Fig. 2 parameters): the first 300 t* after activation, which
 contain the central junction's collapse, its T1 and the flicker around it.  Random patch (the
@@ -18,17 +18,18 @@ the redone step and the restarted kernel (null below 100 entries: noise).  Write
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
+import os
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.machine import machine
+from t1taichi import ModelParams, Protocol, RunOptions, Simulation
+from t1taichi.mesh import read_ajm_json
+from t1taichi.scenes import load_scene
 
-from t1taichi import ModelParams, Protocol, RunOptions, Simulation  # noqa: E402
-from t1taichi.mesh import read_ajm_json  # noqa: E402
-from t1taichi.scenes import load_scene  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 #: host_entry_ms is given only for runs with at least this many host entries.
 MIN_ENTRIES = 100
@@ -86,11 +87,10 @@ def random_case(topo, device):
     return sim
 
 
-def main():
-    import os
-
-    from benchmarks._machine import machine
-
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
+    ap.parse_args(argv)
     load0 = os.getloadavg()[0]
     res = {"hex_300t": timed(hex_case, 30_000), "random615_100t": timed(random_case, 10_000)}
     res["machine"] = {**machine(), "load_before": load0, "load_after": os.getloadavg()[0]}

@@ -2,14 +2,14 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_step.py            # hex, 600, 10^4, 10^5 cells
-    python benchmarks/bench_step.py --quick    # hex and 600 cells only
+    python -m benchmarks.step            # hex, 600, 10^4, 10^5 cells
+    python -m benchmarks.step --quick    # hex and 600 cells only
 
-Writes ``benchmarks/results/step.json`` (``benchmarks/report.py`` turns it into
+Writes ``benchmarks/results/step.json`` (:mod:`benchmarks.report` turns it into
 ``docs/PERFORMANCE.md``).  Every scene runs phase 2 with activity, viscoelasticity, noise and
 pulling on, T1s off and forward Euler, like the NumPy step it is compared with
-(``bench_topology.py`` measures the T1 pass).  Timings are the best of several repeats after
-a warm-up (compilation excluded); the NumPy baseline
+(:mod:`benchmarks.topology` measures the T1 pass).  Timings are the best of several repeats
+after a warm-up (compilation excluded); the NumPy baseline
 (:class:`t1taichi.engine.reference.NumpyStepper`) runs the same step in the same process.
 """
 
@@ -23,15 +23,12 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+from t1taichi import ModelParams, RunOptions, Simulation
+from t1taichi.engine import reference
+from t1taichi.mesh import hexagonal_patch, random_patch
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from _machine import machine  # noqa: E402
-
-from t1taichi import ModelParams, RunOptions, Simulation  # noqa: E402
-from t1taichi.engine import reference  # noqa: E402
-from t1taichi.mesh import hexagonal_patch, random_patch  # noqa: E402
 
 
 def time_sim(sim, steps, repeats):
@@ -66,7 +63,8 @@ def scenes(quick):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "step.json"))
@@ -78,7 +76,7 @@ def main(argv=None):
         for engine in ("serial", "parallel"):
             # timing only: the unrelaxed random patches start with large forces, so the move
             # guard is off here
-            # T1s off: the NumPy step has no topology pass either (benchmarks/bench_topology.py
+            # T1s off: the NumPy step has no topology pass either (benchmarks.topology
             # measures what T1 handling adds)
             sim = Simulation(tissue, params, options=RunOptions(arch="cpu", seed=1,
                                                                 engine=engine, max_move=1e6,

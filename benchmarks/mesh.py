@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_mesh.py            # 600 (Newton and Lloyd), 10^4, 10^5 cells
-    python benchmarks/bench_mesh.py --quick    # 600 (Newton and Lloyd) and 10^4 cells
+    python -m benchmarks.mesh            # 600 (Newton and Lloyd), 10^4, 10^5 cells
+    python -m benchmarks.mesh --quick    # 600 (Newton and Lloyd) and 10^4 cells
 
 Writes ``benchmarks/results/mesh.json``.  Every case runs in a fresh process (so the peak
 resident memory it reports is its own) at the default tolerance, 5e-5 a, seed 0; the time
@@ -22,10 +22,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from benchmarks.machine import machine
 
-from _machine import machine  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 _CHILD = """
 import json, resource, sys, time
@@ -56,7 +55,8 @@ def run_case(n, method, repeats):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 10^5-cell case")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the 600-cell cases")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "mesh.json"))

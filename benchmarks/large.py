@@ -2,9 +2,9 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_large.py                    # 10^3, 10^4, 10^5 cells
-    python benchmarks/bench_large.py --cells 1000 10000 # a subset
-    python benchmarks/bench_large.py --tol 5e-5 5e-5 1e-3   # a looser CVT for 10^5
+    python -m benchmarks.large                    # 10^3, 10^4, 10^5 cells
+    python -m benchmarks.large --cells 1000 10000 # a subset
+    python -m benchmarks.large --tol 5e-5 5e-5 1e-3   # a looser CVT for 10^5
 
 Each size runs in its own fresh process (so its peak memory is its own) and measures:
 
@@ -21,7 +21,7 @@ Each size runs in its own fresh process (so its peak memory is its own) and meas
   (the process's peak resident memory over cells, Python and Taichi included) and
   ``tissue_bytes_per_cell`` (the host half-edge mesh).
 
-Writes ``benchmarks/results/large.json``; ``benchmarks/report.py`` puts it into
+Writes ``benchmarks/results/large.json``; :mod:`benchmarks.report` puts it into
 ``docs/PERFORMANCE.md``.
 """
 
@@ -32,17 +32,13 @@ import json
 import multiprocessing as mp
 import os
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from _machine import machine  # noqa: E402
-
 OUT = ROOT / "benchmarks" / "results" / "large.json"
 
 
@@ -106,7 +102,8 @@ def _child(args):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, nargs="+", default=[1000, 10_000, 100_000])
     ap.add_argument("--every", type=int, default=100, help="steps between recorded frames")
     ap.add_argument("--pull", type=float, default=5.0, help="t* of pulling first")

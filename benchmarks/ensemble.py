@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_ensemble.py              # K = 32, 5000 active steps each
-    python benchmarks/bench_ensemble.py --copies 8 --steps 500
+    python -m benchmarks.ensemble              # K = 32, 5000 active steps each
+    python -m benchmarks.ensemble --copies 8 --steps 500
 
 Every configuration advances the same K realisations (seeds 1 … K) of the built-in
 hexagonal scene (158 cells, β = 0.8, f_pull = 0.15, noise, T1s on) by the same number of
@@ -18,7 +18,7 @@ warm-up run per configuration first):
   started with ``spawn``: reported with their start-up, compilation and phase 1 included
   (the honest cost of using both cores this way for one ensemble) and stepping only.
 
-Writes ``benchmarks/results/ensemble.json``; ``benchmarks/report.py`` puts the table into
+Writes ``benchmarks/results/ensemble.json``; :mod:`benchmarks.report` puts the table into
 ``docs/PERFORMANCE.md``.
 """
 
@@ -28,16 +28,12 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import sys
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from _machine import machine  # noqa: E402
-
 OUT = ROOT / "benchmarks" / "results" / "ensemble.json"
 
 
@@ -105,7 +101,8 @@ def run_two_processes(seeds, steps):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--copies", type=int, default=32)
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--out", default=str(OUT))

@@ -1,6 +1,6 @@
 """Cost of recording: one HDF5 frame at 158, 10³ and 10⁴ cells, and the main job with frames.
 
-    python benchmarks/bench_frames.py [--quick]
+    python -m benchmarks.frames [--quick]
 
 Frame cost: a hexagonal patch in the active phase advances 10 steps between frames; each
 ``Recorder`` call (the snapshot from the device, the frame's arrays placed in the buffer, and
@@ -27,14 +27,13 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.machine import machine
+from t1taichi import ModelParams, RunOptions, Simulation
+from t1taichi.io import Recorder
+from t1taichi.mesh import hexagonal_patch
+from t1taichi.scenes import load_scene
 
-from benchmarks._machine import machine  # noqa: E402
-from t1taichi import ModelParams, RunOptions, Simulation  # noqa: E402
-from t1taichi.io import Recorder  # noqa: E402
-from t1taichi.mesh import hexagonal_patch  # noqa: E402
-from t1taichi.scenes import load_scene  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 SIZES = {158: (15, 11), 1000: (35, 29), 10000: (111, 91)}
 STEPS_BETWEEN = 10
@@ -106,7 +105,8 @@ def main_job(out: Path, repeats: int) -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames, one main job")
     args = parser.parse_args(argv)
     n_frames = {158: 300, 1000: 200, 10000: 60}

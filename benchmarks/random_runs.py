@@ -1,7 +1,7 @@
 """Random patches that run to the end: every run of a grid finishes on a mesh that stays valid.
 
-    python benchmarks/bench_random_runs.py                    # the grid below, 8 seeds
-    python benchmarks/bench_random_runs.py --seeds 2 --t-active 200 --n-cells 100
+    python -m benchmarks.random_runs                    # the grid below, 8 seeds
+    python -m benchmarks.random_runs --seeds 2 --t-active 200 --n-cells 100
 
 Runs, through the sweep runner (local worker processes), the built-in random patch at 100 and
 600 cells, β ∈ {0.5, 0.7}, f_pull ∈ {0.2, 0.3}, ``--seeds`` random patches each (``mesh.seed``
@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
+from benchmarks.machine import machine
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 RESULT = ROOT / "benchmarks" / "results" / "random_runs.json"
 SCENES = ROOT / "demos" / "scenes"
@@ -69,12 +69,13 @@ def _spec(name, scene, grid, fixed, seeds):
     return SweepSpec.from_dict({
         "sweep": {"name": name, "scene": str(scene), "seeds": list(seeds)},
         "grid": grid, "fixed": fixed,
-        "output": {"trajectories": True, "analysis": "benchmarks.bench_random_runs:check_frames"},
+        "output": {"trajectories": True, "analysis": "benchmarks.random_runs:check_frames"},
     })
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--n-cells", type=int, nargs="+", default=[100, 600])
     ap.add_argument("--t-active", type=float, default=None, help="default: the scenes' 1600")
@@ -113,8 +114,6 @@ def main(argv=None) -> int:
                 "analysis.frames_invalid", "analysis.first_invalid",
                 "analysis.first_forward_ta", "analysis.n_forward_active", "run_wall_time_s",
                 "steps")}})
-    from benchmarks._machine import machine
-
     args.result.parent.mkdir(parents=True, exist_ok=True)
     args.result.write_text(json.dumps({"machine": machine(), "wall_s": time.perf_counter() - t0,
                                   "rows": rows}, indent=1))
