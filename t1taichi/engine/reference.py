@@ -2,7 +2,7 @@
 
 Two uses: an independent evaluation that the Taichi kernels are tested against (forces,
 tensions, energy, whole steps), and the baseline of the performance benchmark
-(``benchmarks/bench_step.py``).  It follows SPEC §2 literally with scatter-adds
+(:mod:`benchmarks.step`).  It follows SPEC §2 literally with scatter-adds
 (``np.bincount``) instead of the device's gather, so it shares no code with the kernels
 except the noise generator's numpy twin.
 """

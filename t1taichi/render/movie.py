@@ -1,7 +1,7 @@
 """Frames to pictures, PNG directories and MP4 movies; backend choice and the Vulkan probe.
 
 Backends: ``"raster"`` (Taichi kernels, :mod:`t1taichi.render.raster`; the fastest on a CPU by
-measurement, ``benchmarks/bench_render.py``), ``"ggui"`` (offscreen Vulkan,
+measurement, :mod:`benchmarks.render`), ``"ggui"`` (offscreen Vulkan,
 :mod:`t1taichi.render.ggui`; meant for a GPU) and ``"mpl"`` (matplotlib Agg,
 :mod:`t1taichi.render.mpl`).  ``"auto"`` takes GGUI when the process's Taichi runtime is on a
 GPU and offscreen Vulkan works, else the raster backend.
