@@ -288,6 +288,12 @@ def markdown(data: dict, fig_rel: str) -> str:
         "within a table). Every wall time is after warm-up (compilation excluded).",
         "",
     ]
+    runs = [(k, c["study"].get("date", "?"), c["study"].get("cpu") or "an unrecorded CPU")
+            for k, c in sorted(cases.items()) if isinstance(c, dict) and "study" in c]
+    if len({(date[:10], cpu) for _, date, cpu in runs}) > 1:
+        lines += ["The cases come from different runs (the machine above is the last run's; "
+                  "ratios within one table come from one run): "
+                  + "; ".join(f"({k}) {date} on {cpu}" for k, date, cpu in runs) + ".", ""]
     if NOTES.exists():
         lines += [NOTES.read_text().strip(), ""]
     lines += ["## The integrators (`RunOptions.integrator`)", "",

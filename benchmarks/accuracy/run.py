@@ -108,7 +108,8 @@ def main(argv=None) -> int:
             timings[case] = time.perf_counter() - t0
             results["cases"][case]["study"] = {"wall_s": timings[case],
                                                "load_after": common.machine_load(),
-                                               "date": time.strftime("%Y-%m-%d %H:%M")}
+                                               "date": time.strftime("%Y-%m-%d %H:%M"),
+                                               "cpu": _machine().get("cpu")}
     if "c" in cases or "d" in cases:
         from benchmarks.accuracy import ensemble, hex_noise, hex_t1
 
@@ -123,7 +124,8 @@ def main(argv=None) -> int:
             if case in cases:
                 results["cases"][case]["study"] = {
                     "wall_s": timings["c+d"], "shared_runs": "c and d use the same runs",
-                    "load_after": common.machine_load(), "date": time.strftime("%Y-%m-%d %H:%M")}
+                    "load_after": common.machine_load(), "date": time.strftime("%Y-%m-%d %H:%M"),
+                    "cpu": _machine().get("cpu")}
     results.update(
         quick=args.quick, machine=_machine(), threads=common.threads(),
         python=platform.python_version(),
