@@ -12,7 +12,8 @@ Each benchmark runs as ``python -m MODULE [ARGS]`` in a fresh process (every ben
 initialises Taichi, once per process), in the working directory and environment of this one;
 the first that fails stops the run with its exit status.  ``all`` runs the benchmarks whose
 results docs/PERFORMANCE.md shows, then :mod:`benchmarks.report`; the others (``mesh``,
-``random_runs``, ``random_onset``, ``accuracy``) feed other pages and are run by name.
+``random_runs``, ``random_onset``, ``accuracy``, ``gpu``) feed other pages or need a GPU, and
+are run by name.
 """
 
 from __future__ import annotations
@@ -66,6 +67,9 @@ BENCHMARKS = (
     Benchmark("accuracy", "benchmarks.accuracy.run",
               "error against run time of the integrators; writes docs/ACCURACY.md",
               quick=True),
+    Benchmark("gpu", "benchmarks.gpu",
+              "µs per step on a CUDA GPU, 10⁴ to 10⁶ cells and packed ensembles "
+              "(benchmarks/gpu.sh)"),
     Benchmark("report", "benchmarks.report",
               "docs/PERFORMANCE.md from benchmarks/results/*.json (runs nothing)"),
 )

@@ -14,6 +14,7 @@ Run::
     python demos/hex_t1.py                 # the authors' script parameters (fig2_authors)
     python demos/hex_t1.py --paper         # the paper text's parameters (fig2_paper)
     python demos/hex_t1.py --t-active 300 --seed 2
+    python demos/hex_t1.py --t-pull 5 --t-active 5 -o /tmp/hex   # a smoke run (no T1)
 """
 
 from __future__ import annotations
@@ -64,11 +65,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paper", action="store_true", help="the paper text's parameters")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--t-pull", type=float, default=None, help="pulling phase (t*)")
     ap.add_argument("--t-active", type=float, default=None, help="active phase (t*)")
     ap.add_argument("-o", "--out", default="out/hex_t1")
     args = ap.parse_args(argv)
     scene_file = ROOT / "scenes" / ("fig2_paper.toml" if args.paper else "fig2_authors.toml")
     over = {"run.seed": args.seed, "record.every": 100}
+    if args.t_pull is not None:
+        over["protocol.t_pull"] = args.t_pull
     if args.t_active is not None:
         over["protocol.t_active"] = args.t_active
     scene = load_scene(scene_file, overrides=over)

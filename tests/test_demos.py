@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
 import math
 from pathlib import Path
 
@@ -135,3 +136,16 @@ def test_edited_sweep_keeps_point_ids():
     assert all(ids[(p.params["model.beta"], p.params["model.f_pull"], p.seed)] == p.id
                for p in shared)
     assert "protocol.t_active" not in edited_sweep(path, fixed={"protocol.t_active": None}).fixed
+
+
+def test_hex_t1_runs_headless(tmp_path, capsys):
+    """The Figs. 2–3 demo end to end on a short protocol: trajectory, analysis figures and
+    summary, with no display."""
+    load_demo("hex_t1").main(["--t-pull", "5", "--t-active", "5", "-o", str(tmp_path)])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] > 0 and summary["analysis"]
+    assert summary["figures"]
+    for fig in summary["figures"]:
+        check_png(Path(fig))
+    assert (tmp_path / "trajectory.h5").stat().st_size > 0
+    assert '"n_t1"' in capsys.readouterr().out
