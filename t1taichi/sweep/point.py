@@ -23,7 +23,7 @@ from t1taichi.errors import InputError
 from t1taichi.sweep.spec import SweepSpec
 from t1taichi.sweep.table import LAST_COLUMNS
 
-__all__ = ["make_tasks", "execute_task", "default_analysis", "AnalysisUnavailable",
+__all__ = ["make_tasks", "group_tasks", "execute_task", "default_analysis", "AnalysisUnavailable",
            "FrameCollector", "one_line", "base_row", "failed_row", "flatten"]
 
 #: Run-summary keys (t1taichi.runs.run_summary) not copied into a row: the row has its own
@@ -172,11 +172,36 @@ def base_row(task: dict) -> dict:
     return row
 
 
-def failed_row(task: dict, error: str, worker: str | None = None) -> dict:
-    """The row of a point that produced no result of its own (e.g. its worker died)."""
+def failed_row(task: dict, error: str, worker: str | None = None) -> dict | list[dict]:
+    """The row of a point that produced no result of its own (e.g. its worker died); the rows
+    of every point of a group task (:func:`group_tasks`)."""
+    if "group" in task:
+        return [failed_row(t, error, worker) for t in task["group"]]
     row = base_row(task)
     row.update(error=error, worker=worker, finished_at=_now())
     return row
+
+
+def group_tasks(tasks: list[dict], pack: int) -> list[dict]:
+    """The tasks with the seeds of each grid point packed, up to ``pack`` per group.
+
+    A group task ``{"id": …, "group": [task, …]}`` runs its points as one packed simulation
+    (:func:`execute_task` returns their rows); a point alone stays a plain task.  Tasks keep
+    their order.
+    """
+    if pack <= 1:
+        return list(tasks)
+    groups: dict[str, list[dict]] = {}
+    for t in tasks:
+        key = repr((t["scene"], sorted((k, repr(v)) for k, v in t["overrides"].items()
+                                       if k != "run.seed"), t["analysis"], t["trajectory"]))
+        groups.setdefault(key, []).append(t)
+    out = []
+    for members in groups.values():
+        for i in range(0, len(members), pack):
+            chunk = members[i: i + pack]
+            out.append(chunk[0] if len(chunk) == 1 else {"id": chunk[0]["id"], "group": chunk})
+    return out
 
 
 def flatten(d: dict, prefix: str = "") -> dict:
@@ -231,8 +256,10 @@ def _simulate(scene, task: dict, holder: dict):
     return path
 
 
-def execute_task(task: dict, worker: str | None = None, threads: int | None = None) -> dict:
-    """Run one point and return its row; never raises for a failing point.
+def execute_task(task: dict, worker: str | None = None, threads: int | None = None
+                 ) -> dict | list[dict]:
+    """Run one point and return its row (a group task: its points' rows, in order); never
+    raises for a failing point.
 
     Parameters
     ----------
@@ -258,6 +285,8 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
     from t1taichi.runs import run_summary
     from t1taichi.scenes import load_scene
 
+    if "group" in task:
+        return _execute_group(task["group"], worker, threads)
     row = base_row(task)
     row["worker"] = worker or f"{socket.gethostname()}:{os.getpid()}"
     row["started_at"] = _now()
@@ -282,7 +311,7 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
     if row["status"] == "ok":
         row["trajectory"] = task["trajectory"]
         if task["analysis"]:
-            row.update(_run_analysis(task, source, sim, scene))
+            row.update(_run_analysis(task, source, sim.events.array, scene))
     if sim is not None:
         sim.close()  # the next point in this process reuses its device state and kernels
     row["wall_time_s"] = time.perf_counter() - t0
@@ -290,7 +319,54 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
     return row
 
 
-def _run_analysis(task: dict, source, sim, scene) -> dict:
+def _execute_group(tasks: list[dict], worker, threads) -> list[dict]:
+    """The points of one grid point with different seeds as one packed simulation
+    (:func:`t1taichi.sweep.ensemble.pack_scene`); each row as the point alone would give it.
+
+    A packed run stops for all its copies when one copy's guard fires, so then every point
+    runs again alone, and each gets the row it gets alone.
+    """
+    from t1taichi.scenes import load_scene
+    from t1taichi.sweep.ensemble import copy_summaries, pack_scene
+
+    worker = worker or f"{socket.gethostname()}:{os.getpid()}"
+    started, t0 = _now(), time.perf_counter()
+    analysis = tasks[0]["analysis"]
+    sim = None
+    try:
+        scene = load_scene(tasks[0]["scene"], overrides=tasks[0]["overrides"])
+        _ensure_runtime(scene.options, threads)
+        ens = pack_scene(scene, [t["seed"] for t in tasks])
+        collector = FrameCollector(scene.record.every) if analysis else None
+        sim = ens.simulation(scene, observers=[collector] if collector is not None else [])
+        sim.run_protocol()
+    except Exception:  # noqa: BLE001 - the points run alone and report their own errors
+        if sim is not None:
+            sim.close()
+        return [execute_task(t, worker, threads) for t in tasks]
+    rows = []
+    for i, (task, summary) in enumerate(zip(tasks, copy_summaries(sim, ens, scene),
+                                            strict=True)):
+        row = base_row(task)
+        row.update(status="ok", scene=scene.name, worker=worker, started_at=started,
+                   trajectory=None)
+        row.update({k: v for k, v in summary.items() if k not in _SUMMARY_SKIP})
+        row["run_wall_time_s"] = summary["wall_time_s"] / len(tasks)
+        if analysis:
+            frames = [ens.unpack_frame(f, i) for f in collector.frames]
+            row.update(_run_analysis(task, frames, ens.split_events(sim.events.array, i),
+                                     scene))
+        rows.append(row)
+    sim.close()
+    wall, finished = (time.perf_counter() - t0) / len(tasks), _now()
+    for row in rows:
+        row.update(wall_time_s=wall, finished_at=finished)
+    return rows
+
+
+def _run_analysis(task: dict, source, events, scene) -> dict:
+    """``task``'s analysis of its trajectory file, or of its frames (a list, or a
+    :class:`FrameCollector`) with the event log ``events``."""
     try:
         fn = _resolve(task["analysis"])
         if isinstance(source, Path):
@@ -299,7 +375,8 @@ def _run_analysis(task: dict, source, sim, scene) -> dict:
             with open_trajectory(source) as traj:
                 result = fn(traj, traj.events, scene)
         else:
-            result = fn(source.frames, sim.events.array, scene)
+            frames = source.frames if isinstance(source, FrameCollector) else source
+            result = fn(frames, events, scene)
     except AnalysisUnavailable as err:
         return {"note": f"analysis skipped: {err}"}
     except Exception as err:  # the run itself succeeded: keep its numbers

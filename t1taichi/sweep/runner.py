@@ -33,7 +33,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 
 from t1taichi.errors import InputError
-from t1taichi.sweep.point import execute_task, failed_row, make_tasks
+from t1taichi.sweep.point import execute_task, failed_row, group_tasks, make_tasks
 from t1taichi.sweep.spec import SweepSpec
 from t1taichi.sweep.table import ResultStore, json_ready
 
@@ -125,8 +125,9 @@ def orchestrate(spec: SweepSpec, backend, out_dir=None, resume: bool = True,
                 ) -> SweepResult:
     """Run the points of ``spec`` that have no row yet on ``backend`` and write the table.
 
-    ``backend.run(tasks, on_row)`` runs the tasks anywhere and calls ``on_row(row)`` in this
-    process once per task, in any order; this function records each row as it arrives.
+    ``backend.run(tasks, on_row)`` runs the tasks anywhere and calls ``on_row(result)`` in this
+    process once per task, in any order, with its row (a group task of ``spec.pack``: its
+    list of rows); this function records each row as it arrives.
     """
     from t1taichi import __version__
 
@@ -148,16 +149,18 @@ def orchestrate(spec: SweepSpec, backend, out_dir=None, resume: bool = True,
             bar = _bar(progress, spec, len(tasks), n_reused, store, ids)
             counts = {"run": 0}
 
-            def on_row(row):
-                store.append(row)
-                counts["run"] += 1
+            def on_row(result):
+                rows = result if isinstance(result, list) else [result]
+                for row in rows:
+                    store.append(row)
+                counts["run"] += len(rows)
                 if bar is not None:
-                    bar.update(1)
+                    bar.update(len(rows))
                     bar.set_postfix_str(_tally(store, ids), refresh=True)
 
             try:
                 if todo:
-                    backend.run(todo, on_row)
+                    backend.run(group_tasks(todo, spec.pack), on_row)
             finally:
                 if bar is not None:
                     bar.close()

@@ -6,6 +6,8 @@ A sweep file is TOML (docs/SWEEPS.md)::
     scene = "hex"                   # built-in scene, or a scene file relative to this file
     name = "beta_fpull"             # optional; default: the file's stem
     seeds = [1, 2, 3]               # or n_seeds = 4 (seeds seed_start, seed_start + 1, ...)
+    pack = 1                        # optional: run up to this many seeds of a grid point as
+                                    # one packed simulation (rows as lone runs give them)
 
     [grid]                          # dotted scene keys -> lists; the full product is run
     "model.beta" = [0.0, 0.4, 0.8]
@@ -60,7 +62,7 @@ from t1taichi.config import (
 __all__ = ["SweepSpec", "Point", "OutputOptions", "load_sweep", "check_scene_key"]
 
 _SECTIONS = ("sweep", "grid", "fixed", "output")
-_SWEEP_KEYS = ("scene", "name", "description", "seeds", "n_seeds", "seed_start")
+_SWEEP_KEYS = ("scene", "name", "description", "seeds", "n_seeds", "seed_start", "pack")
 _OUTPUT_KEYS = ("trajectories", "analysis")
 #: Keys a sweep sets itself and that grid/fixed may therefore not set.
 _RESERVED = {
@@ -143,6 +145,9 @@ class SweepSpec:
         Dotted scene key -> value for every point.
     output : OutputOptions
     description : str
+    pack : int
+        Up to this many seeds of one grid point run as one packed simulation
+        (:mod:`t1taichi.sweep.ensemble`); 1: every point alone.  Rows do not depend on it.
     source : str or None
         The sweep file, if read from one.
     scene_key : str
@@ -157,6 +162,7 @@ class SweepSpec:
     fixed: dict
     output: OutputOptions = field(default_factory=OutputOptions)
     description: str = ""
+    pack: int = 1
     source: str | None = None
     scene_key: str = ""
 
@@ -238,8 +244,15 @@ class SweepSpec:
         desc = sw.get("description", "")
         if not isinstance(desc, str):
             raise ConfigError(f"{where} [sweep]: description = {desc!r}: expected a string")
+        pack = sw.get("pack", 1)
+        if isinstance(pack, bool) or not isinstance(pack, int) or pack < 1:
+            raise ConfigError(f"{where} [sweep]: pack = {pack!r}: expected an integer >= 1 "
+                              "(seeds of a grid point per packed simulation)")
+        if pack > 1 and output.trajectories:
+            raise ConfigError(f"{where} [sweep]: pack = {pack} needs [output] trajectories = "
+                              "false (a packed simulation writes no trajectory per point)")
         return cls(name=sname, scene=scene, seeds=seeds, grid=grid, fixed=fixed,
-                   output=output, description=desc, scene_key=scene_key)
+                   output=output, description=desc, pack=pack, scene_key=scene_key)
 
     def points(self) -> list[Point]:
         """All points: the grid product in file order, seeds innermost."""
