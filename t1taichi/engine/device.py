@@ -184,7 +184,7 @@ class DeviceTissue:
         """Write the host mirror's topology (not x, l0, myosin), its live counts and the
         four-fold records into the device; no junction parked, no device event pending.
         (Also what a batch replay starts from: the host mirror is the batch-start topology.)"""
-        from t1taichi.t1pass import upload_patch
+        from t1taichi.engine.patch import upload_patch
 
         s, t = self.state, self.tissue
         s.he_org.from_numpy(_pad(t.he_origin.astype(np.int32), 2 * s.ecap, -1))
@@ -347,7 +347,7 @@ class DeviceTissue:
         rows; default: all the device holds).  A reallocated state starts from the host
         mirror, so they join it first (none was in the way of the pass: their indices stand).
         """
-        from t1taichi.t1pass import upload_patch
+        from t1taichi.engine.patch import upload_patch
 
         for ev in patch.events:
             self.events.append(**ev)
@@ -388,7 +388,7 @@ class DeviceTissue:
     def warm_up_topology(self) -> None:
         """Compile the kernels of a T1 pass now rather than at the first T1 (the patch that
         compiles the upload is empty: it rewrites what the device already holds)."""
-        from t1taichi.t1pass import upload_patch
+        from t1taichi.engine.patch import upload_patch
 
         self.sync_host()
         upload_patch(self.state, self.tissue, self.t1pass.records, self.clock.step)
