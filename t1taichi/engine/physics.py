@@ -362,44 +362,6 @@ def correct_vertex(s: ti.template(), v: ti.i32):
 
 # --- myosin and rest length -------------------------------------------------------------------
 @ti.func
-def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
-    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
-    sum of ``substeps`` fine-grid increments, scaled to unit variance.
-
-    The key is the junction's cell pair in the ids local to its ensemble copy and the copy's
-    seed, so a copy packed with others draws exactly the numbers of a lone run.
-    """
-    c0 = s.he_face[2 * e]
-    c1 = s.he_face[2 * e + 1]
-    k = s.c_copy[ti.max(c0, c1)]
-    off = s.copy_off[k]
-    l0 = -1
-    l1 = -1
-    if c0 >= 0:
-        l0 = c0 - off
-    if c1 >= 0:
-        l1 = c1 - off
-    lo = ti.min(l0, l1)
-    hi = ti.max(l0, l1)
-    z_lo = 0.0
-    z_hi = 0.0
-    for j in ti.static(range(substeps)):
-        a, b = rng.normal_pair(s, s.copy_seed[k], step * substeps + j, lo, hi)
-        z_lo += a
-        z_hi += b
-    if ti.static(substeps > 1):
-        scale = 1.0 / ti.sqrt(ti.cast(substeps, ti.f64))
-        z_lo *= scale
-        z_hi *= scale
-    n0 = z_lo
-    n1 = z_hi
-    if c0 > c1:
-        n0 = z_hi
-        n1 = z_lo
-    return n0, n1
-
-
-@ti.func
 def myosin_rate(s: ti.template(), h: ti.i32, F):
     """τ_m dm/dt without noise: (M − m_act^C) − z_C m F(T), given F = F(T) (SPEC §2)."""
     c = s.he_face[h]
@@ -458,7 +420,7 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise):
-        n0, n1 = noise_pair(s, e, step, substeps)
+        n0, n1 = rng.noise_pair(s, e, step, substeps)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
     for side in ti.static(range(2)):
         h = 2 * e + side

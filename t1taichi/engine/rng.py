@@ -138,6 +138,44 @@ def normal_pair(s: ti.template(), seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32,
     return ziggurat(s, fmix32(h ^ ti.u32(_SIDE_LO))), ziggurat(s, fmix32(h ^ ti.u32(_SIDE_HI)))
 
 
+@ti.func
+def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
+    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
+    sum of ``substeps`` fine-grid increments, scaled to unit variance.
+
+    The key is the junction's cell pair in the ids local to its ensemble copy and the copy's
+    seed, so a copy packed with others draws exactly the numbers of a lone run.
+    """
+    c0 = s.he_face[2 * e]
+    c1 = s.he_face[2 * e + 1]
+    k = s.c_copy[ti.max(c0, c1)]
+    off = s.copy_off[k]
+    l0 = -1
+    l1 = -1
+    if c0 >= 0:
+        l0 = c0 - off
+    if c1 >= 0:
+        l1 = c1 - off
+    lo = ti.min(l0, l1)
+    hi = ti.max(l0, l1)
+    z_lo = 0.0
+    z_hi = 0.0
+    for j in ti.static(range(substeps)):
+        a, b = normal_pair(s, s.copy_seed[k], step * substeps + j, lo, hi)
+        z_lo += a
+        z_hi += b
+    if ti.static(substeps > 1):
+        scale = 1.0 / ti.sqrt(ti.cast(substeps, ti.f64))
+        z_lo *= scale
+        z_hi *= scale
+    n0 = z_lo
+    n1 = z_hi
+    if c0 > c1:
+        n0 = z_hi
+        n1 = z_lo
+    return n0, n1
+
+
 # --- numpy twins (reference implementation, tests) -------------------------------------------
 _M32 = np.uint64(0xFFFFFFFF)
 _TABLES = ziggurat_tables()

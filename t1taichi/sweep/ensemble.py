@@ -446,7 +446,7 @@ def noise_keys(edge_cells, inputs: dict):
 
     The copy of a junction is that of its cell with the larger index (a junction always has
     one; the other may be the outside, −1); its cells are shifted to local ids
-    (``c − copy_off[copy]``, −1 kept) before ordering (``t1taichi.engine.physics.noise_pair``
+    (``c − copy_off[copy]``, −1 kept) before ordering (``t1taichi.engine.rng.noise_pair``
     does the same on the device).  For copy i this is exactly the key
     ``(s_i, lo, hi)`` of the lone run, so :func:`t1taichi.engine.rng.normal_pair` gives it
     the same numbers at every step.
