@@ -21,6 +21,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import pickle
+import tempfile
 import time
 from pathlib import Path
 
@@ -30,12 +33,23 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def _hex_patch(n_cells: int):
-    """A hexagonal patch of about ``n_cells`` cells (columns ≈ rows)."""
+    """A hexagonal patch of about ``n_cells`` cells (columns ≈ rows), cached in the temporary
+    directory: building 10⁶ cells takes about a minute, and each precision runs in its own
+    process."""
     from t1taichi.mesh import hexagonal_patch
 
     side = max(7, int(math.sqrt(n_cells)))
     side |= 1  # odd numbers of columns and rows keep the inclusion in the middle
-    return hexagonal_patch(n_columns=side, n_rows=side)
+    cache = Path(tempfile.gettempdir()) / f"t1taichi_gpu_hex_{side}.pkl"
+    if cache.exists():
+        with open(cache, "rb") as fh:
+            return pickle.load(fh)
+    tissue = hexagonal_patch(n_columns=side, n_rows=side)
+    tmp = cache.with_suffix(f".{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        pickle.dump(tissue, fh)
+    os.replace(tmp, cache)
+    return tissue
 
 
 def _simulation(tissue, arch, precision, copies=None):
@@ -58,8 +72,9 @@ def _time(sim, steps: int, warm: int) -> float:
     return (time.perf_counter() - t0) / steps * 1e6
 
 
-def sizes(arch: str, precision: str, cells: list[int], steps: int, warm: int) -> list[dict]:
-    """µs/step and µs per cell-step of each size."""
+def sizes(arch: str, precision: str, cells: list[int], steps: int, warm: int,
+          on_row=lambda rows: None) -> list[dict]:
+    """µs/step and µs per cell-step of each size (``on_row(rows)`` after each)."""
     rows = []
     for n in cells:
         t0 = time.perf_counter()
@@ -75,11 +90,14 @@ def sizes(arch: str, precision: str, cells: list[int], steps: int, warm: int) ->
         print(f"{precision} {tissue.n_cells:>8} cells: {us:10.1f} µs/step, "
               f"{1e3 * us / tissue.n_cells:.2f} ns per cell-step", flush=True)
         sim.close()
+        on_row(rows)
     return rows
 
 
-def packed(arch: str, precision: str, copies: list[int], steps: int, warm: int) -> list[dict]:
-    """Packed ensembles of K hexagonal scenes against one lone run of it."""
+def packed(arch: str, precision: str, copies: list[int], steps: int, warm: int,
+           on_row=lambda rows: None) -> list[dict]:
+    """Packed ensembles of K hexagonal scenes against one lone run of it (``on_row(rows)``
+    after each)."""
     import numpy as np
 
     from t1taichi.mesh import hexagonal_patch
@@ -100,6 +118,7 @@ def packed(arch: str, precision: str, copies: list[int], steps: int, warm: int) 
         print(f"{precision} {k:>4} packed copies: {us:9.1f} µs/step; {k} lone runs "
               f"{k * us_lone:9.1f} µs/step ({k * us_lone / us:.1f}× slower)", flush=True)
         sim.close()
+        on_row(rows)
     return rows
 
 
@@ -119,17 +138,19 @@ def main(argv=None) -> int:
     ap.add_argument("--warm", type=int, default=20, help="warm-up steps (compilation)")
     ap.add_argument("--out", default=None, help="results JSON (default benchmarks/results/)")
     args = ap.parse_args(argv)
-    if args.packed:
-        name, rows = "packed", packed(args.arch, args.precision, _ints(args.packed),
-                                      args.steps, args.warm)
-    else:
-        name, rows = args.precision, sizes(args.arch, args.precision, _ints(args.cells),
-                                           args.steps, args.warm)
+    name = "packed" if args.packed else args.precision
     out = Path(args.out) if args.out else RESULTS / f"gpu_{name}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"arch": args.arch, "precision": args.precision,
-                               "steps": args.steps, "machine": machine(), "rows": rows,
-                               "date": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
+
+    def write(rows):  # after every case: a run stopped by its time limit keeps what it did
+        out.write_text(json.dumps({"arch": args.arch, "precision": args.precision,
+                                   "steps": args.steps, "machine": machine(), "rows": rows,
+                                   "date": time.strftime("%Y-%m-%d %H:%M")}, indent=1))
+
+    if args.packed:
+        packed(args.arch, args.precision, _ints(args.packed), args.steps, args.warm, write)
+    else:
+        sizes(args.arch, args.precision, _ints(args.cells), args.steps, args.warm, write)
     print(f"wrote {out}")
     return 0
 
