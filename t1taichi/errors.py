@@ -5,7 +5,7 @@ exit status 2.  This module imports nothing of the package (the configuration ra
 :class:`ConfigError` from here).
 """
 
-__all__ = ["UserError", "ConfigError", "InputError", "SimulationError"]
+__all__ = ["UserError", "ConfigError", "InputError", "SimulationError", "StabilityWarning"]
 
 
 class UserError(Exception):
@@ -43,3 +43,8 @@ class SimulationError(UserError, RuntimeError):
         self.kind = kind
         self.element = element
         self.suggested_dt = suggested_dt
+
+
+class StabilityWarning(UserWarning):
+    """The time step was above a local stability limit during a run, though no guard fired:
+    the outcome may depend on dt (docs/STABILITY.md).  Given once per simulation."""

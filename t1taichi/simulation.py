@@ -86,6 +86,7 @@ class Simulation:
                                    cell_params=cell_params, copies=copies)
         self.engine, self.rt = self.device.engine, self.device.rt
         self.wall_time = 0.0
+        self._dt_warned = False
         self.schedule = Schedule()
         for obs in observers:
             self.add_observer(obs)
@@ -157,6 +158,7 @@ class Simulation:
                     self._stop(trip)
                 self.schedule.fire(self)
             self.device.settle()  # the host mirror's topology is the device's again
+            self._check_local_dt()
             if bar is not None:
                 bar(self)
         finally:
@@ -182,6 +184,15 @@ class Simulation:
         if left > 0:
             self.run(steps=left, progress=progress and "active")
             self.schedule.fire(self, final=True)
+
+    def _check_local_dt(self) -> None:
+        """Warn once if dt was above a tense junction's local stability limit in this run."""
+        limit = self.device.take_local_dt_limit()
+        if limit < self.dt and not self._dt_warned:
+            from t1taichi.engine.guards import warn_local_dt
+
+            self._dt_warned = True
+            warn_local_dt(self.dt, limit, self.step)
 
     def _stop(self, trip) -> None:
         """A guard fired: the last good state to the observers, then SimulationError."""

@@ -294,6 +294,15 @@ class DeviceTissue:
         # otherwise the error was found before anything moved, or the batch start is bad
         return GuardTrip(name, elem, bad, clock.step)
 
+    def take_local_dt_limit(self) -> float:
+        """The smallest local vertex stability limit ζ l/T below dt that a junction reached
+        since the last call (t*; inf: none), and forget it."""
+        s = self.state
+        limit = float(s.par[st.P_DT_LOCAL])
+        if limit != math.inf:
+            s.par[st.P_DT_LOCAL] = math.inf
+        return limit
+
     def clear_flags(self) -> None:
         """Clear the device's halt and error flags."""
         steppers.clear_flags(self.state)
@@ -509,6 +518,7 @@ def pack_params(p: ModelParams, options: RunOptions, dt: float, myosin_max: floa
     par[st.P_TANCORNER] = math.tan(math.radians(p.min_corner))
     par[st.P_TANFOLD] = math.tan(math.radians(FOLD_WINDOW)) if p.min_corner > 0 else 0.0
     par[st.P_MYOLIM] = options.myosin_guard * max(1.0, p.M, p.m0, myosin_max)
+    par[st.P_DT_LOCAL] = math.inf
     ipar = np.zeros(st.N_IPAR, np.int32)
     ipar[st.I_ACT_BOTH] = 1 if reference else 0
     ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0

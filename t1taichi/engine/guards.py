@@ -5,18 +5,20 @@ the last good state (:meth:`~t1taichi.engine.device.DeviceTissue.advance`).  Thi
 that :class:`~t1taichi.engine.device.GuardTrip` into a :class:`~t1taichi.errors.SimulationError`
 whose message says what happened, where, and which dt would do: what the failing element itself
 needs (a jump, a crossing) and the linear stability limits at the kept state
-(:mod:`t1taichi.engine.stability`).
+(:mod:`t1taichi.engine.stability`).  :func:`warn_local_dt` is the one warning: dt above a
+tense junction's local limit, which no guard catches.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from t1taichi.errors import SimulationError
+from t1taichi.errors import SimulationError, StabilityWarning
 
-__all__ = ["guard_error", "suggest_dt", "safe_dt_limits"]
+__all__ = ["guard_error", "suggest_dt", "safe_dt_limits", "warn_local_dt"]
 
 
 def guard_error(sim, trip) -> SimulationError:
@@ -124,3 +126,15 @@ def suggest_dt(dt: float, name: str, local: float | None, limits: dict, integrat
     if not (0 < suggested < dt):
         suggested = dt / 4.0
     return suggested, binding
+
+
+def warn_local_dt(dt: float, limit: float, step: int) -> None:
+    """Warn that ``dt`` was above the local vertex limit ζ l/T of a tense junction, which fell
+    to ``limit`` during the run that ended at ``step``: no guard fires then, but the junction
+    can be thrown back instead of collapsing (docs/STABILITY.md, "short junction under
+    tension").  Points at the caller of ``Simulation.run``/``run_protocol``."""
+    warnings.warn(StabilityWarning(
+        f"dt = {dt:g} was above the stability limit ζ l/T of a short junction under tension "
+        f"(down to {limit:.3g} t* in the run to step {step}): its ends can be thrown back "
+        "instead of the junction collapsing, which changes the outcome with no guard firing; "
+        f"dt <= {0.9 * limit:.2g} stays below it (docs/STABILITY.md)"), stacklevel=4)

@@ -37,6 +37,7 @@ from t1taichi.engine.state import (
     P_DECAY_M,
     P_DECAY_V,
     P_DT,
+    P_DT_LOCAL,
     P_FPULL,
     P_K0,
     P_KE,
@@ -223,9 +224,14 @@ def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
 
 @ti.func
 def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
-                     topology: ti.template(), keep: ti.template(), device: ti.template()):
+                     topology: ti.template(), keep: ti.template(), device: ti.template(),
+                     check_dt: ti.template()):
     """Length and tension of junction e; flags a due collapse, or marks a four-fold end that
     must split first (SPEC §2, §3.1, :mod:`t1taichi.mesh.rules`).
+
+    ``check_dt``: note in ``par[P_DT_LOCAL]`` when dt exceeds the junction's local vertex
+    stability limit ζ l/T (the mode in which its two ends move across it, docs/STABILITY.md),
+    for junctions not shorter than l_T1 (shorter ones collapse or follow the T1 rules).
 
     T_e = Σ_sides Γ_s (P_s − P0_s) + k_e (l_e − l0_e) + active term.
     """
@@ -240,6 +246,9 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     s.tension[e] = T
     if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
         s.tension0[e] = T
+    if ti.static(check_dt):
+        if T > 0.0 and l >= s.par[P_LT1] and s.par[P_DT] * T > s.par[P_ZETA] * l:
+            ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_ZETA] * l / T)
     if ti.static(topology):  # a pinched corner's shorter side collapses too
         due = l < s.par[P_LT1]
         if not due and s.ctrl[PINCHED] != 0:

@@ -51,8 +51,9 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, P_TANFOLD,
- P_DECAY_M, P_DECAY_V, N_PAR) = range(22)
-# P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.device.step_params)
+ P_DECAY_M, P_DECAY_V, P_DT_LOCAL, N_PAR) = range(23)
+# P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.device.step_params);
+# P_DT_LOCAL: the smallest local vertex limit ζ l/T below dt seen (inf: none), read by the host
 # ipar indices (integer parameters)
 I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
 

@@ -113,7 +113,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
             break
         for e in range(s.ctrl[N_E]):
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
-                                     keep=feat.heun, device=feat.device_t1)
+                                     keep=feat.heun, device=feat.device_t1,
+                                     check_dt=True)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
                 for e in range(s.ctrl[N_E]):
@@ -126,7 +127,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 keep=feat.heun, device=False)
+                                                 keep=feat.heun, device=False, check_dt=False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -147,7 +148,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 keep=feat.heun, device=False)
+                                                 keep=feat.heun, device=False, check_dt=False)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
@@ -163,7 +164,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                 physics.cell_geometry(s, c, step + 1)
             for e in range(s.ctrl[N_E]):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
-                                         device=False)
+                                         device=False, check_dt=False)
             for v in range(s.ctrl[N_V]):
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
             for v in range(s.ctrl[N_V]):
@@ -199,7 +200,8 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     for e in range(s.ctrl[N_E]):
         if gate == 0:
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
-                                     keep=feat.heun, device=feat.device_t1)
+                                     keep=feat.heun, device=feat.device_t1,
+                                     check_dt=True)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
         park_gate = 0
         if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
@@ -215,7 +217,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         for e in range(s.ctrl[N_E]):
             if park_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         keep=feat.heun, device=False)
+                                         keep=feat.heun, device=False, check_dt=False)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
             if gate == 0:
@@ -240,7 +242,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         for e in range(s.ctrl[N_E]):
             if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         keep=feat.heun, device=False)
+                                         keep=feat.heun, device=False, check_dt=False)
         gate = s.ctrl[HALT]
     for v in range(s.ctrl[N_V]):
         if gate == 0:
@@ -259,7 +261,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         for e in range(s.ctrl[N_E]):
             if gate == 0:
                 physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
-                                         device=False)
+                                         device=False, check_dt=False)
         for v in range(s.ctrl[N_V]):
             if gate == 0:
                 s.force2[v] = physics.vertex_force(s, v, feat.pull)
@@ -309,7 +311,7 @@ def refresh_func(s: ti.template(), feat: ti.template()):
     ti.loop_config(serialize=s.serial_copies)
     for e in range(s.ctrl[N_E]):
         physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
-                                 device=False)
+                                 device=False, check_dt=False)
     ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
