@@ -1,7 +1,7 @@
 """A real Dask cluster: a scheduler and two workers as separate processes, one killed mid-sweep.
 
-The sweep runs through ``t1taichi sweep --scheduler tcp://…`` as a user would run it; once some
-points are in the table, one worker is killed with SIGKILL (no nanny to restart it).  The sweep
+The sweep runs through ``t1taichi sweep --scheduler tcp://…`` as a user would run it; once a
+few points are done, one worker is killed with SIGKILL (no nanny to restart it).  The sweep
 must still complete with every point exactly once, run by the workers that existed.
 """
 
@@ -24,10 +24,12 @@ from .conftest import env_with_repo, write_sweep
 pytest.importorskip("distributed",
                     reason="dask[distributed] is not installed (pip install 't1taichi[dask]')")
 
-#: 12 points of ≈ 0.5–1 s each once a worker has compiled its kernels: long enough that a
-#: worker is killed while the sweep is still running.
+#: 18 points of ≈ 1–2 s each once a worker has compiled its kernels: long enough that a
+#: worker is killed while most of the sweep is still to run, even on a fast machine.
 GRID = {"model.beta": [0.4, 0.8, 1.2], "model.f_pull": [0.1, 0.2]}
-FIXED = {"protocol.t_active": 300.0, "record.every": 1000, "run.max_move": 5.0}
+SEEDS = (1, 2, 3)
+N_POINTS = 18
+FIXED = {"protocol.t_active": 600.0, "record.every": 1000, "run.max_move": 5.0}
 
 
 def _dask(*args, log):
@@ -48,7 +50,7 @@ def _wait_for(predicate, timeout, what):
     while time.monotonic() < end:
         if predicate():
             return
-        time.sleep(0.2)
+        time.sleep(0.1)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
@@ -76,7 +78,7 @@ def test_sweep_survives_a_killed_worker(tmp_path):
                                "--nthreads", "1", "--no-nanny", "--no-dashboard",
                                "--host", "127.0.0.1", "--worker-port", str(ports[name]),
                                log=log))
-        spec = write_sweep(tmp_path / "kill.toml", GRID, seeds=(1, 2), fixed=FIXED,
+        spec = write_sweep(tmp_path / "kill.toml", GRID, seeds=SEEDS, fixed=FIXED,
                            analysis=False)
         out = tmp_path / "out"
         sweep = subprocess.Popen([sys.executable, "-m", "t1taichi", "sweep", str(spec),
@@ -107,9 +109,9 @@ def test_sweep_survives_a_killed_worker(tmp_path):
         log.close()
     rows = read_table(table)
     ids = [r["point_id"] for r in rows]
-    assert len(ids) == 12 and len(set(ids)) == 12, ids  # no point lost, none twice
+    assert len(ids) == N_POINTS and len(set(ids)) == N_POINTS, ids  # none lost, none twice
     assert all(r["status"] == "ok" for r in rows), [r.get("error") for r in rows]
     by = {name: sum(r["worker"] == f"tcp://127.0.0.1:{port}" for r in rows)
           for name, port in ports.items()}
     assert by["wA"] <= done_at_kill  # nothing finished on the killed worker afterwards
-    assert by["wA"] + by["wB"] == 12, {r["worker"] for r in rows}
+    assert by["wA"] + by["wB"] == N_POINTS, {r["worker"] for r in rows}
