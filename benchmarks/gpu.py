@@ -64,11 +64,13 @@ def _simulation(tissue, arch, precision, copies=None):
 
 def _time(sim, steps: int, warm: int) -> float:
     """µs per step after ``warm`` steps (the read of the step counter synchronises)."""
+    from t1taichi.engine.state import STEP
+
     sim.run(steps=warm)
-    int(sim.state.ctrl64[0])
+    int(sim.state.ctrl64[STEP])
     t0 = time.perf_counter()
     sim.run(steps=steps)
-    int(sim.state.ctrl64[0])
+    int(sim.state.ctrl64[STEP])
     return (time.perf_counter() - t0) / steps * 1e6
 
 

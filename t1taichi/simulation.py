@@ -84,7 +84,6 @@ class Simulation:
                              validate=self.options.validate_topology)
         self.device = DeviceTissue(tissue, self.params, self.options, self.clock, self.t1pass,
                                    cell_params=cell_params, copies=copies)
-        self.engine, self.rt = self.device.engine, self.device.rt
         self.wall_time = 0.0
         self._dt_warned = False
         self.schedule = Schedule()
@@ -101,6 +100,9 @@ class Simulation:
     dt = property(lambda self: self.clock.dt, doc="The time step of the current phase (t*).")
     t = property(lambda self: self.clock.t,
                  doc="Simulated time (t*), ``t_phase_start + (step − step_phase_start) · dt``.")
+    engine = property(lambda self: self.device.engine,
+                      doc='The step engine in use, "serial" or "parallel".')
+    rt = property(lambda self: self.device.rt, doc="The Taichi runtime of this process.")
     features = property(lambda self: self.device.features,
                         doc="The compile-time feature set of the current phase.")
 

@@ -379,15 +379,10 @@ def myosin_rate(s: ti.template(), h: ti.i32, F):
 
 @ti.func
 def int_power(q, n: ti.i32):
-    """q**n for an integer n ≥ 0, by repeated squaring (a few multiplications, no exp/log):
-    branch-free over the four low bits of n, a loop for any higher ones."""
+    """q**n for an integer n ≥ 0, by repeated squaring (a few multiplications, no exp/log)."""
     r = 1.0
     b = q
     k = n
-    for _ in ti.static(range(4)):
-        r *= ti.select(k & 1, b, 1.0)
-        b *= b
-        k >>= 1
     while k > 0:
         if k & 1:
             r *= b

@@ -288,7 +288,7 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
     if "group" in task:
         return _execute_group(task["group"], worker, threads)
     row = base_row(task)
-    row["worker"] = worker or f"{socket.gethostname()}:{os.getpid()}"
+    row["worker"] = _worker(worker)
     row["started_at"] = _now()
     t0 = time.perf_counter()
     scene = source = None
@@ -305,9 +305,7 @@ def execute_task(task: dict, worker: str | None = None, threads: int | None = No
         row["error"] = one_line(err)
     sim = holder.get("sim")
     if sim is not None:
-        summary = run_summary(sim, scene, wall_time=sim.wall_time)
-        row.update({k: v for k, v in summary.items() if k not in _SUMMARY_SKIP})
-        row["run_wall_time_s"] = summary["wall_time_s"]
+        row.update(_summary_columns(run_summary(sim, scene, wall_time=sim.wall_time)))
     if row["status"] == "ok":
         row["trajectory"] = task["trajectory"]
         if task["analysis"]:
@@ -329,7 +327,7 @@ def _execute_group(tasks: list[dict], worker, threads) -> list[dict]:
     from t1taichi.scenes import load_scene
     from t1taichi.sweep.ensemble import copy_summaries, pack_scene
 
-    worker = worker or f"{socket.gethostname()}:{os.getpid()}"
+    worker = _worker(worker)
     started, t0 = _now(), time.perf_counter()
     analysis = tasks[0]["analysis"]
     sim = None
@@ -344,24 +342,35 @@ def _execute_group(tasks: list[dict], worker, threads) -> list[dict]:
         if sim is not None:
             sim.close()
         return [execute_task(t, worker, threads) for t in tasks]
-    rows = []
+    rows, events = [], sim.events.array
     for i, (task, summary) in enumerate(zip(tasks, copy_summaries(sim, ens, scene),
                                             strict=True)):
         row = base_row(task)
         row.update(status="ok", scene=scene.name, worker=worker, started_at=started,
                    trajectory=None)
-        row.update({k: v for k, v in summary.items() if k not in _SUMMARY_SKIP})
-        row["run_wall_time_s"] = summary["wall_time_s"] / len(tasks)
+        row.update(_summary_columns(summary, len(tasks)))
         if analysis:
             frames = [ens.unpack_frame(f, i) for f in collector.frames]
-            row.update(_run_analysis(task, frames, ens.split_events(sim.events.array, i),
-                                     scene))
+            row.update(_run_analysis(task, frames, ens.split_events(events, i), scene))
         rows.append(row)
     sim.close()
     wall, finished = (time.perf_counter() - t0) / len(tasks), _now()
     for row in rows:
         row.update(wall_time_s=wall, finished_at=finished)
     return rows
+
+
+def _worker(name: str | None) -> str:
+    """The row's ``worker``: the name given, else ``host:pid``."""
+    return name or f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _summary_columns(summary: dict, share: int = 1) -> dict:
+    """A run summary's columns of a row; ``run_wall_time_s`` is the stepping time divided by
+    the points that shared the run (a packed group)."""
+    cols = {k: v for k, v in summary.items() if k not in _SUMMARY_SKIP}
+    cols["run_wall_time_s"] = summary["wall_time_s"] / share
+    return cols
 
 
 def _run_analysis(task: dict, source, events, scene) -> dict:
