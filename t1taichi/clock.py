@@ -29,9 +29,9 @@ class Clock:
     Attributes
     ----------
     dt : float
-        Time step of the current phase (t*).
+        Time step of the current phase (t*); of an adaptive run, its tick dt_min.
     step : int
-        Steps taken since the start of the run (phase 1 included).
+        Steps (ticks of an adaptive run) taken since the start of the run (phase 1 included).
     phase : int
         1 (pulling) or 2 (activity).
     step0, t0 : int, float
@@ -54,9 +54,10 @@ class Clock:
         """The clock of ``protocol`` (a :class:`~t1taichi.config.Protocol`) at ``step`` in
         ``phase`` (phase 2 begins after the pull phase's steps)."""
         if phase == 1:
-            return cls(dt=protocol.pull_dt, step=step, phase=1)
+            return cls(dt=protocol.tick(1), step=step, phase=1)
         n1 = protocol.n_pull_steps()
-        return cls(dt=protocol.dt, step=step, phase=2, step0=n1, t0=0.0 + n1 * protocol.pull_dt)
+        return cls(dt=protocol.tick(2), step=step, phase=2, step0=n1,
+                   t0=0.0 + n1 * protocol.tick(1))
 
     def time_of(self, step):
         """Time (t*) of a step, or of an array of steps, of the current phase."""

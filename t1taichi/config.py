@@ -391,6 +391,23 @@ class Protocol(Config):
         Time step of phase 2 (t*).
     dt_pull : float or None
         Time step of phase 1; ``None`` means ``dt`` (the authors' scripts use 0.1).
+    dt_min : float or None
+        ``None``: fixed steps.  Otherwise the run is adaptive (:mod:`t1taichi.engine.adaptive`):
+        each step takes one of dt, dt/2, dt/4, …, dt_min (and the same fractions of
+        ``dt_pull`` in phase 1), chosen on the device from the stability limits of the current
+        state and the largest vertex move ``dt_move``.  ``dt / dt_min`` must be a power of
+        two, at most 2**12.  The step counter then counts ticks of dt_min (of
+        ``dt_pull · dt_min / dt`` in phase 1), and ``record.every`` still counts steps of dt.
+    dt_max : float or None
+        Largest step of an adaptive run (t*): dt, dt/2, … (``None``: dt).  The noise path is
+        that of a fixed-step run at dt whatever dt_max is, so runs with different dt_max
+        sample the same Brownian path.
+    dt_safety : float
+        An adaptive step stays below ``dt_safety`` times every stability limit.
+    dt_move : float or None
+        Largest vertex move of one adaptive step (a): an accuracy bound in the manner of
+        Chaste's vertex simulations; ``None``: ``dt_safety · max_move · l_T1`` (the jump
+        guard's limit with the safety factor).
     """
 
     t_pull: float = field(default=1000.0, metadata=numeric(0.0, units="t*"))
@@ -399,6 +416,54 @@ class Protocol(Config):
     dt: float = field(default=0.01, metadata=numeric(0.0, lo_open=True, units="t*"))
     dt_pull: float | None = field(default=None, metadata=numeric(0.0, lo_open=True,
                                                               optional=True, units="t*"))
+    dt_min: float | None = field(default=None, metadata=numeric(0.0, lo_open=True,
+                                                             optional=True, units="t*"))
+    dt_max: float | None = field(default=None, metadata=numeric(0.0, lo_open=True,
+                                                             optional=True, units="t*"))
+    dt_safety: float = field(default=0.5, metadata=numeric(0.0, 1.0, lo_open=True))
+    dt_move: float | None = field(default=None, metadata=numeric(0.0, lo_open=True,
+                                                              optional=True, units="a"))
+
+    #: log2 of the largest ratio dt / dt_min of an adaptive run (engine.state.MAX_LEVELS).
+    MAX_LEVELS = 12
+
+    def _check(self):
+        if self.dt_min is None:
+            for name in ("dt_max", "dt_move"):
+                if getattr(self, name) is not None:
+                    raise ConfigError(f"{name} = {getattr(self, name)!r} needs an adaptive "
+                                      "step: set dt_min too (or leave it unset)")
+            return
+        self._power_of_two("dt_min", self.dt / self.dt_min)
+        if self.dt_max is not None:
+            if not self.dt_min <= self.dt_max <= self.dt:
+                raise ConfigError(f"dt_max = {self.dt_max!r} is out of range: expected "
+                                  f"dt_min = {self.dt_min!r} <= dt_max <= dt = {self.dt!r}")
+            self._power_of_two("dt_max", self.dt / self.dt_max)
+
+    def _power_of_two(self, name: str, ratio: float) -> None:
+        k = round(math.log2(ratio)) if ratio >= 1 else -1
+        if k < 0 or k > self.MAX_LEVELS or abs(ratio - 2.0**k) > 1e-9 * ratio:
+            raise ConfigError(f"{name} = {getattr(self, name)!r} is not accepted: dt / {name} "
+                              f"= {ratio:.6g} must be a power of two from 1 to "
+                              f"{2**self.MAX_LEVELS} (e.g. {name} = {self.dt / 8:.6g})")
+
+    @property
+    def levels(self) -> int:
+        """K with dt_min = dt / 2**K (0: fixed steps)."""
+        return 0 if self.dt_min is None else round(math.log2(self.dt / self.dt_min))
+
+    @property
+    def ticks_per_step(self) -> int:
+        """Step-counter ticks in one step of dt (2**levels; 1 for fixed steps)."""
+        return 1 << self.levels
+
+    @property
+    def max_level(self) -> int:
+        """The level of dt_max: dt_max = dt_min · 2**max_level."""
+        if self.dt_max is None:
+            return self.levels
+        return self.levels - round(math.log2(self.dt / self.dt_max))
 
     def t_active_for(self, params: ModelParams) -> float:
         """Phase-2 duration: ``t_active`` or max(1600, 10 τ_m, 10 τ_v)."""
@@ -411,13 +476,18 @@ class Protocol(Config):
         """Time step of phase 1."""
         return self.dt if self.dt_pull is None else self.dt_pull
 
+    def tick(self, phase: int) -> float:
+        """Time (t*) of one step-counter tick in ``phase``: its dt, divided by 2**levels."""
+        return (self.pull_dt if phase == 1 else self.dt) / self.ticks_per_step
+
     def n_pull_steps(self) -> int:
-        """Number of phase-1 steps (``t_pull / dt_pull``, rounded to the nearest integer)."""
-        return int(round(self.t_pull / self.pull_dt))
+        """Number of phase-1 steps (ticks when adaptive): ``t_pull`` over the tick, rounded to
+        the nearest integer."""
+        return int(round(self.t_pull / self.tick(1)))
 
     def n_active_steps(self, params: ModelParams) -> int:
-        """Number of phase-2 steps."""
-        return int(round(self.t_active_for(params) / self.dt))
+        """Number of phase-2 steps (ticks when adaptive)."""
+        return int(round(self.t_active_for(params) / self.tick(2)))
 
 
 @dataclass(frozen=True)

@@ -75,7 +75,7 @@ def start_run(scene, path, resume: bool = False):
                 if len(traj) == 0:
                     raise NotResumable(f"{path}: the file has no complete frame")
                 sim.restore(traj.last_frame(), events=traj.events)
-        rec = Recorder(path, every=scene.record.every, mode="a" if resume else "w",
+        rec = Recorder(path, every=scene.record_ticks, mode="a" if resume else "w",
                        compression=compression)
     except BaseException:
         sim.close()  # its device state back to the pool

@@ -138,6 +138,12 @@ class Scene:
         return {"name": self.name, "description": self.description, "source": self.source,
                 "mesh": self.mesh}
 
+    @property
+    def record_ticks(self) -> int:
+        """``record.every`` in step-counter ticks (steps of dt; 2**levels ticks each when the
+        step is adaptive)."""
+        return self.record.every * self.protocol.ticks_per_step
+
     def simulation(self, observers=()):
         """A :class:`~t1taichi.simulation.Simulation` of this scene."""
         from t1taichi.simulation import Simulation

@@ -79,11 +79,19 @@ class Simulation:
         self.scene = dict(scene or {})
         tissue = tissue.copy()
         tissue.validate()
-        self.clock = Clock(dt=self.protocol.pull_dt)
+        if self.protocol.dt_min is not None and self.options.noise_substeps != 1:
+            from t1taichi.errors import ConfigError
+
+            raise ConfigError(f"noise_substeps = {self.options.noise_substeps} cannot be "
+                              "combined with an adaptive step (dt_min is set): its noise path "
+                              "is refined by the step itself; leave noise_substeps = 1")
+        self.clock = Clock(dt=self.protocol.tick(1))
         self.t1pass = T1Pass(self.params, enabled=self.options.topology,
                              validate=self.options.validate_topology)
         self.device = DeviceTissue(tissue, self.params, self.options, self.clock, self.t1pass,
                                    cell_params=cell_params, copies=copies)
+        self._bulk_limits = self._adaptive_bulk_limits()
+        self.device.set_grid(self._grid(1))
         self.wall_time = 0.0
         self._dt_warned = False
         self.schedule = Schedule()
@@ -114,12 +122,39 @@ class Simulation:
                          doc="The attached observers (a list; removing one detaches it).")
 
     def set_phase(self, phase: int, dt: float | None = None) -> None:
-        """Switch to phase 1 (pull: β = 0, l0 frozen) or 2 (activity, viscoelasticity)."""
-        pr = self.protocol
-        if dt is None and phase in (1, 2):
-            dt = pr.pull_dt if phase == 1 else pr.dt
-        self.clock.start_phase(phase, dt)
-        self.device.set_dt(self.clock.dt)
+        """Switch to phase 1 (pull: β = 0, l0 frozen) or 2 (activity, viscoelasticity).
+
+        ``dt``: a fixed time step for this phase instead of the protocol's steps."""
+        from t1taichi.engine.adaptive import StepGrid
+
+        self.clock.start_phase(phase, self.protocol.tick(phase) if dt is None else dt)
+        self.device.set_grid(self._grid(phase) if dt is None else StepGrid(tick=float(dt)))
+
+    def _grid(self, phase: int):
+        """The protocol's time steps in ``phase`` (:func:`t1taichi.engine.adaptive.grid_for`)."""
+        from t1taichi.engine.adaptive import grid_for
+
+        return grid_for(self.protocol, self.params, self.options, phase,
+                        self._bulk_limits[phase - 1])
+
+    def _adaptive_bulk_limits(self) -> tuple[float, float]:
+        """The vertex stability limits 2ζ/λ_max of the initial tissue without and with
+        activity (t*), which cap an adaptive step in phases 1 and 2 (inf for fixed steps and
+        for tissues beyond ``stability.MAX_LANCZOS_VERTICES``).  They come from the scene's
+        initial state, not the current one, so that a resumed run chooses the same steps."""
+        import math
+
+        from t1taichi.engine import stability
+
+        if self.protocol.dt_min is None or \
+                self.tissue.n_vertices > stability.MAX_LANCZOS_VERTICES:
+            return math.inf, math.inf
+        out = []
+        for active in (False, bool(np.any(self.cell_params["beta"] > 0))):
+            lam = stability.vertex_lambda_max(self.tissue, self.cell_params, self.params,
+                                              active)
+            out.append(2.0 * self.params.zeta / lam if lam > 0 else math.inf)
+        return out[0], out[1]
 
     def add_observer(self, obs: Observer) -> None:
         """Attach an observer (its ``start`` runs now)."""
@@ -144,16 +179,17 @@ class Simulation:
         steps = int(round(t / self.dt)) if steps is None else int(steps)
         if steps < 0:
             raise ValueError(f"steps = {steps} is negative")
-        bar = None
-        if progress and steps:
-            every = min(self.options.batch_steps, max(1, steps // 100))  # 100 updates
+        bar, tps = None, self.protocol.ticks_per_step
+        if progress and steps:  # 100 updates, on steps of dt (an adaptive step never ends
+            every = min(self.options.batch_steps, max(1, steps // (100 * tps)))  # between)
+            every *= tps
             bar = ProgressObserver(progress if isinstance(progress, str) else "run", self,
                                    steps, every=every)
             self.add_observer(bar)
         target, start = self.step + steps, time.perf_counter()
         try:
             while self.step < target:
-                n = min(target - self.step, self.options.batch_steps,
+                n = min(target - self.step, self.options.batch_steps * tps,
                         self.schedule.steps_to_next(self.step))
                 trip = self.device.advance(n)
                 if trip is not None:
@@ -219,6 +255,14 @@ class Simulation:
                                    active=feat.active, visco=feat.visco,
                                    integrator=self.options.integrator)
 
+    def step_sizes(self, phase: int | None = None) -> dict[float, int]:
+        """How many adaptive steps took each dt (t*) so far, in ``phase`` (default: the
+        current one); empty for fixed steps."""
+        phase = self.phase if phase is None else phase
+        counts = self.device.level_counts[phase - 1]
+        tick = self.protocol.tick(phase)
+        return {tick * 2**k: int(n) for k, n in enumerate(counts) if n}
+
     def warm_up_topology(self) -> None:
         """Compile the kernels of a T1 pass now rather than at the first T1 (benchmarks)."""
         self.device.warm_up_topology()
@@ -274,6 +318,7 @@ class Simulation:
                              f"does not follow this scene's protocol (expected t = {clock.t})")
         self.clock.__dict__.update(clock.__dict__)  # the device shares this clock
         self.events = EventLog(np.asarray(events) if events is not None else None)
+        self.device.grid = self._grid(clock.phase)  # uploaded with the frame
         self.device.load(frame)
         self.schedule.seen(self.step)
 

@@ -36,10 +36,11 @@ from t1taichi.clock import Clock
 from t1taichi.config import CELL_TYPES, PER_CELL_PARAMS, ModelParams, RunOptions
 from t1taichi.engine import state as st
 from t1taichi.engine import steppers
+from t1taichi.engine.adaptive import StepGrid
 from t1taichi.events import EventLog
 from t1taichi.mesh import Tissue
 
-__all__ = ["DeviceTissue", "GuardTrip", "pack_params", "step_params", "SERIAL_MAX_CELLS",
+__all__ = ["DeviceTissue", "GuardTrip", "pack_params", "SERIAL_MAX_CELLS",
            "PARALLEL_CHECK_EVERY"]
 
 #: Below this many cells the serial multi-step kernel is faster on a CPU (TAICHI_NOTES).
@@ -98,6 +99,9 @@ class DeviceTissue:
         self.cell_params = self._resolve_cell_params(cell_params)
         self.packed = copies is not None
         self.copies = self._resolve_copies(copies)
+        self.grid = StepGrid(tick=clock.dt)  # the time steps of the current phase
+        #: adaptive steps made at each level (columns) in phases 1 and 2 (rows)
+        self.level_counts = np.zeros((2, st.MAX_LEVELS + 1), np.int64)
         self.state = None
         self._finalizer = None
         self._topology_cache = None   # see topology_arrays
@@ -175,9 +179,11 @@ class DeviceTissue:
         s.copy_off.from_numpy(_pad(offsets, s.ccap))
         s.copy_seed.from_numpy(_pad(seeds, s.ccap))
         m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
-        par, ipar = pack_params(self.params, self.options, self.clock.dt, m_abs)
+        par, ipar = pack_params(self.params, self.options, self.grid, m_abs)
         s.par.from_numpy(par)
         s.ipar.from_numpy(ipar)
+        s.lvl.from_numpy(self.grid.level_table(self.params).astype(s.real_dtype))
+        s.lvl_count.fill(0)
         self.upload_topology()
 
     def upload_topology(self) -> None:
@@ -203,10 +209,16 @@ class DeviceTissue:
         s.ctrl.from_numpy(ctrl)
         upload_patch(s, t, self.t1pass.records, self.clock.step)
 
-    def set_dt(self, dt: float) -> None:
-        """The time step the kernels use (t*), with what is derived from it."""
-        for i, value in step_params(self.params, dt).items():
-            self.state.par[i] = value
+    def set_grid(self, grid: StepGrid) -> None:
+        """The time steps the kernels use (a fixed dt or adaptive levels), with what is derived
+        from them."""
+        self.grid = grid
+        s = self.state
+        for i, value in grid.par(self.params).items():
+            s.par[i] = value
+        for i, value in grid.ipar().items():
+            s.ipar[i] = value
+        s.lvl.from_numpy(grid.level_table(self.params).astype(s.real_dtype))
 
     def load(self, frame: dict) -> None:
         """Replace the mesh by that of ``frame`` (a snapshot), four-fold records included, and
@@ -229,7 +241,7 @@ class DeviceTissue:
             pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
             topology=self.t1pass.enabled, exact=o.integrator in ("exp", "heun"),
             heun=o.integrator == "heun", substeps=o.noise_substeps,
-            device_t1=self.t1pass.enabled and o.device_t1)
+            device_t1=self.t1pass.enabled and o.device_t1, adaptive=self.grid.adaptive)
 
     # --- stepping -------------------------------------------------------------------------
     def advance(self, n: int) -> GuardTrip | None:
@@ -247,6 +259,8 @@ class DeviceTissue:
             start, feat = clock.step, self.features
             self._run_steps(feat, goal - clock.step)
             clock.step = int(s.ctrl64[st.STEP])
+            if feat.adaptive:
+                self._take_level_counts()
             halt = int(s.ctrl[st.HALT])
             if halt & st.HALT_ERROR:
                 return self._back_to_good(start, feat)
@@ -261,10 +275,14 @@ class DeviceTissue:
         if self.engine == "serial":
             steppers.run_serial(s, feat, n)  # one launch, the batch start included
             return
+        # n ticks take at most n steps; an adaptive run reaches the goal in fewer (the steps
+        # launched after it do nothing)
+        goal = self.clock.step + n
         steppers.begin_batch(s)
         for i in range(n):
-            steppers.step_parallel(s, feat)
-            if (i + 1) % PARALLEL_CHECK_EVERY == 0 and s.ctrl[st.HALT] != 0:
+            steppers.step_parallel(s, feat, goal)
+            if (i + 1) % PARALLEL_CHECK_EVERY == 0 and (
+                    s.ctrl[st.HALT] != 0 or (feat.adaptive and s.ctrl64[st.STEP] >= goal)):
                 break
 
     def _back_to_good(self, batch_start: int, feat) -> GuardTrip:
@@ -293,6 +311,11 @@ class DeviceTissue:
                 clock.step = int(s.ctrl64[st.STEP])
         # otherwise the error was found before anything moved, or the batch start is bad
         return GuardTrip(name, elem, bad, clock.step)
+
+    def _take_level_counts(self) -> None:
+        s = self.state
+        self.level_counts[self.clock.phase - 1] += s.lvl_count.to_numpy()
+        s.lvl_count.fill(0)
 
     def take_local_dt_limit(self) -> float:
         """The smallest local vertex stability limit ζ l/T below dt that a junction reached
@@ -489,16 +512,17 @@ class DeviceTissue:
         return cached[1]
 
 
-def pack_params(p: ModelParams, options: RunOptions, dt: float, myosin_max: float):
+def pack_params(p: ModelParams, options: RunOptions, grid: StepGrid, myosin_max: float):
     """The device's real and integer parameter vectors (``par``, ``ipar``).
 
-    ``myosin_max`` is the largest |myosin| of the initial state (it sets the myosin guard).
+    ``grid``: the time steps; ``myosin_max`` is the largest |myosin| of the initial state (it
+    sets the myosin guard).
     """
     from t1taichi.mesh.rules import FOLD_WINDOW
 
     par = np.zeros(st.N_PAR)
     reference = p.convention == "reference"
-    for i, value in step_params(p, dt).items():
+    for i, value in grid.par(p).items():
         par[i] = value
     par[st.P_ZETA] = p.zeta
     par[st.P_KE] = 2.0 * p.k if reference else p.k
@@ -520,16 +544,11 @@ def pack_params(p: ModelParams, options: RunOptions, dt: float, myosin_max: floa
     par[st.P_MYOLIM] = options.myosin_guard * max(1.0, p.M, p.m0, myosin_max)
     par[st.P_DT_LOCAL] = math.inf
     ipar = np.zeros(st.N_IPAR, np.int32)
+    for i, value in grid.ipar().items():
+        ipar[i] = value
     ipar[st.I_ACT_BOTH] = 1 if reference else 0
     ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
     return par, ipar
-
-
-def step_params(p: ModelParams, dt: float) -> dict[int, float]:
-    """The entries of ``par`` that depend on the time step: dt itself and the exact decay
-    factors of myosin and rest length over one step, exp(−dt/τ_m) and exp(−dt/τ_v)."""
-    return {st.P_DT: dt, st.P_DECAY_M: math.exp(-dt / p.tau_m),
-            st.P_DECAY_V: math.exp(-dt / p.tau_v)}
 
 
 def _pad(a: np.ndarray, n: int, fill=0) -> np.ndarray:

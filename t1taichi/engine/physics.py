@@ -31,16 +31,20 @@ from t1taichi.engine.state import (
     HALT_REDO,
     HALT_SPLIT,
     I_ACT_BOTH,
+    I_LEVELS,
     I_T1REF,
+    LEVEL,
     P_ACT_HALF,
     P_ALPHA,
     P_DECAY_M,
     P_DECAY_V,
     P_DT,
     P_DT_LOCAL,
+    P_FMAX,
     P_FPULL,
     P_K0,
     P_KE,
+    P_LIM,
     P_LSPLIT,
     P_LT1,
     P_M0,
@@ -229,9 +233,12 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     """Length and tension of junction e; flags a due collapse, or marks a four-fold end that
     must split first (SPEC §2, §3.1, :mod:`t1taichi.mesh.rules`).
 
-    ``check_dt``: note in ``par[P_DT_LOCAL]`` when dt exceeds the junction's local vertex
-    stability limit ζ l/T (the mode in which its two ends move across it, docs/STABILITY.md),
-    for junctions not shorter than l_T1 (shorter ones collapse or follow the T1 rules).
+    ``check_dt``: 1 (or True): note in ``par[P_DT_LOCAL]`` when dt exceeds the junction's
+    local vertex stability limit ζ l/T (the mode in which its two ends move across it,
+    docs/STABILITY.md), for junctions not shorter than l_T1 (shorter ones collapse or follow
+    the T1 rules); 2: reduce that limit into ``par[P_LIM]`` for an adaptive step
+    (:mod:`t1taichi.engine.adaptive`); 3: also the Euler myosin limit 2τ_m / (z (1 + F(T))) of
+    both sides.
 
     T_e = Σ_sides Γ_s (P_s − P0_s) + k_e (l_e − l0_e) + active term.
     """
@@ -246,9 +253,19 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     s.tension[e] = T
     if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
         s.tension0[e] = T
-    if ti.static(check_dt):
+    if ti.static(check_dt == 1):
         if T > 0.0 and l >= s.par[P_LT1] and s.par[P_DT] * T > s.par[P_ZETA] * l:
             ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_ZETA] * l / T)
+    if ti.static(check_dt >= 2):
+        if T > 0.0 and l >= s.par[P_LT1]:
+            ti.atomic_min(s.par[P_LIM], s.par[P_ZETA] * l / T)
+        if ti.static(check_dt == 3):
+            z = 1
+            if c0 >= 0:
+                z = s.c_ns[c0]
+            if c1 >= 0:
+                z = ti.max(z, s.c_ns[c1])
+            ti.atomic_min(s.par[P_LIM], 2.0 * s.par[P_TAU_M] / (z * (1.0 + unbinding(s, T))))
     if ti.static(topology):  # a pinched corner's shorter side collapses too
         due = l < s.par[P_LT1]
         if not due and s.ctrl[PINCHED] != 0:
@@ -296,15 +313,31 @@ def vertex_force(s: ti.template(), v: ti.i32, pull: ti.template()):
 
 
 @ti.func
-def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template()):
+def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template(),
+                    adaptive: ti.template()):
     """Store the force on v; flag NaN or a move longer than max_move·l_T1 (pre-commit).  A
-    vertex of degree 0 (parked by a device collapse) has no force."""
+    vertex of degree 0 (parked by a device collapse) has no force.
+
+    ``adaptive``: dt is not chosen yet; reduce |F| into ``par[P_FMAX]`` instead of testing the
+    move (:func:`jump_guard` does, after the choice)."""
     f = ti.Vector([0.0, 0.0])
     if s.v_deg[v] > 0:
         f = vertex_force(s, v, pull)
     s.force[v] = f
-    dx = (s.par[P_DT] / s.par[P_ZETA]) * f
-    d = dx.norm()
+    if ti.static(adaptive):
+        d = f.norm()
+        if not d == d:
+            flag_error(s, ERR_NAN, step, v)
+        else:
+            ti.atomic_max(s.par[P_FMAX], d)
+    else:
+        jump_guard(s, v, step)
+
+
+@ti.func
+def jump_guard(s: ti.template(), v: ti.i32, step: ti.i64):
+    """Flag NaN or a move of v longer than max_move·l_T1 at this step's dt (pre-commit)."""
+    d = ((s.par[P_DT] / s.par[P_ZETA]) * s.force[v]).norm()
     if not d == d:
         flag_error(s, ERR_NAN, step, v)
     elif d > s.par[P_MAXMOVE] * s.par[P_LT1]:
@@ -392,24 +425,24 @@ def int_power(q, n: ti.i32):
 
 
 @ti.func
-def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
-                    visco: ti.template(), exact: ti.template(), substeps: ti.template(),
-                    heun: ti.template()):
+def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.template()):
     """Myosin of both sides (tension and pools from before the step) and rest length (lengths
-    at the new positions) of junction e.
+    at the new positions) of junction e (``feat``: :class:`~t1taichi.engine.steppers.Features`).
 
-    ``exact`` selects the exponential integrator: myosin as an exact Ornstein–Uhlenbeck step
-    with frozen tension and pool, l0 as an exact relaxation towards the new length.  A junction
-    parked by a device collapse keeps its values (what the four-fold vertex stores).
+    ``feat.exact`` selects the exponential integrator: myosin as an exact Ornstein–Uhlenbeck
+    step with frozen tension and pool, l0 as an exact relaxation towards the new length.  An
+    adaptive step draws its noise from the dyadic tree (:func:`t1taichi.engine.rng.tree_pair`).
+    A junction parked by a device collapse keeps its values (what the four-fold vertex stores).
     """
     if s.e_park[e] < 0:
-        _update_junction(s, e, step, noise, visco, exact, substeps, heun)
+        _update_junction(s, e, step, feat.noise, feat.visco, feat.exact, feat.substeps,
+                         feat.heun, feat.adaptive)
 
 
 @ti.func
 def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
                      visco: ti.template(), exact: ti.template(), substeps: ti.template(),
-                     heun: ti.template()):
+                     heun: ti.template(), adaptive: ti.template()):
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
     T = s.tension[e]
@@ -423,7 +456,9 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
         q = ti.exp(-F * dt / tau_m)
     n0 = 0.0
     n1 = 0.0
-    if ti.static(noise):
+    if ti.static(noise and adaptive):
+        n0, n1 = rng.tree_pair(s, e, step, s.ipar[I_LEVELS], s.ctrl[LEVEL])
+    elif ti.static(noise):
         n0, n1 = rng.noise_pair(s, e, step, substeps)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
     for side in ti.static(range(2)):

@@ -139,13 +139,10 @@ def normal_pair(s: ti.template(), seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32,
 
 
 @ti.func
-def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
-    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
-    sum of ``substeps`` fine-grid increments, scaled to unit variance.
-
-    The key is the junction's cell pair in the ids local to its ensemble copy and the copy's
-    seed, so a copy packed with others draws exactly the numbers of a lone run.
-    """
+def pair_key(s: ti.template(), e: ti.i32):
+    """The noise key of junction e: its copy's seed and its cell pair ``lo < hi`` in the ids
+    local to its ensemble copy (so a copy packed with others draws exactly the numbers of a
+    lone run)."""
     c0 = s.he_face[2 * e]
     c1 = s.he_face[2 * e + 1]
     k = s.c_copy[ti.max(c0, c1)]
@@ -156,24 +153,68 @@ def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template(
         l0 = c0 - off
     if c1 >= 0:
         l1 = c1 - off
-    lo = ti.min(l0, l1)
-    hi = ti.max(l0, l1)
+    return s.copy_seed[k], ti.min(l0, l1), ti.max(l0, l1)
+
+
+@ti.func
+def by_side(e_faces_swapped, z_lo, z_hi):
+    """The draws for the cells ``lo``, ``hi`` in the order of the junction's sides."""
+    n0 = z_lo
+    n1 = z_hi
+    if e_faces_swapped:
+        n0 = z_hi
+        n1 = z_lo
+    return n0, n1
+
+
+@ti.func
+def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
+    """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
+    sum of ``substeps`` fine-grid increments, scaled to unit variance."""
+    seed, lo, hi = pair_key(s, e)
     z_lo = 0.0
     z_hi = 0.0
     for j in ti.static(range(substeps)):
-        a, b = normal_pair(s, s.copy_seed[k], step * substeps + j, lo, hi)
+        a, b = normal_pair(s, seed, step * substeps + j, lo, hi)
         z_lo += a
         z_hi += b
     if ti.static(substeps > 1):
         scale = 1.0 / ti.sqrt(ti.cast(substeps, ti.f64))
         z_lo *= scale
         z_hi *= scale
-    n0 = z_lo
-    n1 = z_hi
-    if c0 > c1:
-        n0 = z_hi
-        n1 = z_lo
-    return n0, n1
+    return by_side(s.he_face[2 * e] > s.he_face[2 * e + 1], z_lo, z_hi)
+
+
+@ti.func
+def tree_node(level: ti.i32, index: ti.i64) -> ti.i64:
+    """The key of a node of the noise tree below its top: negative, so that it never meets
+    the key of a top-level step (a step index ≥ 0)."""
+    return -(ti.i64(level) << 48) - index - 1
+
+
+@ti.func
+def tree_pair(s: ti.template(), e: ti.i32, step: ti.i64, levels: ti.i32, level: ti.i32):
+    """Brownian increments (per unit √(f dt)) of both sides of junction e over an adaptive step
+    of 2**level ticks starting at tick ``step`` (a multiple of its length), K = ``levels``.
+
+    Lévy's midpoint construction: the top step of 2**K ticks (a step of the fixed-step run
+    at dt, keyed by its index ``step >> K`` as there) draws u ~ N(0, 1); each halving splits
+    the parent's increment between its halves, (u ± z)/√2 for the first and the second half,
+    with z ~ N(0, 1) keyed by the parent node.  The halves' increments sum to the parent's and
+    are independent N(0, 1) given nothing, so every choice of levels samples one Brownian
+    path.  Costs K − level + 1 draws per side.
+    """
+    seed, lo, hi = pair_key(s, e)
+    z_lo, z_hi = normal_pair(s, seed, step >> levels, lo, hi)
+    inv_sqrt2 = 0.7071067811865476
+    j = levels - 1
+    while j >= level:
+        a, b = normal_pair(s, seed, tree_node(j + 1, step >> (j + 1)), lo, hi)
+        sign = 1.0 - 2.0 * ti.cast((step >> j) & 1, ti.f64)
+        z_lo = (z_lo + sign * a) * inv_sqrt2
+        z_hi = (z_hi + sign * b) * inv_sqrt2
+        j -= 1
+    return by_side(s.he_face[2 * e] > s.he_face[2 * e + 1], z_lo, z_hi)
 
 
 # --- numpy twins (reference implementation, tests) -------------------------------------------

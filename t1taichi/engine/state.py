@@ -36,11 +36,12 @@ from t1taichi.engine import rng, runtime
 
 # ctrl indices: live counts, halt and error flags; junctions parked by device collapses, device
 # events waiting for the host, this step's device topology work (DEV_* bits), whether a cell
-# has a pinched corner this step
-N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, PINCHED, N_CTRL = range(12)
+# has a pinched corner this step; this step's level (t1taichi.engine.adaptive)
+(N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, PINCHED, LEVEL,
+ N_CTRL) = range(13)
 DEV_PARK, DEV_UNPARK = 1, 2
-# ctrl64 indices
-STEP, ERR_STEP, N_CTRL64 = range(3)
+# ctrl64 indices: the step counter, the step of a guard error, the start of the last step made
+STEP, ERR_STEP, PREV_STEP, N_CTRL64 = range(4)
 # HALT bits (HALT_REDO: nothing for the host but to drain the device events and redo the step:
 # the event buffer is full, or the crossing guard asked a four-fold vertex to split first)
 HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT, HALT_REDO = 1, 2, 4, 8
@@ -51,12 +52,17 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, P_TANFOLD,
- P_DECAY_M, P_DECAY_V, P_DT_LOCAL, N_PAR) = range(23)
-# P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.device.step_params);
-# P_DT_LOCAL: the smallest local vertex limit ζ l/T below dt seen (inf: none), read by the host
-# ipar indices (integer parameters)
-I_ACT_BOTH, I_T1REF, N_IPAR = range(3)
+ P_DECAY_M, P_DECAY_V, P_DT_LOCAL, P_TICK, P_DT_CAP, P_SAFETY, P_MOVE, P_LIM, P_FMAX,
+ N_PAR) = range(29)
+# P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.adaptive.StepGrid);
+# P_DT_LOCAL: the smallest local vertex limit ζ l/T below dt seen (inf: none), read by the host;
+# adaptive steps (engine.adaptive): P_TICK = dt_min, P_DT_CAP the host's cap, P_SAFETY, the
+# largest move P_MOVE, this step's smallest local limit P_LIM and largest force P_FMAX
+# ipar indices (integer parameters): I_LEVELS = K (dt = dt_min · 2**K), the level of dt_max
+I_ACT_BOTH, I_T1REF, I_LEVELS, I_MAX_LEVEL, N_IPAR = range(5)
 
+#: Levels of an adaptive step (``Protocol.MAX_LEVELS``): dt_min = dt / 2**12 at most.
+MAX_LEVELS = 12
 #: Up to this many outgoing half-edges per vertex (degree 4 only while four-fold).
 MAX_DEGREE = 4
 #: Capacity of the device's topology event buffer (drained by the host after every batch).
@@ -157,6 +163,8 @@ class DeviceState:
         self.ctrl64 = ti.field(ti.i64, N_CTRL64)
         self.par = ti.field(real, N_PAR)
         self.ipar = ti.field(ti.i32, N_IPAR)
+        self.lvl = ti.field(real, (MAX_LEVELS + 1, 3))  # dt, decays of each adaptive level
+        self.lvl_count = ti.field(ti.i64, MAX_LEVELS + 1)  # adaptive steps made per level
         # ziggurat tables of the noise generator
         self.zig_k = ti.field(ti.i64, 128)
         self.zig_w = ti.field(ti.f64, 128)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from t1taichi.engine import flicker, physics
+from t1taichi.engine import adaptive, flicker, physics
 from t1taichi.engine.state import (
     DEV,
     DEV_PARK,
@@ -42,7 +42,13 @@ from t1taichi.engine.state import (
     N_FF,
     N_PARK,
     N_V,
+    P_DT,
+    P_FMAX,
+    P_LT1,
+    P_MAXMOVE,
+    P_ZETA,
     PINCHED,
+    PREV_STEP,
     STEP,
     pack_dynamic_func,
 )
@@ -61,6 +67,14 @@ class Features:
     heun: bool = False
     substeps: int = 1
     device_t1: bool = False  # collapses and backward splits on the device (engine.flicker)
+    adaptive: bool = False   # each step chooses its dt (engine.adaptive)
+
+    @property
+    def dt_check(self) -> int:
+        """What the main tension loop notes about dt (``physics.junction_tension``)."""
+        if not self.adaptive:
+            return 1
+        return 2 if self.exact else 3
 
 
 @ti.func
@@ -71,6 +85,14 @@ def clear_flags_func(s: ti.template()):
     s.ctrl[ERR_KIND] = 0
     s.ctrl[ERR_ELEM] = 2**31 - 1
     s.ctrl64[ERR_STEP] = ti.i64(2**62)
+
+
+@ti.func
+def start_batch_func(s: ti.template()):
+    """Clear the flags; the step before the batch counts as made just before it (what an
+    inverted cell found at the first step reports, as in any later step)."""
+    clear_flags_func(s)
+    s.ctrl64[PREV_STEP] = s.ctrl64[STEP] - 1
 
 
 @ti.func
@@ -87,34 +109,41 @@ def backup_junction(s: ti.template(), e: ti.i32):
 
 @ti.kernel
 def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
-    """Start a batch and advance up to ``nsteps`` steps serially; stop early on a flag.
+    """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
 
     Starting a batch clears the flags and backs up x, l0 and myosin (what :func:`restore`
     puts back), as :func:`begin_batch` does for the parallel engine; ``ctrl64[STEP]`` is
-    advanced by the number of steps completed.  (No return value: a kernel that returns one
-    costs ≈ 15 µs more per launch than reading ``ctrl`` afterwards.)
+    advanced by the number of ticks completed (one per step unless ``feat.adaptive``).  (No
+    return value: a kernel that returns one costs ≈ 15 µs more per launch than reading
+    ``ctrl`` afterwards.)
     """
-    clear_flags_func(s)
+    start_batch_func(s)
     ti.loop_config(serialize=True)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
     ti.loop_config(serialize=True)
     for e in range(s.ctrl[N_E]):
         backup_junction(s, e)
-    done = 0
+    done = ti.i64(0)
     step0 = s.ctrl64[STEP]
+    goal = step0 + nsteps
     ti.loop_config(serialize=True)
-    for it in range(nsteps):
-        step = step0 + it
+    for _ in range(nsteps):
+        step = step0 + done
+        if ti.static(feat.adaptive):
+            if step >= goal:
+                break
+            adaptive.start_step(s)
+        gstep = s.ctrl64[PREV_STEP] + 1  # an inverted cell reports the last step made
         s.ctrl[PINCHED] = 0
         for c in range(s.ctrl[N_C]):
-            physics.cell_geometry(s, c, step)
+            physics.cell_geometry(s, c, gstep)
         if s.ctrl[HALT] != 0:
             break
         for e in range(s.ctrl[N_E]):
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
                                      keep=feat.heun, device=feat.device_t1,
-                                     check_dt=True)
+                                     check_dt=feat.dt_check)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
                 for e in range(s.ctrl[N_E]):
@@ -123,7 +152,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                 s.ctrl[DEV] = 0
                 for c in range(s.ctrl[N_C]):
                     if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, step)
+                        physics.cell_geometry(s, c, gstep)
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
@@ -144,7 +173,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
                 s.ctrl[DEV] = 0
                 for c in range(s.ctrl[N_C]):
                     if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, step)
+                        physics.cell_geometry(s, c, gstep)
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
@@ -152,7 +181,13 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
-            physics.force_and_guard(s, v, step, feat.pull)
+            physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
+        inc = ti.i64(1)
+        if ti.static(feat.adaptive):
+            inc = adaptive.choose_step(s, step, goal)
+            if s.par[P_DT] * s.par[P_FMAX] > s.par[P_ZETA] * s.par[P_MAXMOVE] * s.par[P_LT1]:
+                for v in range(s.ctrl[N_V]):
+                    physics.jump_guard(s, v, step)
         for e in range(s.ctrl[N_E]):
             physics.crossing_guard(s, e, step, feat.topology)
         if s.ctrl[HALT] != 0:
@@ -173,17 +208,18 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
             for v in range(s.ctrl[N_V]):
                 physics.move_vertex(s, v)
         for e in range(s.ctrl[N_E]):
-            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
-                                    feat.substeps, feat.heun)
-        done += 1
+            physics.update_junction(s, e, step, feat)
+        done += inc
+        s.ctrl64[PREV_STEP] = step
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
             break
     s.ctrl64[STEP] = step0 + done
 
 
 @ti.kernel
-def step_parallel(s: ti.template(), feat: ti.template()):
-    """One step as fused parallel loops.
+def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
+    """One step as fused parallel loops (none once the step counter reached ``goal``, which
+    only an adaptive step reads: its length must not pass it).
 
     Only a kernel's outermost loops run in parallel, so the halt test sits inside each loop
     body; it reads a snapshot of the flags taken between the loops (``gate``), never flags
@@ -191,20 +227,27 @@ def step_parallel(s: ti.template(), feat: ti.template()):
     does not depend on thread timing.  Gates follow the serial engine's breaks exactly.
     """
     step = s.ctrl64[STEP]
-    gate = s.ctrl[HALT]
+    over = 0
+    if ti.static(feat.adaptive):
+        if step >= goal:
+            over = 1
+        else:
+            adaptive.start_step(s)
+    gstep = s.ctrl64[PREV_STEP] + 1  # an inverted cell reports the last step made
+    gate = s.ctrl[HALT] | over
     s.ctrl[PINCHED] = 0
     for c in range(s.ctrl[N_C]):
         if gate == 0:
-            physics.cell_geometry(s, c, step)
-    gate = s.ctrl[HALT]
+            physics.cell_geometry(s, c, gstep)
+    gate = s.ctrl[HALT] | over
     for e in range(s.ctrl[N_E]):
         if gate == 0:
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
                                      keep=feat.heun, device=feat.device_t1,
-                                     check_dt=True)
+                                     check_dt=feat.dt_check)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
         park_gate = 0
-        if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
+        if s.ctrl[DEV] & DEV_PARK != 0 and (s.ctrl[HALT] | over) == 0:
             park_gate = 1
         ti.loop_config(serialize=True)
         for e in range(s.ctrl[N_E]):
@@ -213,7 +256,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         s.ctrl[DEV] = 0
         for c in range(s.ctrl[N_C]):
             if park_gate != 0 and s.c_touched[c] == step:
-                physics.cell_geometry(s, c, step)
+                physics.cell_geometry(s, c, gstep)
         for e in range(s.ctrl[N_E]):
             if park_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
@@ -226,7 +269,7 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         for e in range(s.ctrl[N_E]):
             if gate == 0 and s.ctrl[N_PARK] > 0:
                 flicker.parked_test(s, e, step, feat.active)
-    gate = s.ctrl[HALT]
+    gate = s.ctrl[HALT] | over
     if ti.static(feat.device_t1):  # device backward splits, in junction order
         unpark_gate = 0
         if gate == 0 and s.ctrl[DEV] & DEV_UNPARK != 0:
@@ -238,19 +281,29 @@ def step_parallel(s: ti.template(), feat: ti.template()):
         s.ctrl[DEV] = 0
         for c in range(s.ctrl[N_C]):
             if unpark_gate != 0 and s.c_touched[c] == step:
-                physics.cell_geometry(s, c, step)
+                physics.cell_geometry(s, c, gstep)
         for e in range(s.ctrl[N_E]):
             if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
                                          keep=feat.heun, device=False, check_dt=False)
-        gate = s.ctrl[HALT]
+        gate = s.ctrl[HALT] | over
     for v in range(s.ctrl[N_V]):
         if gate == 0:
-            physics.force_and_guard(s, v, step, feat.pull)
+            physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
+    inc = ti.i64(1)
+    if ti.static(feat.adaptive):
+        jump = 0
+        if gate == 0:
+            inc = adaptive.choose_step(s, step, goal)
+            if s.par[P_DT] * s.par[P_FMAX] > s.par[P_ZETA] * s.par[P_MAXMOVE] * s.par[P_LT1]:
+                jump = 1
+        for v in range(s.ctrl[N_V]):
+            if jump != 0:
+                physics.jump_guard(s, v, step)
     for e in range(s.ctrl[N_E]):  # reads the forces of the loop above (a loop boundary)
         if gate == 0:
             physics.crossing_guard(s, e, step, feat.topology)
-    gate = s.ctrl[HALT]
+    gate = s.ctrl[HALT] | over
     if ti.static(feat.heun):
         for v in range(s.ctrl[N_V]):
             if gate == 0:
@@ -274,10 +327,10 @@ def step_parallel(s: ti.template(), feat: ti.template()):
                 physics.move_vertex(s, v)
     for e in range(s.ctrl[N_E]):
         if gate == 0:
-            physics.update_junction(s, e, step, feat.noise, feat.visco, feat.exact,
-                                    feat.substeps, feat.heun)
+            physics.update_junction(s, e, step, feat)
     if gate == 0:  # the step was committed (a post-commit guard may have fired during it)
-        s.ctrl64[STEP] = step + 1
+        s.ctrl64[STEP] = step + inc
+        s.ctrl64[PREV_STEP] = step
 
 
 @ti.kernel
@@ -331,7 +384,7 @@ def clear_flags(s: ti.template()):
 @ti.kernel
 def begin_batch(s: ti.template()):
     """Clear the flags and copy the dynamic state (x, l0, myosin) to the backup fields."""
-    clear_flags_func(s)
+    start_batch_func(s)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
     for e in range(s.ctrl[N_E]):

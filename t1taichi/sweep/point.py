@@ -236,7 +236,7 @@ def _simulate(scene, task: dict, holder: dict):
     from t1taichi.runs import start_run
 
     if task["trajectory"] is None:
-        collector = FrameCollector(scene.record.every) if task["analysis"] else None
+        collector = FrameCollector(scene.record_ticks) if task["analysis"] else None
         sim = holder["sim"] = scene.simulation(
             observers=[collector] if collector is not None else [])
         sim.run_protocol()
@@ -335,7 +335,7 @@ def _execute_group(tasks: list[dict], worker, threads) -> list[dict]:
         scene = load_scene(tasks[0]["scene"], overrides=tasks[0]["overrides"])
         _ensure_runtime(scene.options, threads)
         ens = pack_scene(scene, [t["seed"] for t in tasks])
-        collector = FrameCollector(scene.record.every) if analysis else None
+        collector = FrameCollector(scene.record_ticks) if analysis else None
         sim = ens.simulation(scene, observers=[collector] if collector is not None else [])
         sim.run_protocol()
     except Exception:  # noqa: BLE001 - the points run alone and report their own errors

@@ -1,0 +1,288 @@
+"""Case (e): adaptive time steps (``Protocol.dt_min``) against fixed ones.
+
+The active phase of the authors' Fig. 2 scene from the state after their pull (as case (b)):
+
+* **deterministic** (noise off), 0–120 t* before the T1: errors of the vertex positions, the
+  central junction's length, l0 and myosin against the reference of case (b) (``heun`` at
+  dt = 0.0003125), each the largest over the output times (every 2 t*); then on to 200 t* for
+  the first T1 (its time against a fixed ``exp`` run at dt = 0.0025, and which cells);
+* **noise** (f = 1), seeds 1–6, 0–200 t*: the first T1 of every path, against a reference on
+  the same Brownian path — the adaptive run held at its finest level (dt_max = dt_min), which
+  is a fixed step of dt_min on the path of the dyadic tree.  (A fixed-step run has its own
+  path, so fixed Euler at dt = 0.01 is compared with its own reference in case (d).)
+
+Adaptive runs: dt = 0.08 with dt_min = dt/32 = 0.0025 and dt_max = 0.01 … 0.08, and dt = 0.1
+with dt_min = 0.1/32; fixed runs: Euler and ``exp`` at 0.01, 0.02, 0.04, 0.08.  Every wall time
+is of the stepping after warm-up, all runs of a table in one process, one thread.  Also the
+distribution of the chosen dt over each run (``Simulation.step_sizes``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from benchmarks.accuracy import common
+from benchmarks.accuracy.common import finite_or_none
+
+SAMPLE_DT = 2.0
+#: Deterministic horizon before the T1 (t*), and the end of the search for it.
+T_ERR, T_T1 = 120.0, 200.0
+#: Adaptive rungs: (dt, dt_min, dt_max).
+ADAPTIVE = tuple((0.08, 0.0025, m) for m in (0.01, 0.02, 0.04, 0.08)) + ((0.1, 0.003125, 0.1),)
+FIXED = (0.08, 0.04, 0.02, 0.01)
+SEEDS = tuple(range(1, 7))
+
+
+def _protocol(rung):
+    from t1taichi import Protocol
+
+    if rung[0] == "fixed":
+        return Protocol(dt=rung[1], t_pull=0.0)
+    dt, dt_min, dt_max = rung[1:]
+    return Protocol(dt=dt, dt_min=dt_min, dt_max=dt_max, t_pull=0.0)
+
+
+def _label(rung) -> str:
+    if rung[0] == "fixed":
+        return f"{rung[2]} fixed {rung[1]:g}"
+    return f"{rung[4]} adaptive dt_max {rung[3]:g} (dt {rung[1]:g})"
+
+
+def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
+         t_t1: float, warm: bool = True) -> dict:
+    """One active-phase run: states every SAMPLE_DT up to ``t_err`` (timed), then on to the
+    first topology change or ``t_t1`` (timed separately)."""
+    from t1taichi import Simulation
+    from t1taichi.errors import SimulationError
+
+    pr = _protocol(rung)
+    opts = common.run_options(integrator).replace(seed=seed)
+
+    def make():
+        sim = Simulation(tissue, params, pr, opts)
+        sim.set_phase(2)
+        return sim
+
+    if warm:
+        common.warm_up(make, steps=3 * pr.ticks_per_step)
+    sim = make()
+    xs = [tissue.x.copy()]
+    error = None
+    try:
+        if t_err is not None:
+            for _ in range(common.steps_for(t_err, SAMPLE_DT)):
+                sim.run(t=SAMPLE_DT)
+                sim.sync_host()
+                xs.append(sim.tissue.x.copy())
+        wall_err = sim.wall_time
+        while sim.t < t_t1 - 1e-9 and not len(sim.events):
+            sim.run(t=1.0)
+    except SimulationError as err:
+        error, wall_err = str(err), sim.wall_time
+    ev = sim.events.array
+    first = None
+    if len(ev):
+        # the cells of the first T1: the four around the new junction (kind 1 = split)
+        splits = ev[ev["kind"] == 1]
+        e0 = splits[0] if len(splits) else ev[0]
+        first = {"t": float(e0["t"]), "cells": sorted(int(c) for c in e0["cells"])}
+    sizes = {f"{dt:g}": n for dt, n in sorted(sim.step_sizes(2).items())}
+    out = {"x": np.array(xs), "wall_err": wall_err, "wall_total": sim.wall_time,
+           "error": error, "first_t1": first, "steps": sim.step, "t_end": sim.t,
+           "sizes": sizes}
+    sim.close()
+    return out
+
+
+def overhead(tissue, params, rounds: int = 8, steps: int = 300) -> dict:
+    """µs/step of fixed ``exp`` at dt = 0.04 and of the adaptive step that takes the same steps
+    (dt = 0.04, dt_min = dt/32: no limit binds in these first 96 t*, bit-identical results),
+    with and without noise, stepped in round-robin, best of ``rounds``: the cost of choosing
+    dt (the reductions, the choice, the tree's top-level key)."""
+    from t1taichi import Protocol, Simulation
+
+    out = {}
+    for noise in (0.0, 1.0):
+        p = params.replace(noise=noise)
+        sims = {}
+        for name, pr in (("fixed", Protocol(dt=0.04, t_pull=0.0)),
+                         ("adaptive", Protocol(dt=0.04, dt_min=0.04 / 32, t_pull=0.0))):
+            sim = Simulation(tissue, p, pr, common.run_options("exp", topology=True))
+            sim.set_phase(2)
+            sim.run(steps=3 * pr.ticks_per_step)
+            sims[name] = (sim, pr.ticks_per_step)
+        best = {name: math.inf for name in sims}
+        for _ in range(rounds):
+            for name, (sim, tps) in sims.items():
+                w0 = sim.wall_time
+                sim.run(steps=steps * tps)
+                best[name] = min(best[name], (sim.wall_time - w0) / steps * 1e6)
+        assert sims["adaptive"][0].step_sizes() == {0.04: rounds * steps + 3}
+        for sim, _ in sims.values():
+            sim.close()
+        out["noise" if noise else "no noise"] = best
+    return out
+
+
+def _det_errors(run, ref, ev) -> dict:
+    if run["error"] is not None and len(run["x"]) < len(ref["x"]):
+        return {"x": None, "l_central": None}
+
+    def lc(x):
+        return np.linalg.norm(x[:, ev[1]] - x[:, ev[0]], axis=-1)
+
+    return {"x": float(np.max(np.linalg.norm(run["x"] - ref["x"], axis=-1))),
+            "l_central": float(np.max(np.abs(lc(run["x"]) - lc(ref["x"]))))}
+
+
+def study(quick: bool = False, log=print) -> dict:
+    """Case (e): JSON-ready results (see the module docstring)."""
+    from benchmarks.accuracy.hex_deterministic import sample_run
+
+    scene = common.hex_scene(noise=0.0)
+    params = scene.params
+    pulled = common.pulled_tissue(scene, 100.0 if quick else scene.protocol.t_pull,
+                                  scene.protocol.pull_dt)
+    t_err, t_t1 = (20.0, 60.0) if quick else (T_ERR, T_T1)
+    ref_dt = 0.005 / (4 if quick else 16)
+    log(f"case (e): reference heun at dt = {ref_dt:g}")
+    ref = sample_run(pulled, params, "heun", ref_dt, 2, t_err, warm=False)
+    ref_t1 = _run(pulled, params, ("fixed", 0.0025), "exp", 0, None, t_t1)["first_t1"]
+    from t1taichi.mesh import hex_special_junctions
+
+    ev = pulled.edge_vertices()[hex_special_junctions(pulled)[0]]
+    rungs = [("fixed", dt) for dt in FIXED] + [("adaptive", *a) for a in ADAPTIVE]
+    det = []
+    for integrator in ("euler", "exp"):
+        for rung in rungs:
+            r = _run(pulled, params, rung, integrator, 0, t_err, t_t1)
+            row = {"rung": list(rung), "integrator": integrator, **_det_errors(r, ref, ev),
+                   "wall_err": r["wall_err"], "wall_total": r["wall_total"],
+                   "first_t1": r["first_t1"], "error": r["error"], "sizes": r["sizes"]}
+            det.append(row)
+            log(f"  {_label(list(rung) + [integrator])}: x {row['x']}, T1 {r['first_t1']}, "
+                f"{r['wall_err']:.2f} s")
+    noisy = []
+    nparams = params.replace(noise=1.0)
+    seeds = SEEDS[:2] if quick else SEEDS
+    for seed in seeds:
+        refs = {}
+        for dt, dt_min in {(a[0], a[1]) for a in ADAPTIVE}:
+            refs[dt] = _run(pulled, nparams, ("adaptive", dt, dt_min, dt_min), "exp", seed,
+                            None, t_t1, warm=False)["first_t1"]
+        for integrator in ("euler", "exp"):
+            for a in ADAPTIVE:
+                r = _run(pulled, nparams, ("adaptive", *a), integrator, seed, None, t_t1)
+                noisy.append({"seed": seed, "rung": ["adaptive", *a], "integrator": integrator,
+                              "ref": refs[a[0]], "first_t1": r["first_t1"],
+                              "wall_total": r["wall_total"], "error": r["error"],
+                              "sizes": r["sizes"]})
+        log(f"  noise seed {seed}: reference T1 {refs}")
+    cost = overhead(pulled, params, rounds=2 if quick else 8)
+    log(f"  cost per step: {cost}")
+    return {"case": "e", "title": "adaptive time steps", "t_err": t_err, "t_t1": t_t1,
+            "cost": cost,
+            "ref_dt": ref_dt, "ref_t1": ref_t1, "deterministic": det, "noise": noisy,
+            "sample_dt": SAMPLE_DT}
+
+
+def t1_error(row) -> float | None:
+    """|Δt| of a row's first T1 against its reference (None: either has none, or the T1
+    is between other cells)."""
+    a, b = row["first_t1"], row.get("ref")
+    if a is None or b is None or a["cells"] != b["cells"]:
+        return None
+    return finite_or_none(abs(a["t"] - b["t"]))
+
+
+def _fmt(x, digits=3):
+    if x is None:
+        return "—"
+    if isinstance(x, float) and (abs(x) < 1e-2 or abs(x) >= 1e4):
+        return f"{x:.2e}"
+    return f"{x:.{digits}g}"
+
+
+def report(res: dict) -> str:
+    """The Markdown section of docs/ACCURACY.md for case (e)."""
+    lines = []
+    cost = res["cost"]
+    lines.append("**Cost of choosing dt** (µs/step, fixed `exp` at dt = 0.04 against the adaptive "
+                 "step that takes exactly its steps, interleaved, best of 8 rounds of 300 steps):")
+    lines.append("")
+    lines.append("| | fixed | adaptive | ratio |")
+    lines.append("|---|---|---|---|")
+    for k, v in cost.items():
+        lines.append(f"| {k} | {v['fixed']:.3g} | {v['adaptive']:.3g} | "
+                     f"{v['adaptive'] / v['fixed']:.2f} |")
+    lines.append("")
+    base = next(r for r in res["deterministic"]
+                if r["integrator"] == "euler" and r["rung"] == ["fixed", 0.01])
+    ref_t1 = res["ref_t1"]
+    lines.append(
+        f"**Deterministic** (0–{res['t_err']:g} t*, errors against `heun` at dt = "
+        f"{res['ref_dt']:g}; first T1 against fixed `exp` at dt = 0.0025, which makes it at "
+        f"{_fmt(ref_t1['t'] if ref_t1 else None, 6)} t*). Wall time: the stepping of "
+        f"0–{res['t_err']:g} t*, and its ratio to Euler at dt = 0.01 in the same run.")
+    lines.append("")
+    lines.append("| run | max \\|Δx\\| (a) | max \\|Δl_c\\| (a) | first T1 (t*) | same cells | "
+                 "wall (s) | ratio to Euler 0.01 | chosen dt (steps) |")
+    lines.append("|---|---|---|---|---|---|---|---|")
+    for r in res["deterministic"]:
+        t1 = r["first_t1"]
+        same = "—" if t1 is None or ref_t1 is None else \
+            ("yes" if t1["cells"] == ref_t1["cells"] else "no")
+        t1s = "none" if t1 is None else _fmt(t1["t"], 6)
+        if r["error"]:
+            t1s += " (stopped)"
+        sizes = ", ".join(f"{k}: {v}" for k, v in r["sizes"].items()) or "—"
+        lines.append(f"| {_label(r['rung'] + [r['integrator']])} | {_fmt(r['x'])} | "
+                     f"{_fmt(r['l_central'])} | {t1s} | {same} | {r['wall_err']:.3g} | "
+                     f"{r['wall_err'] / base['wall_err']:.2f} | {sizes} |")
+    lines.append("")
+    seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in res["noise"]}))
+    lines.append(
+        f"**With noise** (f = 1, seeds {seeds}, "
+        f"0–{res['t_t1']:g} t*): the first T1 of each path against the same path's reference "
+        "(the adaptive run held at dt_min: `exp`, a fixed step of dt_min on the tree's path).")
+    lines.append("")
+    lines.append("| run | paths with the reference's T1 | median \\|Δt_T1\\| (t*) | "
+                 "max \\|Δt_T1\\| (t*) | mean wall per path (s) | chosen dt, all paths |")
+    lines.append("|---|---|---|---|---|---|")
+    keys = []
+    for r in res["noise"]:
+        k = (tuple(r["rung"]), r["integrator"])
+        if k not in keys:
+            keys.append(k)
+    for rung, integrator in keys:
+        rows = [r for r in res["noise"]
+                if (tuple(r["rung"]), r["integrator"]) == (rung, integrator)]
+        errs = [t1_error(r) for r in rows]
+        ok = [e for e in errs if e is not None]
+        total = {}
+        for r in rows:
+            for k, v in r["sizes"].items():
+                total[k] = total.get(k, 0) + v
+        n_all = sum(total.values()) or 1
+        sizes = ", ".join(f"{k}: {100 * v / n_all:.0f} %" for k, v in total.items())
+        lines.append(f"| {_label(list(rung) + [integrator])} | {len(ok)}/{len(rows)} | "
+                     f"{_fmt(float(np.median(ok)) if ok else None)} | "
+                     f"{_fmt(max(ok) if ok else None)} | "
+                     f"{np.mean([r['wall_total'] for r in rows]):.3g} | {sizes} |")
+    return "\n".join(lines)
+
+
+def main() -> None:  # pragma: no cover - a manual entry point
+    import json
+    import sys
+
+    res = study(quick="--quick" in sys.argv)
+    print(report(res))
+    out = common.ROOT / "benchmarks" / "results" / "accuracy_adaptive.json"
+    out.write_text(json.dumps(res, indent=1, default=lambda o: None))
+
+
+if __name__ == "__main__":
+    main()
