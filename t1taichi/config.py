@@ -529,6 +529,12 @@ class RunOptions(Config):
         authors' pull-phase dt = 0.1 overshoots on the slack junctions of their random input
         (F(T) ≈ 2400, |m| up to ≈ 370 for a few steps, then it decays; β = 0 then, so myosin
         does not act on the mechanics): their scene files raise it (docs/STABILITY.md).
+    local_dt : {"warn", "error"}
+        What a step above a tense junction's local stability limit ζ l/T does (no guard
+        catches it: the junction can be thrown back instead of collapsing, docs/STABILITY.md):
+        "warn" once per simulation at the end of the run (``StabilityWarning``), or "error":
+        stop there with a :class:`~t1taichi.errors.SimulationError` (``kind="local_dt"``),
+        the state before that step kept.
     topology : bool
         T1 transitions on (False makes them impossible, e.g. for benchmarks).
     device_t1 : bool
@@ -550,6 +556,7 @@ class RunOptions(Config):
     noise_substeps: int = field(default=1, metadata=numeric(1, 2**16, integer=True))
     max_move: float = field(default=1.0, metadata=numeric(0.0, lo_open=True))
     myosin_guard: float = field(default=10.0, metadata=numeric(1.0))
+    local_dt: str = field(default="warn", metadata=choice("warn", "error"))
     topology: bool = True
     device_t1: bool = True
     validate_topology: bool = False

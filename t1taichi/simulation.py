@@ -165,6 +165,9 @@ class Simulation:
             progress: bool | str = False) -> None:
         """Advance by ``steps`` steps or by simulated time ``t`` in the current phase.
 
+        With an adaptive protocol (``dt_min`` set) ``steps`` counts ticks of dt_min, and each
+        step the device makes covers 1, 2, 4, … of them (:mod:`t1taichi.engine.adaptive`).
+
         ``progress``: a progress bar (:class:`~t1taichi.observers.ProgressObserver`), with
         this label when a string.
 

@@ -77,10 +77,11 @@ def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
                 sim.sync_host()
                 xs.append(sim.tissue.x.copy())
         wall_err = sim.wall_time
+        steps_err = sum(sim.step_sizes(2).values()) if pr.dt_min is not None else sim.step
         while sim.t < t_t1 - 1e-9 and not len(sim.events):
             sim.run(t=1.0)
     except SimulationError as err:
-        error, wall_err = str(err), sim.wall_time
+        error, wall_err, steps_err = str(err), sim.wall_time, None
     ev = sim.events.array
     first = None
     if len(ev):
@@ -89,7 +90,8 @@ def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
         e0 = splits[0] if len(splits) else ev[0]
         first = {"t": float(e0["t"]), "cells": sorted(int(c) for c in e0["cells"])}
     sizes = {f"{dt:g}": n for dt, n in sorted(sim.step_sizes(2).items())}
-    out = {"x": np.array(xs), "wall_err": wall_err, "wall_total": sim.wall_time,
+    out = {"x": np.array(xs), "wall_err": wall_err, "steps_err": steps_err,
+           "wall_total": sim.wall_time,
            "error": error, "first_t1": first, "steps": sim.step, "t_end": sim.t,
            "sizes": sizes}
     sim.close()
@@ -159,7 +161,8 @@ def study(quick: bool = False, log=print) -> dict:
         for rung in rungs:
             r = _run(pulled, params, rung, integrator, 0, t_err, t_t1)
             row = {"rung": list(rung), "integrator": integrator, **_det_errors(r, ref, ev),
-                   "wall_err": r["wall_err"], "wall_total": r["wall_total"],
+                   "wall_err": r["wall_err"], "steps_err": r["steps_err"],
+                   "wall_total": r["wall_total"],
                    "first_t1": r["first_t1"], "error": r["error"], "sizes": r["sizes"]}
             det.append(row)
             log(f"  {_label(list(rung) + [integrator])}: x {row['x']}, T1 {r['first_t1']}, "
@@ -180,10 +183,16 @@ def study(quick: bool = False, log=print) -> dict:
                               "wall_total": r["wall_total"], "error": r["error"],
                               "sizes": r["sizes"]})
         log(f"  noise seed {seed}: reference T1 {refs}")
+    from t1taichi import Simulation
+
+    probe = Simulation(pulled, params, _protocol(("adaptive", *ADAPTIVE[-1])),
+                       common.run_options("exp"))
+    bulk = probe._bulk_limits[1]  # the vertex limit 2ζ/λ_max that caps phase 2
+    probe.close()
     cost = overhead(pulled, params, rounds=2 if quick else 8)
     log(f"  cost per step: {cost}")
     return {"case": "e", "title": "adaptive time steps", "t_err": t_err, "t_t1": t_t1,
-            "cost": cost,
+            "cost": cost, "bulk_limit": bulk, "safety": 0.5,
             "ref_dt": ref_dt, "ref_t1": ref_t1, "deterministic": det, "noise": noisy,
             "sample_dt": SAMPLE_DT}
 
@@ -205,8 +214,56 @@ def _fmt(x, digits=3):
     return f"{x:.{digits}g}"
 
 
-def report(res: dict) -> str:
-    """The Markdown section of docs/ACCURACY.md for case (e)."""
+def figure(res: dict, path) -> None:
+    """Work–precision of the deterministic runs: max |Δx| and max |Δl_c| against the wall
+    time of 0–t_err, fixed and adaptive, Euler and ``exp``."""
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), constrained_layout=True)
+    styles = {("fixed", "euler"): ("o-", "C0"), ("fixed", "exp"): ("s-", "C1"),
+              ("adaptive", "euler"): ("o--", "C2"), ("adaptive", "exp"): ("s--", "C3")}
+    for ax, key, name in zip(axes, ("x", "l_central"), ("max |Δx| (a)", "max |Δl_c| (a)"),
+                             strict=True):
+        for (kind, integrator), (marker, color) in styles.items():
+            rows = [r for r in res["deterministic"] if r["rung"][0] == kind
+                    and r["integrator"] == integrator and r[key] is not None]
+            if not rows:
+                continue
+            ax.plot([r["wall_err"] for r in rows], [r[key] for r in rows], marker,
+                    color=color, label=f"{integrator} {kind}")
+            for r in rows:
+                dt = r["rung"][1] if kind == "fixed" else r["rung"][3]
+                ax.annotate(f"{dt:g}", (r["wall_err"], r[key]), fontsize=7,
+                            textcoords="offset points", xytext=(3, 3))
+        ax.set(xscale="log", yscale="log", xlabel=f"wall time of 0–{res['t_err']:g} t* (s)",
+               ylabel=name)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Adaptive against fixed steps (labels: dt, or dt_max of the adaptive step)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def modelled_ratio(row, base, per_step, overhead) -> float | None:
+    """The cost of a row's 0–t_err relative to ``base`` (fixed Euler at 0.01), modelled as
+    its steps times the integrator's µs/step without noise (case (t)), times the measured cost
+    of choosing dt for an adaptive row: robust to the machine's noise, unlike single runs."""
+    if not per_step or row.get("steps_err") is None or base.get("steps_err") is None:
+        return None
+    cost = row["steps_err"] * per_step[row["integrator"]]
+    if row["rung"][0] == "adaptive":
+        cost *= overhead
+    return cost / (base["steps_err"] * per_step["euler"])
+
+
+def report(res: dict, per_step: dict | None = None) -> str:
+    """The Markdown tables of docs/ACCURACY.md for case (e); ``per_step``: case (t)'s µs/step
+    without noise per integrator (for the modelled cost)."""
     lines = []
     cost = res["cost"]
     lines.append("**Cost of choosing dt** (µs/step, fixed `exp` at dt = 0.04 against the adaptive "
@@ -224,12 +281,15 @@ def report(res: dict) -> str:
     lines.append(
         f"**Deterministic** (0–{res['t_err']:g} t*, errors against `heun` at dt = "
         f"{res['ref_dt']:g}; first T1 against fixed `exp` at dt = 0.0025, which makes it at "
-        f"{_fmt(ref_t1['t'] if ref_t1 else None, 6)} t*). Wall time: the stepping of "
-        f"0–{res['t_err']:g} t*, and its ratio to Euler at dt = 0.01 in the same run.")
+        f"{_fmt(ref_t1['t'] if ref_t1 else None, 6)} t*). Cost of 0–{res['t_err']:g} t* "
+        "relative to Euler at dt = 0.01: measured (the wall time of the stepping in this run) "
+        "and modelled (its steps × the integrator's µs/step of the cost table (t) × the cost of "
+        "choosing dt above). Chosen dt: steps per dt over the whole run, to the T1.")
     lines.append("")
     lines.append("| run | max \\|Δx\\| (a) | max \\|Δl_c\\| (a) | first T1 (t*) | same cells | "
-                 "wall (s) | ratio to Euler 0.01 | chosen dt (steps) |")
-    lines.append("|---|---|---|---|---|---|---|---|")
+                 "wall (s) | measured ratio | modelled ratio | chosen dt (steps) |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    overhead = cost["no noise"]["adaptive"] / cost["no noise"]["fixed"]
     for r in res["deterministic"]:
         t1 = r["first_t1"]
         same = "—" if t1 is None or ref_t1 is None else \
@@ -240,7 +300,8 @@ def report(res: dict) -> str:
         sizes = ", ".join(f"{k}: {v}" for k, v in r["sizes"].items()) or "—"
         lines.append(f"| {_label(r['rung'] + [r['integrator']])} | {_fmt(r['x'])} | "
                      f"{_fmt(r['l_central'])} | {t1s} | {same} | {r['wall_err']:.3g} | "
-                     f"{r['wall_err'] / base['wall_err']:.2f} | {sizes} |")
+                     f"{r['wall_err'] / base['wall_err']:.2f} | "
+                     f"{_fmt(modelled_ratio(r, base, per_step, overhead))} | {sizes} |")
     lines.append("")
     seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in res["noise"]}))
     lines.append(
@@ -272,17 +333,3 @@ def report(res: dict) -> str:
                      f"{_fmt(max(ok) if ok else None)} | "
                      f"{np.mean([r['wall_total'] for r in rows]):.3g} | {sizes} |")
     return "\n".join(lines)
-
-
-def main() -> None:  # pragma: no cover - a manual entry point
-    import json
-    import sys
-
-    res = study(quick="--quick" in sys.argv)
-    print(report(res))
-    out = common.ROOT / "benchmarks" / "results" / "accuracy_adaptive.json"
-    out.write_text(json.dumps(res, indent=1, default=lambda o: None))
-
-
-if __name__ == "__main__":
-    main()

@@ -248,6 +248,12 @@ def figures(data: dict, figdir: Path) -> list[Path]:
              "series": _series_xy(r, k_cd, "err_centroid_median")},
         ], p, "(d) with noise and T1s: topology-independent observables", ncols=5)
         paths.append(p)
+    if "e" in cases:
+        from benchmarks.accuracy import adaptive
+
+        p = figdir / "accuracy_adaptive.png"
+        adaptive.figure(cases["e"], p)
+        paths.append(p)
     return paths
 
 
@@ -317,6 +323,25 @@ def markdown(data: dict, fig_rel: str) -> str:
         lines += _case_c(cases["c"], fig_rel)
     if "d" in cases:
         lines += _case_d(cases["d"], fig_rel)
+    if "e" in cases:
+        from benchmarks.accuracy import adaptive
+
+        e = cases["e"]
+        bulk = e.get("bulk_limit")
+        cap = "" if bulk is None else (
+            f"; the host's cap is {e['safety']:g} × the vertex limit 2ζ/λ_max of the initial "
+            f"(pulled) tissue, {bulk:.3g} t*, so no step here exceeds "
+            f"{e['safety'] * bulk:.3g} t*: dt_max = 0.08 takes 0.04 in the bulk, dt = 0.1 "
+            "takes 0.05")
+        lines += ["## (e) Adaptive time steps", "",
+                  "`benchmarks/accuracy/adaptive.py` (`Protocol.dt_min`, "
+                  "`t1taichi/engine/adaptive.py`): the active phase of the scene of (b) from "
+                  "the same pulled state, `dt_safety = 0.5`. Adaptive rungs: dt = 0.08 with "
+                  "dt_min = 0.0025 and dt_max = 0.01 … 0.08, and dt = 0.1 with dt_min = "
+                  f"0.003125{cap}. The wall times are single runs of 0.05–0.5 s on the shared "
+                  "2-core machine (±20 %); the cost table is the ratio to trust.", "",
+                  f"![adaptive]({fig_rel}/accuracy_adaptive.png)", "",
+                  adaptive.report(cases["e"], cases.get("t", {}).get("noise_off")), ""]
     lines += ["## Regenerating", "", "```sh",
               "nice -n 5 python3 -m benchmarks.accuracy.run            # everything",
               "nice -n 5 python3 -m benchmarks.accuracy.run --cases b  # one case, merged into "

@@ -15,6 +15,7 @@ b. the hexagonal inclusion without noise (:mod:`.hex_deterministic`), pull and a
 c. with noise (:mod:`.hex_noise`): strong error on fixed Brownian paths, weak error of mean
    myosin;
 d. with T1s (:mod:`.hex_t1`): centroids, ε_tot, T1 sequences;
+e. adaptive time steps against fixed ones (:mod:`.adaptive`);
 t. the cost per step of each integrator, interleaved best-of-5 (:mod:`.timing`).
 
 Taichi runs on the CPU with one thread (``RunOptions(threads=1)``): the development machine is
@@ -35,7 +36,7 @@ from benchmarks.accuracy import common
 from benchmarks.machine import machine
 
 DEFAULT_JSON = common.ROOT / "benchmarks" / "results" / "accuracy.json"
-CASES = ("a", "b", "c", "d", "t")
+CASES = ("a", "b", "c", "d", "e", "t")
 
 
 def _machine() -> dict:
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="short horizons, few steps and paths (a smoke run)")
     ap.add_argument("--cases", default=",".join(CASES),
-                    help="comma-separated subset of a,b,c,d,t (default: all)")
+                    help="comma-separated subset of a,b,c,d,e,t (default: all)")
     ap.add_argument("--out", default=None,
                     help="results JSON (default: benchmarks/results/accuracy.json; with "
                          "--quick a file in a temporary directory)")
@@ -97,6 +98,10 @@ def main(argv=None) -> int:
 
             results["cases"]["b"] = hex_deterministic.study(quick=args.quick,
                                                             f32=not args.no_f32, log=_log)
+        elif case == "e":
+            from benchmarks.accuracy import adaptive
+
+            results["cases"]["e"] = adaptive.study(quick=args.quick, log=_log)
         elif case == "t":
             from benchmarks.accuracy import timing
 

@@ -6,6 +6,7 @@ from pathlib import Path
 _SHORTCUTS = {  # option -> dotted scene key
     "beta": "model.beta", "f_pull": "model.f_pull", "tau_v": "model.tau_v",
     "tau_m": "model.tau_m", "noise": "model.noise", "seed": "run.seed", "dt": "protocol.dt",
+    "dt_min": "protocol.dt_min",
     "t_pull": "protocol.t_pull", "t_active": "protocol.t_active", "arch": "run.arch",
     "engine": "run.engine", "every": "record.every",
 }
@@ -25,6 +26,9 @@ def add_parser(sub):
     p.add_argument("--noise", type=float, help="myosin noise strength f (0: off)")
     p.add_argument("--seed", type=int, help="noise seed")
     p.add_argument("--dt", type=float, help="time step of the active phase (t*)")
+    p.add_argument("--dt-min", type=float, help="adaptive steps: the smallest, dt / 2**k "
+                   "(each step takes dt, dt/2, ..., dt_min by the stability limits of the "
+                   "state; docs/STABILITY.md)")
     p.add_argument("--t-pull", type=float, help="duration of the pulling phase (t*)")
     p.add_argument("--t-active", type=float, help="duration of the active phase (t*)")
     p.add_argument("--arch", choices=("auto", "cpu", "gpu"))

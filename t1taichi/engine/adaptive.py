@@ -38,7 +38,13 @@ import numpy as np
 import taichi as ti
 
 from t1taichi.engine.state import (
+    ERR_KIND,
+    ERR_LOCAL_DT,
+    ERR_STEP,
+    HALT,
+    HALT_ERROR,
     I_LEVELS,
+    I_LOCAL_HALT,
     I_MAX_LEVEL,
     LEVEL,
     P_DECAY_M,
@@ -151,8 +157,12 @@ def choose_step(s: ti.template(), step: ti.i64, goal: ti.i64) -> ti.i64:
         if s.lvl[k, 0] <= cap and step % n == 0 and step + n <= goal:
             break
         k -= 1
-    if s.lvl[k, 0] > s.par[P_LIM]:  # even dt_min is above a local limit: noted, warned once
+    if s.lvl[k, 0] > s.par[P_LIM]:  # even dt_min is above a local limit: noted (or an error)
         ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_LIM])
+        if s.ipar[I_LOCAL_HALT] != 0:
+            ti.atomic_or(s.ctrl[HALT], HALT_ERROR)
+            ti.atomic_or(s.ctrl[ERR_KIND], ERR_LOCAL_DT)
+            ti.atomic_min(s.ctrl64[ERR_STEP], step)
     s.ctrl[LEVEL] = k
     s.lvl_count[k] += 1
     s.par[P_DT] = s.lvl[k, 0]

@@ -295,7 +295,7 @@ class DeviceTissue:
         elem = int(s.ctrl[st.ERR_ELEM])
         bad = int(s.ctrl64[st.ERR_STEP])
         name = next(n for bit, n in st.ERR_NAMES.items() if kind & bit)
-        if bad >= batch_start and not (name in ("nan", "jump", "crossing")
+        if bad >= batch_start and not (name in ("nan", "jump", "crossing", "local_dt")
                                        and bad == clock.step):
             # back to the batch start: its topology is the host mirror's plus the junctions
             # parked then, its x, l0, myosin the backups; events are made again
@@ -548,6 +548,7 @@ def pack_params(p: ModelParams, options: RunOptions, grid: StepGrid, myosin_max:
         ipar[i] = value
     ipar[st.I_ACT_BOTH] = 1 if reference else 0
     ipar[st.I_T1REF] = 1 if p.t1_rule == "reference" else 0
+    ipar[st.I_LOCAL_HALT] = 1 if options.local_dt == "error" else 0
     return par, ipar
 
 

@@ -24,8 +24,12 @@ __all__ = ["guard_error", "suggest_dt", "safe_dt_limits", "warn_local_dt"]
 def guard_error(sim, trip) -> SimulationError:
     """The error to raise for ``trip`` (a :class:`~t1taichi.engine.device.GuardTrip`), from
     the forces and stability limits of ``sim`` (a Simulation at the kept state)."""
+    from t1taichi.engine.state import P_DT
+
     name, elem, bad, good = trip.name, trip.element, trip.bad, trip.good
     dt, params, options = sim.dt, sim.params, sim.options
+    if sim.device.grid.adaptive:  # the step that failed took the dt chosen for it
+        dt = float(sim.state.par[P_DT])
     f = sim.forces() if name in ("jump", "crossing") else None
     step_len = dt / params.zeta
     limit = options.max_move * params.l_T1
@@ -55,6 +59,19 @@ def guard_error(sim, trip) -> SimulationError:
                      "triangle, both ends on the boundary, or topology off: "
                      "docs/MODEL.md), so a smaller dt only delays this if it keeps "
                      "contracting")
+    elif name == "local_dt":
+        T = sim.tensions()
+        t = sim.tissue
+        ev = t.edge_vertices()
+        length = np.hypot(*(t.x[ev[:, 1]] - t.x[ev[:, 0]]).T)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lim = np.where((T > 0) & (length >= params.l_T1), params.zeta * length / T, np.inf)
+        elem = int(np.argmin(lim))
+        local = 0.9 * float(lim[elem])
+        what = (f"dt is above the local stability limit ζ l/T = {lim[elem]:.3g} t* of junction "
+                f"{elem} (length {length[elem]:.3g} a, tension {T[elem]:.3g} f*), where its "
+                "ends can be thrown back instead of it collapsing (RunOptions.local_dt = "
+                "'error'; an adaptive step, dt_min, follows such limits)")
     elif name == "nan":
         what = f"the force on vertex {elem} is NaN" if bad == good else \
             f"cell {elem} has a NaN area"

@@ -22,6 +22,7 @@ from t1taichi.engine.state import (
     ERR_INVERTED,
     ERR_JUMP,
     ERR_KIND,
+    ERR_LOCAL_DT,
     ERR_MYOSIN,
     ERR_NAN,
     ERR_STEP,
@@ -32,6 +33,7 @@ from t1taichi.engine.state import (
     HALT_SPLIT,
     I_ACT_BOTH,
     I_LEVELS,
+    I_LOCAL_HALT,
     I_T1REF,
     LEVEL,
     P_ACT_HALF,
@@ -256,6 +258,8 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
     if ti.static(check_dt == 1):
         if T > 0.0 and l >= s.par[P_LT1] and s.par[P_DT] * T > s.par[P_ZETA] * l:
             ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_ZETA] * l / T)
+            if s.ipar[I_LOCAL_HALT] != 0:
+                flag_error(s, ERR_LOCAL_DT, step, e)
     if ti.static(check_dt >= 2):
         if T > 0.0 and l >= s.par[P_LT1]:
             ti.atomic_min(s.par[P_LIM], s.par[P_ZETA] * l / T)

@@ -12,6 +12,10 @@ through the ziggurat method of Marsaglia & Tsang (2000, 128 layers): 97.5 % of d
 hash, one table look-up, one comparison and one multiplication; the rest take the exact
 rejection path.  (Box–Muller with libm's transcendentals cost ~60 ns a pair here; the ziggurat
 ~5 ns a draw.)  The numpy twin (:func:`normal_pair_np`) gives the same numbers.
+
+An adaptive step (:mod:`t1taichi.engine.adaptive`) of any dyadic length draws its increments
+from a tree instead (:func:`tree_pair`, Lévy's midpoint construction), whose top is the draw of
+the fixed-step run at dt: every sequence of step lengths samples that one Brownian path.
 """
 
 import math

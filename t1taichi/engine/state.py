@@ -46,9 +46,9 @@ STEP, ERR_STEP, PREV_STEP, N_CTRL64 = range(4)
 # the event buffer is full, or the crossing guard asked a four-fold vertex to split first)
 HALT_ERROR, HALT_COLLAPSE, HALT_SPLIT, HALT_REDO = 1, 2, 4, 8
 # ERR_KIND bits
-ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN, ERR_CROSS = 1, 2, 4, 8, 16
+ERR_NAN, ERR_INVERTED, ERR_JUMP, ERR_MYOSIN, ERR_CROSS, ERR_LOCAL_DT = 1, 2, 4, 8, 16, 32
 ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
-             ERR_MYOSIN: "myosin", ERR_CROSS: "crossing"}
+             ERR_MYOSIN: "myosin", ERR_CROSS: "crossing", ERR_LOCAL_DT: "local_dt"}
 # par indices (real parameters)
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, P_TANFOLD,
@@ -59,7 +59,8 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 # adaptive steps (engine.adaptive): P_TICK = dt_min, P_DT_CAP the host's cap, P_SAFETY, the
 # largest move P_MOVE, this step's smallest local limit P_LIM and largest force P_FMAX
 # ipar indices (integer parameters): I_LEVELS = K (dt = dt_min · 2**K), the level of dt_max
-I_ACT_BOTH, I_T1REF, I_LEVELS, I_MAX_LEVEL, N_IPAR = range(5)
+# I_LOCAL_HALT: a step above a local limit is an error (RunOptions.local_dt = "error")
+I_ACT_BOTH, I_T1REF, I_LEVELS, I_MAX_LEVEL, I_LOCAL_HALT, N_IPAR = range(6)
 
 #: Levels of an adaptive step (``Protocol.MAX_LEVELS``): dt_min = dt / 2**12 at most.
 MAX_LEVELS = 12

@@ -7,7 +7,8 @@ One step, in the reference code's order:
 2. junction lengths and tensions; a due collapse halts before anything moves;
 3. four-fold vertex tests; an unstable one halts before anything moves;
 4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``, a
-   junction whose ends would cross);
+   junction whose ends would cross); an adaptive step (``feat.adaptive``) chooses its dt
+   between the force loop and the guards that use it (:mod:`t1taichi.engine.adaptive`);
 5. positions x += dt F / ζ (with ``integrator="heun"``: predictor x* = x + dt F/ζ, forces
    at x*, corrector x = x_n + dt/2 (F(x_n) + F(x*))/ζ);
 6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).

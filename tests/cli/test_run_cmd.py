@@ -47,6 +47,19 @@ def test_last_state_of_each_phase_is_recorded(tmp_path):
         assert [int(traj[i]["phase"]) for i in range(len(traj))] == [1, 1, 1, 2, 2, 2]
 
 
+def test_adaptive_steps_from_the_command_line(tmp_path):
+    """--dt-min: the step counter counts ticks of dt_min, --every steps of dt, and frames
+    land on exact times."""
+    out = tmp_path / "adaptive.h5"
+    assert main(["run", "hex", *SMALL, "--t-pull", "1.6", "--t-active", "1.6", "--dt", "0.08",
+                 "--dt-min", "0.01", "--every", "5", "-o", str(out), "--quiet"]) == 0
+    with open_trajectory(out) as traj:
+        assert list(traj.steps) == list(range(0, 321, 40))
+        times = [float(traj[i]["t"]) for i in range(len(traj))]
+        assert traj.config["protocol"]["dt_min"] == 0.01
+    np.testing.assert_allclose(times, 0.4 * np.arange(9), rtol=0, atol=1e-12)
+
+
 def test_a_json_mesh_runs_as_a_scene(tmp_path, capsys):
     from t1taichi.mesh import hexagonal_patch, write_ajm_json
 

@@ -41,3 +41,31 @@ def test_dt_above_the_local_limit_warns_once_and_a_small_dt_does_not():
     sim, caught = _run(0.01)
     assert caught == []
     assert len(sim.events.array) > 0  # the T1 is made
+
+
+
+def test_local_dt_error_option_stops_at_the_step_with_a_named_error():
+    """RunOptions.local_dt = "error": the first step above ζ l/T stops the run, naming the
+    junction; the state before it is kept.  P0 = 1 puts every junction of the regular patch
+    under a tension T ≈ 2Γ(P − P0) ≈ 2.7 f*, so ζ l/T ≈ 0.23 t*."""
+    import numpy as np
+
+    from t1taichi import ModelParams, Protocol, RunOptions, Simulation
+    from t1taichi.errors import SimulationError
+    from t1taichi.mesh import hexagonal_patch
+
+    params = ModelParams(noise=0.0, f_pull=0.0, l_T1=0.05, P0=1.0)
+    sim = Simulation(hexagonal_patch(7, 7), params, Protocol(dt=0.35),
+                     RunOptions(arch=ARCH, local_dt="error"))
+    T = sim.tensions()
+    limit = float(np.min(np.where(T > 0, sim.tissue.edge_lengths() / T, np.inf)))
+    assert 0.1 < limit < 0.35
+    x0 = sim.snapshot()["x"]
+    with pytest.raises(SimulationError, match="local stability limit") as info:
+        sim.run(steps=5)
+    err = info.value
+    assert err.kind == "local_dt" and err.step == 0 and sim.step == 0
+    assert f"{limit:.3g} t* of junction {err.element}" in str(err)
+    assert err.suggested_dt <= 0.9 * limit + 1e-12  # (or below a bulk limit at this state)
+    np.testing.assert_array_equal(sim.snapshot()["x"], x0)
+    sim.close()
