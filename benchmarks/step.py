@@ -55,7 +55,9 @@ def time_numpy(tissue, sim, steps, repeats):
 def scenes(quick):
     # random patches: a near-centroidal tessellation (Lloyd to 1e-2 a, at most 30 iterations)
     # is plenty for timing and builds in seconds even at 10^5 cells
-    yield "hex (158 cells)", hexagonal_patch(), 20_000, 3000
+    # hex: 6 × 10^4 steps = 600 t* in all; with T1s off its central junction would reach zero
+    # length (the crossing guard) at ≈ 825 t*
+    yield "hex (158 cells)", hexagonal_patch(), 10_000, 3000
     yield "random 600", random_patch(600, seed=0, tol=1e-2, max_iter=30), 5000, 300
     if not quick:
         yield "random 10^4", random_patch(10_000, seed=0, tol=1e-2, max_iter=30), 300, 30
