@@ -79,12 +79,17 @@ class Simulation:
         self.scene = dict(scene or {})
         tissue = tissue.copy()
         tissue.validate()
-        if self.protocol.dt_min is not None and self.options.noise_substeps != 1:
+        if self.protocol.dt_min is not None:
             from t1taichi.errors import ConfigError
 
-            raise ConfigError(f"noise_substeps = {self.options.noise_substeps} cannot be "
-                              "combined with an adaptive step (dt_min is set): its noise path "
-                              "is refined by the step itself; leave noise_substeps = 1")
+            if self.options.noise_substeps != 1:
+                raise ConfigError(f"noise_substeps = {self.options.noise_substeps} cannot be "
+                                  "combined with an adaptive step (dt_min is set): its noise "
+                                  "path is refined by the step itself; leave noise_substeps = 1")
+            if copies is not None:
+                raise ConfigError("an adaptive step (dt_min is set) cannot run a packed "
+                                  "ensemble: its copies would share every step's dt, unlike "
+                                  "lone runs; run them alone ([sweep] pack = 1)")
         self.clock = Clock(dt=self.protocol.tick(1))
         self.t1pass = T1Pass(self.params, enabled=self.options.topology,
                              validate=self.options.validate_topology)

@@ -47,6 +47,10 @@ def test_config_accepts_powers_of_two_and_names_what_is_wrong():
         Protocol(dt=0.08, dt_max=0.04)
     with pytest.raises(ConfigError, match="noise_substeps"):
         _sim(Protocol(dt=0.08, dt_min=0.01), noise_substeps=2)
+    tissue = hexagonal_patch()
+    with pytest.raises(ConfigError, match="cannot run a packed ensemble"):
+        Simulation(tissue, ModelParams(), Protocol(dt=0.08, dt_min=0.01),
+                   RunOptions(arch=ARCH), copies=(np.zeros(tissue.n_cells, int), [1]))
 
 
 def test_unbound_adaptive_run_is_the_fixed_run_bit_for_bit():
