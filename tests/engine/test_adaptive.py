@@ -115,6 +115,7 @@ def test_noise_tree_increments_are_standard_normal_and_independent():
     assert abs(np.corrcoef(u[:, 0], u[:, 1])[0, 1]) < 0.07
 
 
+@pytest.mark.slow  # Lanczos at 4 states of 2 stiff cases
 @pytest.mark.parametrize("changes", [{"kappa": 10.0}, {"gamma": 5.0}],
                          ids=["kappa x10", "gamma x10"])
 def test_chosen_dt_stays_below_the_limits_of_stiff_cases(changes):
@@ -157,6 +158,7 @@ def test_frames_and_the_phase_switch_land_on_exact_times():
     np.testing.assert_allclose(seen, [0.0, 3.2, 6.4, 9.6, 12.8, 16.0], atol=1e-12)
 
 
+@pytest.mark.slow  # compiles the parallel engine's adaptive kernel
 def test_replay_resume_and_engines_choose_the_same_steps():
     pr = Protocol(dt=0.32, dt_min=0.01, t_pull=3.2)
     params = ModelParams(**HEX, kappa=10.0)
