@@ -132,6 +132,7 @@ class Simulation:
         ``dt``: a fixed time step for this phase instead of the protocol's steps."""
         from t1taichi.engine.adaptive import StepGrid
 
+        self.device.take_level_counts()  # the steps of the phase that ends
         self.clock.start_phase(phase, self.protocol.tick(phase) if dt is None else dt)
         self.device.set_grid(self._grid(phase) if dt is None else StepGrid(tick=float(dt)))
 
@@ -267,7 +268,7 @@ class Simulation:
         """How many adaptive steps took each dt (t*) so far, in ``phase`` (default: the
         current one); empty for fixed steps."""
         phase = self.phase if phase is None else phase
-        counts = self.device.level_counts[phase - 1]
+        counts = self.device.take_level_counts()[phase - 1]
         tick = self.protocol.tick(phase)
         return {tick * 2**k: int(n) for k, n in enumerate(counts) if n}
 

@@ -37,16 +37,14 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from t1taichi.engine import physics
 from t1taichi.engine.state import (
-    ERR_KIND,
     ERR_LOCAL_DT,
-    ERR_STEP,
-    HALT,
-    HALT_ERROR,
     I_LEVELS,
     I_LOCAL_HALT,
     I_MAX_LEVEL,
     LEVEL,
+    MAX_LEVELS,
     P_DECAY_M,
     P_DECAY_V,
     P_DT,
@@ -54,13 +52,15 @@ from t1taichi.engine.state import (
     P_DT_LOCAL,
     P_FMAX,
     P_LIM,
+    P_LT1,
+    P_MAXMOVE,
     P_MOVE,
     P_SAFETY,
     P_TICK,
     P_ZETA,
 )
 
-__all__ = ["StepGrid", "grid_for", "choose_step", "start_step"]
+__all__ = ["StepGrid", "grid_for", "choose_step", "start_step", "move_too_long"]
 
 
 @dataclass(frozen=True)
@@ -96,9 +96,7 @@ class StepGrid:
     def level_table(self, params) -> np.ndarray:
         """(MAX_LEVELS + 1, 3): dt, exp(−dt/τ_m), exp(−dt/τ_v) of each level (the host's
         ``math.exp``, as for a fixed step)."""
-        from t1taichi.config import Protocol
-
-        table = np.zeros((Protocol.MAX_LEVELS + 1, 3))
+        table = np.zeros((MAX_LEVELS + 1, 3))
         for k in range(self.levels + 1):
             dt = self.tick * 2**k
             table[k] = dt, math.exp(-dt / params.tau_m), math.exp(-dt / params.tau_v)
@@ -107,9 +105,8 @@ class StepGrid:
     def par(self, params) -> dict[int, float]:
         """The entries of ``par`` that depend on the grid; the step's own dt and decays are
         those of the largest level (an adaptive step overwrites them)."""
-        dt = self.tick * 2**self.max_level
-        return {P_DT: dt, P_DECAY_M: math.exp(-dt / params.tau_m),
-                P_DECAY_V: math.exp(-dt / params.tau_v), P_TICK: self.tick,
+        dt, decay_m, decay_v = self.level_table(params)[self.max_level]
+        return {P_DT: dt, P_DECAY_M: decay_m, P_DECAY_V: decay_v, P_TICK: self.tick,
                 P_DT_CAP: self.cap, P_SAFETY: self.safety, P_MOVE: self.move}
 
     def ipar(self) -> dict[int, int]:
@@ -159,14 +156,19 @@ def choose_step(s: ti.template(), step: ti.i64, goal: ti.i64) -> ti.i64:
         k -= 1
     if s.lvl[k, 0] > s.par[P_LIM]:  # even dt_min is above a local limit: noted (or an error)
         ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_LIM])
-        if s.ipar[I_LOCAL_HALT] != 0:
-            ti.atomic_or(s.ctrl[HALT], HALT_ERROR)
-            ti.atomic_or(s.ctrl[ERR_KIND], ERR_LOCAL_DT)
-            ti.atomic_min(s.ctrl64[ERR_STEP], step)
+        if s.ipar[I_LOCAL_HALT] != 0:  # no element: the host finds the junction
+            physics.flag_error(s, ERR_LOCAL_DT, step, 2**31 - 1)
     s.ctrl[LEVEL] = k
     s.lvl_count[k] += 1
     s.par[P_DT] = s.lvl[k, 0]
     s.par[P_DECAY_M] = s.lvl[k, 1]
     s.par[P_DECAY_V] = s.lvl[k, 2]
     return ti.i64(1) << k
+
+
+@ti.func
+def move_too_long(s: ti.template()) -> ti.i32:
+    """Whether the chosen dt moves the fastest vertex further than the jump guard allows
+    (only when even dt_min does; :func:`t1taichi.engine.physics.jump_guard` names it)."""
+    return s.par[P_DT] * s.par[P_FMAX] > s.par[P_ZETA] * s.par[P_MAXMOVE] * s.par[P_LT1]
 

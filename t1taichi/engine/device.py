@@ -100,7 +100,8 @@ class DeviceTissue:
         self.packed = copies is not None
         self.copies = self._resolve_copies(copies)
         self.grid = StepGrid(tick=clock.dt)  # the time steps of the current phase
-        #: adaptive steps made at each level (columns) in phases 1 and 2 (rows)
+        #: adaptive steps made at each level (columns) in phases 1 and 2 (rows), up to the last
+        #: take_level_counts
         self.level_counts = np.zeros((2, st.MAX_LEVELS + 1), np.int64)
         self.state = None
         self._finalizer = None
@@ -146,6 +147,7 @@ class DeviceTissue:
         """Take a device state with sufficient capacities from the pool, upload everything."""
         from t1taichi.engine.state import POOL
 
+        self.take_level_counts()  # the old state's
         t, old = self.tissue, self.state
         self.state = POOL.acquire(t.n_vertices, t.n_edges, t.n_cells, max_sides, ff_capacity)
         if old is not None:
@@ -259,8 +261,6 @@ class DeviceTissue:
             start, feat = clock.step, self.features
             self._run_steps(feat, goal - clock.step)
             clock.step = int(s.ctrl64[st.STEP])
-            if feat.adaptive:
-                self._take_level_counts()
             halt = int(s.ctrl[st.HALT])
             if halt & st.HALT_ERROR:
                 return self._back_to_good(start, feat)
@@ -312,10 +312,14 @@ class DeviceTissue:
         # otherwise the error was found before anything moved, or the batch start is bad
         return GuardTrip(name, elem, bad, clock.step)
 
-    def _take_level_counts(self) -> None:
+    def take_level_counts(self) -> np.ndarray:
+        """``level_counts`` with the device's counts since the last call added to the current
+        phase's row (call it before the phase changes and before the state is replaced)."""
         s = self.state
-        self.level_counts[self.clock.phase - 1] += s.lvl_count.to_numpy()
-        s.lvl_count.fill(0)
+        if self.grid.adaptive and s is not None:
+            self.level_counts[self.clock.phase - 1] += s.lvl_count.to_numpy()
+            s.lvl_count.fill(0)
+        return self.level_counts
 
     def take_local_dt_limit(self) -> float:
         """The smallest local vertex stability limit ζ l/T below dt that a junction reached

@@ -60,10 +60,8 @@ def guard_error(sim, trip) -> SimulationError:
                      "docs/MODEL.md), so a smaller dt only delays this if it keeps "
                      "contracting")
     elif name == "local_dt":
-        T = sim.tensions()
-        t = sim.tissue
-        ev = t.edge_vertices()
-        length = np.hypot(*(t.x[ev[:, 1]] - t.x[ev[:, 0]]).T)
+        T = sim.tensions()  # (the host mirror synced with them)
+        length = sim.tissue.edge_lengths()
         with np.errstate(divide="ignore", invalid="ignore"):
             lim = np.where((T > 0) & (length >= params.l_T1), params.zeta * length / T, np.inf)
         elem = int(np.argmin(lim))

@@ -43,11 +43,6 @@ from t1taichi.engine.state import (
     N_FF,
     N_PARK,
     N_V,
-    P_DT,
-    P_FMAX,
-    P_LT1,
-    P_MAXMOVE,
-    P_ZETA,
     PINCHED,
     PREV_STEP,
     STEP,
@@ -186,7 +181,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         inc = ti.i64(1)
         if ti.static(feat.adaptive):
             inc = adaptive.choose_step(s, step, goal)
-            if s.par[P_DT] * s.par[P_FMAX] > s.par[P_ZETA] * s.par[P_MAXMOVE] * s.par[P_LT1]:
+            if adaptive.move_too_long(s):
                 for v in range(s.ctrl[N_V]):
                     physics.jump_guard(s, v, step)
         for e in range(s.ctrl[N_E]):
@@ -296,8 +291,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         jump = 0
         if gate == 0:
             inc = adaptive.choose_step(s, step, goal)
-            if s.par[P_DT] * s.par[P_FMAX] > s.par[P_ZETA] * s.par[P_MAXMOVE] * s.par[P_LT1]:
-                jump = 1
+            jump = adaptive.move_too_long(s)
         for v in range(s.ctrl[N_V]):
             if jump != 0:
                 physics.jump_guard(s, v, step)
