@@ -299,7 +299,9 @@ class ModelParams(Config):
     min_corner : float
         A cell corner narrower than this (degrees) is pinched: the shorter of its two sides
         collapses onto the far end of that side (:mod:`t1taichi.mesh.rules`, docs/MODEL.md
-        "Pinched corners"); 0 switches the rule off.
+        "Pinched corners"); 0 switches the rule off, and with it the rule that moves a
+        collapse's merged vertex off the midpoint where the midpoint would fold the mesh
+        ("Where the ends merge").
     convention : {"reference", "paper"}
         Tension form: the reference code's per-side form (default, SPEC §2) or the printed
         eq. (S12) (full β on each side, k_e = k).

@@ -33,7 +33,7 @@ import numpy as np
 from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
-from t1taichi.mesh.rules import short_junction_action
+from t1taichi.mesh.rules import FOLDS, merge_position, merge_vertex, short_junction_action
 
 __all__ = ["T1Pass", "FourFold", "Patch", "pinch_keep"]
 
@@ -322,7 +322,9 @@ class T1Pass:
         (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
         the device's pinched-corner sides (:func:`t1taichi.mesh.rules.pinched_corners`), the
         end whose position a collapse keeps, −1 for the others; ``parked``: the junctions the
-        device holds collapsed (not candidates here), or None."""
+        device holds collapsed (not candidates here), or None.  A collapse that would fold
+        the mesh wherever its ends merge (:func:`t1taichi.mesh.rules.merge_vertex`) waits,
+        as on the device, unless it is about to cross (the device reports length 0)."""
         from t1taichi.mesh import collapse_edge
 
         due = self._due({"length": lengths, "keep": keep})
@@ -346,12 +348,20 @@ class T1Pass:
                 flags = (t.vertex_boundary(), t.vertex_degree(), t.cell_nsides())
             if not self._collapsible(t, e, touched, *flags):
                 continue
+            keep_end = int(t.he_origin[2 * e + side[int(cand)]]) if int(cand) in side else -1
+            where = merge_vertex(t, e, keep_end, unfold=self.params.min_corner > 0)
+            if where == FOLDS and lengths[cand] > 0:
+                # every place folds: it waits; its ends go up as touched in this step, so
+                # the device does not flag it again when the step is redone
+                t.dirty_vertices.update(int(v) for v in t.he_origin[[2 * e, 2 * e + 1]])
+                done += 1
+                continue
+            if where == FOLDS:  # the crossing guard reported it crossing (length 0)
+                where = merge_vertex(t, e, keep_end, unfold=False)
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
-            x_keep = t.x[t.he_origin[2 * e + side[int(cand)]]].copy() \
-                if int(cand) in side else None
+            x_merged = merge_position(t, e, where)
             res = collapse_edge(t, e)
-            if x_keep is not None:
-                t.x[res.vertex] = x_keep
+            t.x[res.vertex] = x_merged
             done += 1
             self._follow(res, slot)
             slot[int(cand)] = -1

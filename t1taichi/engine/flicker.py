@@ -9,7 +9,9 @@ from the boundary).
 
 * **Collapse** (:func:`park`): the junction's slot is kept ("parked"): its l0 and myosin stay
   in place, frozen (they are what SPEC §3.1 stores); its first end ``a`` moves to the midpoint
-  (for a pinched corner's side, to the side's far end) and takes the other end's arms (its
+  (for a pinched corner's side, to the side's far end; one whose merged vertex would be
+  folded there goes to the host, :mod:`t1taichi.engine.merge`, and a candidate next to a
+  vertex an earlier collapse of the step moved waits a step) and takes the other end's arms (its
   row becomes the four arms, CCW from the arm with the smallest cell id, exactly the row the
   host would build); the other end ``b`` keeps its row
   but has degree 0 (no force, no guard); the two cells drop the junction's half-edges from
@@ -54,6 +56,7 @@ from t1taichi.engine.state import (
     N_PARK,
     P_LSPLIT,
     P_LT1,
+    P_TANFOLD,
 )
 from t1taichi.events import BACKWARD, COLLAPSE
 
@@ -200,11 +203,26 @@ def _park_rows(s: ti.template(), e: ti.i32):
 
 
 @ti.func
+def _moved_nearby(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
+    """Whether, with the fold rules on, an earlier collapse of this step moved a neighbour of
+    junction e's ends: the fold test of the tension loop (:func:`t1taichi.engine.merge.
+    winds_once`) is stale, and e waits a step."""
+    moved = 0
+    if s.par[P_TANFOLD] > 0.0:
+        for side in ti.static(range(2)):
+            v = s.he_org[2 * e + side]
+            for j in range(s.v_deg[v]):
+                if s.v_touched[s.he_org[s.v_out[v, j] ^ 1]] == step:
+                    moved = 1
+    return moved
+
+
+@ti.func
 def park(s: ti.template(), e: ti.i32, step: ti.i64):
     """Collapse junction e on the device (see the module docstring)."""
     if s.ctrl[N_EV] + 2 > EVENT_CAPACITY:
         ti.atomic_or(s.ctrl[HALT], HALT_REDO)  # the host drains the buffer first
-    elif parkable(s, e, step):
+    elif parkable(s, e, step) and not _moved_nearby(s, e, step):
         a0, b0, _, _ = physics.junction_ends(s, e)
         s.park_angle[e] = _orientation(s.x[b0] - s.x[a0])
         keep = physics.pinch_far(s, e)  # a pinched corner's side: onto its far end

@@ -13,7 +13,7 @@ Notation: half-edge ``h`` of junction ``e = h >> 1`` runs from ``he_org[h]`` to
 
 import taichi as ti
 
-from t1taichi.engine import rng
+from t1taichi.engine import merge, rng
 from t1taichi.engine.state import (
     DEV,
     DEV_PARK,
@@ -272,19 +272,23 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
             ti.atomic_min(s.par[P_LIM], 2.0 * s.par[P_TAU_M] / (z * (1.0 + unbinding(s, T))))
     if ti.static(topology):  # a pinched corner's shorter side collapses too
         due = l < s.par[P_LT1]
+        far = -1
         if not due and s.ctrl[PINCHED] != 0:
-            due = pinch_far(s, e) >= 0
+            far = pinch_far(s, e)
+            due = far >= 0
         if due and s.e_park[e] < 0:
             action = short_junction_action(s, e)
             a = s.he_org[h]
             b = s.he_org[h + 1]
-            if action == 1:
-                if s.v_touched[a] != step and s.v_touched[b] != step:
-                    if ti.static(device) and inside(s, a, b, c0, c1):
-                        s.park_cand[e] = step  # collapsed on the device (engine.flicker)
-                        ti.atomic_or(s.ctrl[DEV], DEV_PARK)
-                    else:
-                        ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
+            if action == 1 and s.v_touched[a] != step and s.v_touched[b] != step:
+                # collapsed on the device (engine.flicker) unless it is on the boundary or
+                # its usual merge place would fold the mesh (the host finds another place)
+                if ti.static(device) and inside(s, a, b, c0, c1) and \
+                        merge.winds_once(s, e, far):
+                    s.park_cand[e] = step
+                    ti.atomic_or(s.ctrl[DEV], DEV_PARK)
+                else:
+                    ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)
             elif action == 2:  # the four-fold end(s) must split (fourfold_test reads this)
                 if s.v_deg[a] == 4:
                     s.v_short[a] = step

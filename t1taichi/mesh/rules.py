@@ -42,6 +42,21 @@ Pinched corners
     resolves as a collapse and then the four-fold test, like any other T1.
     :func:`pinched_corners` finds them; the device's copy is
     :func:`t1taichi.engine.physics.pinched_corner`.
+
+Where the ends merge
+    A collapse merges the two corners that each of its two cells has at the junction's ends
+    into one.  When a cell's two corners add up to less than 180° (a narrow corner at one end,
+    and the cell's next side, beyond it, short too) the merged corner comes out negative at
+    the midpoint: the four-fold vertex would be born folded, its arms out of their cyclic
+    order.  So the merged vertex goes to its usual place (the midpoint; a pinched corner's
+    side: its far end) if its arms wind once around it there, else to the junction's first
+    end, else to its other end, where its arms must wind once and no neighbour's arms may
+    wind more often than before (:func:`merge_vertex`; an end moves by up to l < l_T1).
+    Where all three fold, the collapse waits like a ``WAIT`` junction (the cells' other short
+    sides go first), unless the crossing guard forces it.  The rule is on with the pinched
+    corners (``min_corner > 0``).  The kernels test the usual place (:func:`winds_once`; the
+    device's copy is :func:`t1taichi.engine.merge.winds_once`) and hand a collapse that fails
+    it to the host's T1 pass, which applies the rest.
 """
 
 from __future__ import annotations
@@ -49,9 +64,12 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["WAIT", "COLLAPSE", "RESOLVE", "ACTION_NAMES", "short_junction_action",
-           "short_junction_actions", "pinched_corners", "FOLD_WINDOW"]
+           "short_junction_actions", "pinched_corners", "FOLD_WINDOW", "MIDPOINT", "FOLDS",
+           "merge_vertex", "merge_position", "winds_once"]
 
 WAIT, COLLAPSE, RESOLVE = 0, 1, 2
+#: :func:`merge_vertex` results that are not a vertex: merge at the midpoint; every place folds.
+MIDPOINT, FOLDS = -1, -2
 #: A corner turned inside out by less than this (degrees: its angle is in (360° − this, 360°))
 #: is a pinched corner too: one whose sides swung past each other within a step, faster than
 #: the per-step test of ``min_corner`` can see (a short side turns by up to ≈ 17° a step).
@@ -153,3 +171,100 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
             e_in = e_out
             hp = h
     return pin, far
+
+
+def merge_vertex(tissue, e: int, keep: int = -1, unfold: bool = True) -> int:
+    """Where junction e's two ends merge in a collapse (see "Where the ends merge" above).
+
+    The usual place (the midpoint, or ``keep``) is taken when the merged vertex's arms wind
+    once around it there (:func:`winds_once`, the test the kernels make); an end, when they
+    do and no neighbour's arms wind more often than before.
+
+    Parameters
+    ----------
+    tissue : Tissue
+    e : int
+        The junction (its ends are three-fold or fewer: ``short_junction_action`` said
+        ``COLLAPSE``).
+    keep : int
+        The end a pinched corner's side keeps (:func:`pinched_corners`), or −1.
+    unfold : bool
+        Apply the fold test (False: the usual place, as without the rule).
+
+    Returns
+    -------
+    int
+        The end whose position the merged vertex takes, ``MIDPOINT``, or ``FOLDS`` (every
+        place folds a vertex: the collapse waits).
+    """
+    h = 2 * e
+    a, b = int(tissue.he_origin[h]), int(tissue.he_origin[h + 1])
+    first = keep if keep >= 0 else MIDPOINT
+    if not unfold or winds_once(tissue, e, merge_position(tissue, e, first)):
+        return first
+    org, x = tissue.he_origin, tissue.x  # the far end of half-edge k is org[k ^ 1]
+    around = []  # per neighbour: itself, its arm's end (a or b) and the ends either side
+    for k in _merged_arms(tissue, e):
+        u = int(org[k ^ 1])
+        row = [int(r) for r in tissue.vertex_outgoing_rows(np.array([u]))[0] if r >= 0]
+        j = row.index(k ^ 1)
+        around.append((u, int(org[k]), int(org[row[j - 1] ^ 1]),
+                       int(org[row[(j + 1) % len(row)] ^ 1])))
+    for where in ((MIDPOINT, b if keep == a else a) if keep >= 0 else (a, b)):
+        xm = merge_position(tissue, e, where)
+        if not winds_once(tissue, e, xm):
+            continue
+        for u, end, before, after in around:
+            # the neighbour's winding changes only at its arm to the merged vertex
+            moved = np.array([xm if w in (a, b) else x[w] for w in (before, end, after)])
+            if _back(moved - x[u]) > _back(x[[before, end, after]] - x[u]):
+                break
+        else:
+            return where
+    return FOLDS
+
+
+def winds_once(tissue, e: int, x_merged) -> bool:
+    """Whether the arms of junction e's merged vertex, put at ``x_merged`` (2,), wind once
+    around it: counter-clockwise, exactly one step between consecutive arms goes back in
+    (pseudo-)angle.  The device's copy is :func:`t1taichi.engine.merge.winds_once`."""
+    org = tissue.he_origin
+    th = _angle(tissue.x[org[np.array(_merged_arms(tissue, e)) ^ 1]] - x_merged)
+    return int(np.count_nonzero(np.roll(th, 1) >= th)) == 1
+
+
+def _merged_arms(tissue, e: int) -> list[int]:
+    """The merged vertex's outgoing half-edges, counter-clockwise: a's after 2e, then b's after
+    2e + 1."""
+    h = 2 * e
+    arms = []
+    ends = (tissue.he_origin[h], tissue.he_origin[h + 1])
+    for row, own in zip(tissue.vertex_outgoing_rows(np.array(ends)), (h, h + 1), strict=True):
+        row = [int(k) for k in row if k >= 0]
+        j = row.index(own)
+        arms += row[j + 1:] + row[:j]
+    return arms
+
+
+def merge_position(tissue, e: int, where: int) -> np.ndarray:
+    """The position (2,) of junction e's merged vertex for a :func:`merge_vertex` result
+    (an end, or ``MIDPOINT``)."""
+    h = 2 * e
+    if where == MIDPOINT:
+        return 0.5 * (tissue.x[tissue.he_origin[h]] + tissue.x[tissue.he_origin[h + 1]])
+    return tissue.x[where].copy()
+
+
+def _angle(d) -> np.ndarray:
+    """Pseudo-angles in [0, 4) of the directions d (n, 2): increasing counter-clockwise from +x
+    like the angle, without trigonometry (the device's arithmetic)."""
+    d = np.asarray(d, np.float64)
+    p = d[:, 1] / (np.abs(d[:, 0]) + np.abs(d[:, 1]))
+    return np.where(d[:, 0] < 0.0, 2.0 - p, np.where(d[:, 1] < 0.0, 4.0 + p, p))
+
+
+def _back(d) -> int:
+    """Of the two steps between three consecutive arms d (3, 2), how many go back in angle (a
+    vertex's arms wind once around it when exactly one step of the whole cycle does)."""
+    th = _angle(d)
+    return int(th[0] >= th[1]) + int(th[1] >= th[2])
