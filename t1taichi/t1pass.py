@@ -322,9 +322,9 @@ class T1Pass:
         (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
         the device's pinched-corner sides (:func:`t1taichi.mesh.rules.pinched_corners`), the
         end whose position a collapse keeps, −1 for the others; ``parked``: the junctions the
-        device holds collapsed (not candidates here), or None.  A collapse that would fold
-        the mesh wherever its ends merge (:func:`t1taichi.mesh.rules.merge_vertex`) waits,
-        as on the device, unless it is about to cross (the device reports length 0)."""
+        device holds collapsed (not candidates here), or None.  The merged vertex goes where
+        it folds nothing (:func:`t1taichi.mesh.rules.merge_vertex`), or, where every place
+        folds, to the usual one."""
         from t1taichi.mesh import collapse_edge
 
         due = self._due({"length": lengths, "keep": keep})
@@ -350,14 +350,8 @@ class T1Pass:
                 continue
             keep_end = int(t.he_origin[2 * e + side[int(cand)]]) if int(cand) in side else -1
             where = merge_vertex(t, e, keep_end, unfold=self.params.min_corner > 0)
-            if where == FOLDS and lengths[cand] > 0:
-                # every place folds: it waits; its ends go up as touched in this step, so
-                # the device does not flag it again when the step is redone
-                t.dirty_vertices.update(int(v) for v in t.he_origin[[2 * e, 2 * e + 1]])
-                done += 1
-                continue
-            if where == FOLDS:  # the crossing guard reported it crossing (length 0)
-                where = merge_vertex(t, e, keep_end, unfold=False)
+            if where == FOLDS:  # every place folds: the usual one, split at once (waiting
+                where = merge_vertex(t, e, keep_end, unfold=False)  # lets it fold anyway)
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             x_merged = merge_position(t, e, where)
             res = collapse_edge(t, e)

@@ -52,11 +52,12 @@ Where the ends merge
     side: its far end) if its arms wind once around it there, else to the junction's first
     end, else to its other end, where its arms must wind once and no neighbour's arms may
     wind more often than before (:func:`merge_vertex`; an end moves by up to l < l_T1).
-    Where all three fold, the collapse waits like a ``WAIT`` junction (the cells' other short
-    sides go first), unless the crossing guard forces it.  The rule is on with the pinched
-    corners (``min_corner > 0``).  The kernels test the usual place (:func:`winds_once`; the
-    device's copy is :func:`t1taichi.engine.merge.winds_once`) and hand a collapse that fails
-    it to the host's T1 pass, which applies the rest.
+    Where all three fold, the merged vertex goes to the usual place, as without the rule, and
+    the four-fold test resolves it like any other (a collapse that waited instead was seen to
+    leave the junction short and the mesh folding anyway, docs/MODEL.md).  The rule is on
+    with the pinched corners (``min_corner > 0``).  The kernels test the usual place
+    (:func:`winds_once`; the device's copy is :func:`t1taichi.engine.merge.winds_once`) and
+    hand a collapse that fails it to the host's T1 pass, which applies the rest.
 """
 
 from __future__ import annotations
@@ -195,7 +196,7 @@ def merge_vertex(tissue, e: int, keep: int = -1, unfold: bool = True) -> int:
     -------
     int
         The end whose position the merged vertex takes, ``MIDPOINT``, or ``FOLDS`` (every
-        place folds a vertex: the collapse waits).
+        place folds a vertex: the collapse takes the usual place).
     """
     h = 2 * e
     a, b = int(tissue.he_origin[h]), int(tissue.he_origin[h + 1])

@@ -6,7 +6,8 @@ side beyond that corner is short too (1.1 × the junction, just over l_T1): the 
 up to less than 180° and the side ends before the two sides' lines meet, so a merge at the
 midpoint folds the mesh (checked: it does).  The rule moves the merge to
 the end that folds nothing — either end, depending on which side of the junction the narrow
-corner is — or, when both cells have such a corner (every place folds), lets the collapse wait.
+corner is — or, when both cells have such a corner (every place folds), leaves it at the
+midpoint.
 The kernels' copy of the midpoint test gives the host's answer for every junction (the host's
 T1 pass takes the collapses that fail it); one step on the device path and on the host path
 leaves the mesh unfolded, and with the rule off (``min_corner = 0``) the
@@ -134,9 +135,10 @@ def test_one_step_leaves_the_mesh_unfolded_and_without_the_rule_folded(side, dev
 
 
 @pytest.mark.parametrize("device_t1", [True, False], ids=["device", "host"])
-def test_a_collapse_that_folds_everywhere_waits(device_t1):
+def test_a_collapse_that_folds_everywhere_takes_the_midpoint(device_t1):
     t, e = _narrow(both=True)
     sim = _one_step(t, 5.0, device_t1)
-    assert len(sim.events) == 0
-    sim.tissue.validate(unfolded=True)
+    ev = sim.events.array
+    assert ev["kind"][0] == COLLAPSE  # it does not wait
+    assert set(ev["cells"][0][:2].tolist()) == set(t.edge_cells()[e].tolist())
     sim.close()
