@@ -33,7 +33,13 @@ import numpy as np
 from t1taichi.engine.state import HALT_COLLAPSE, HALT_SPLIT
 from t1taichi.events import BACKWARD, COLLAPSE, FORWARD
 from t1taichi.mesh.rules import COLLAPSE as COLLAPSE_ACTION
-from t1taichi.mesh.rules import FOLDS, merge_position, merge_vertex, short_junction_action
+from t1taichi.mesh.rules import (
+    FOLDS,
+    MIDPOINT,
+    merge_position,
+    merge_vertex,
+    short_junction_action,
+)
 
 __all__ = ["T1Pass", "FourFold", "Patch", "pinch_keep"]
 
@@ -350,8 +356,8 @@ class T1Pass:
                 continue
             keep_end = int(t.he_origin[2 * e + side[int(cand)]]) if int(cand) in side else -1
             where = merge_vertex(t, e, keep_end, unfold=self.params.min_corner > 0)
-            if where == FOLDS:  # every place folds: the usual one, split at once (waiting
-                where = merge_vertex(t, e, keep_end, unfold=False)  # lets it fold anyway)
+            if where == FOLDS:  # every place folds: the usual one (waiting folds it anyway)
+                where = keep_end if keep_end >= 0 else MIDPOINT
             d = t.x[t.he_origin[2 * e + 1]] - t.x[t.he_origin[2 * e]]
             x_merged = merge_position(t, e, where)
             res = collapse_edge(t, e)

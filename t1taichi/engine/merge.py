@@ -16,7 +16,7 @@ from t1taichi.engine.state import P_TANFOLD
 @ti.func
 def _angle(d) -> ti.f64:
     """A pseudo-angle of direction d in [0, 4): increasing counter-clockwise from +x like the
-    angle, without trigonometry (``rules.pseudo_angle``)."""
+    angle, without trigonometry (the host's ``rules._angle``)."""
     p = d[1] / (ti.abs(d[0]) + ti.abs(d[1]))
     if d[0] < 0.0:
         p = 2.0 - p

@@ -201,19 +201,22 @@ def merge_vertex(tissue, e: int, keep: int = -1, unfold: bool = True) -> int:
     h = 2 * e
     a, b = int(tissue.he_origin[h]), int(tissue.he_origin[h + 1])
     first = keep if keep >= 0 else MIDPOINT
-    if not unfold or winds_once(tissue, e, merge_position(tissue, e, first)):
+    if not unfold:
         return first
     org, x = tissue.he_origin, tissue.x  # the far end of half-edge k is org[k ^ 1]
+    arms = _merged_arms(tissue, e)
+    if _winds_once(tissue, arms, merge_position(tissue, e, first)):
+        return first
     around = []  # per neighbour: itself, its arm's end (a or b) and the ends either side
-    for k in _merged_arms(tissue, e):
-        u = int(org[k ^ 1])
-        row = [int(r) for r in tissue.vertex_outgoing_rows(np.array([u]))[0] if r >= 0]
+    far = [int(org[k ^ 1]) for k in arms]
+    for k, u, row in zip(arms, far, tissue.vertex_outgoing_rows(np.array(far)), strict=True):
+        row = [int(r) for r in row if r >= 0]
         j = row.index(k ^ 1)
         around.append((u, int(org[k]), int(org[row[j - 1] ^ 1]),
                        int(org[row[(j + 1) % len(row)] ^ 1])))
     for where in ((MIDPOINT, b if keep == a else a) if keep >= 0 else (a, b)):
         xm = merge_position(tissue, e, where)
-        if not winds_once(tissue, e, xm):
+        if not _winds_once(tissue, arms, xm):
             continue
         for u, end, before, after in around:
             # the neighbour's winding changes only at its arm to the merged vertex
@@ -229,8 +232,12 @@ def winds_once(tissue, e: int, x_merged) -> bool:
     """Whether the arms of junction e's merged vertex, put at ``x_merged`` (2,), wind once
     around it: counter-clockwise, exactly one step between consecutive arms goes back in
     (pseudo-)angle.  The device's copy is :func:`t1taichi.engine.merge.winds_once`."""
-    org = tissue.he_origin
-    th = _angle(tissue.x[org[np.array(_merged_arms(tissue, e)) ^ 1]] - x_merged)
+    return _winds_once(tissue, _merged_arms(tissue, e), x_merged)
+
+
+def _winds_once(tissue, arms, x_merged) -> bool:
+    """:func:`winds_once` for the merged vertex's arms ``arms`` (:func:`_merged_arms`)."""
+    th = _angle(tissue.x[tissue.he_origin[np.array(arms) ^ 1]] - x_merged)
     return int(np.count_nonzero(np.roll(th, 1) >= th)) == 1
 
 
