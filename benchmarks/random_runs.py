@@ -2,6 +2,7 @@
 
     python -m benchmarks.random_runs                    # the grid below, 8 seeds
     python -m benchmarks.random_runs --seeds 2 --t-active 200 --n-cells 100
+    python -m benchmarks.random_runs --only fig6_authors fig7_authors   # the authors' scenes
 
 Runs, through the sweep runner (local worker processes), the built-in random patch at 100 and
 600 cells, β ∈ {0.5, 0.7}, f_pull ∈ {0.2, 0.3}, ``--seeds`` random patches each (``mesh.seed``
@@ -12,14 +13,16 @@ of every run is checked with ``Tissue.validate(unfolded=True)`` (the half-edge i
 crossed junctions) in the worker, by the sweep's analysis hook :func:`check_frames`.
 
 Writes ``benchmarks/results/random_runs.json`` (one row per run: status, the error of a
-failed run, frames checked and invalid, T1 counts, host entries, wall time) and prints a table
-per grid point.  Each sweep resumes where it stopped (``--out``).
+failed run, frames checked and invalid, T1 counts, host entries, wall time; per sweep the
+commit it ran at), rewritten after every sweep and keeping the rows of sweeps not run, and
+prints a table per grid point.  Each sweep resumes where it stopped (``--out``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 from pathlib import Path
 
@@ -29,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 RESULT = ROOT / "benchmarks" / "results" / "random_runs.json"
 SCENES = ROOT / "demos" / "scenes"
+LABELS = ("random", "fig6_authors", "fig7_authors")
 
 
 def check_frames(source, events, scene) -> dict:
@@ -81,7 +85,9 @@ def main(argv=None) -> int:
     ap.add_argument("--t-active", type=float, default=None, help="default: the scenes' 1600")
     ap.add_argument("--t-pull", type=float, default=None, help="default: the scenes' 1000")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--skip-authors", action="store_true")
+    ap.add_argument("--only", nargs="+", choices=LABELS, default=list(LABELS),
+                    help="the sweeps to run (default: all); the result file keeps the rows "
+                         "of the others")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "bench_random_runs")
     ap.add_argument("--result", type=Path, default=RESULT, help="the JSON to write")
     args = ap.parse_args(argv)
@@ -94,31 +100,49 @@ def main(argv=None) -> int:
                                               ("t_pull", args.t_pull)) if v is not None}
     fixed.update(scale)
     seeds = range(1, args.seeds + 1)
-    sweeps = [("random", _spec("random_runs", "random",
-                               {"mesh.n_cells": args.n_cells, "model.beta": [0.5, 0.7],
-                                "model.f_pull": [0.2, 0.3], "mesh.seed": list(seeds)},
-                               fixed, [1]))]
-    if not args.skip_authors and (ROOT.parent / "shared" / "data").exists():
-        for name in ("fig6_authors", "fig7_authors"):
-            authors = {"run.arch": "cpu", "record.every": 2000,  # 20 t* active, 200 pulling
-                       **scale}
-            sweeps.append((name, _spec(name, SCENES / f"{name}.toml", {}, authors, seeds)))
-    rows = []
-    t0 = time.perf_counter()
+    sweeps = []
+    if "random" in args.only:
+        sweeps.append(("random", _spec("random_runs", "random",
+                                       {"mesh.n_cells": args.n_cells, "model.beta": [0.5, 0.7],
+                                        "model.f_pull": [0.2, 0.3], "mesh.seed": list(seeds)},
+                                       fixed, [1])))
+    authors = [n for n in LABELS[1:] if n in args.only]
+    if authors and not (ROOT.parent / "shared" / "data").exists():
+        print(f"skipping {', '.join(authors)}: they read ../shared/data, which is absent")
+        authors = []
+    for name in authors:
+        fixed_a = {"run.arch": "cpu", "record.every": 2000,  # 20 t* active, 200 pulling
+                   **scale}
+        sweeps.append((name, _spec(name, SCENES / f"{name}.toml", {}, fixed_a, seeds)))
     for label, spec in sweeps:
+        t0 = time.perf_counter()
         result = run_sweep(spec, workers=args.workers, out_dir=args.out / label, progress=True)
-        for row in result.rows:
-            rows.append({"sweep": label, **{k: row.get(k) for k in (
+        rows = [{"sweep": label, **{k: row.get(k) for k in (
                 "mesh.n_cells", "model.beta", "model.f_pull", "mesh.seed", "seed", "status",
                 "error", "t", "n_t1", "n_collapse", "n_backward", "analysis.frames_checked",
                 "analysis.frames_invalid", "analysis.first_invalid",
                 "analysis.first_forward_ta", "analysis.n_forward_active", "run_wall_time_s",
-                "steps")}})
-    args.result.parent.mkdir(parents=True, exist_ok=True)
-    args.result.write_text(json.dumps({"machine": machine(), "wall_s": time.perf_counter() - t0,
-                                  "rows": rows}, indent=1))
+                "steps")}} for row in result.rows]
+        _merge(args.result, label, rows, time.perf_counter() - t0, args.workers)
+    rows = json.loads(args.result.read_text())["rows"] if args.result.exists() else []
     _print_table(rows)
     return 0
+
+
+def _merge(path: Path, label: str, rows: list, wall: float, workers: int) -> None:
+    """Replace one sweep's rows in the result file (written after every sweep)."""
+    import subprocess
+
+    data = json.loads(path.read_text()) if path.exists() else {}
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True).stdout.strip() or None
+    data["machine"] = machine()
+    data["rows"] = [r for r in data.get("rows", []) if r["sweep"] != label] + rows
+    data.setdefault("sweeps", {})[label] = {"commit": commit, "wall_s": wall,
+                                            "workers": workers, "runs": len(rows)}
+    data.pop("wall_s", None)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1))
 
 
 def _print_table(rows) -> None:
@@ -129,7 +153,7 @@ def _print_table(rows) -> None:
         groups[(r["sweep"], r.get("mesh.n_cells"), r.get("model.beta"),
                 r.get("model.f_pull"))].append(r)
     print("| scene | cells | β | f_pull | finished | frames valid | raw collapses | forward "
-          "T1s (active) | first forward (t* after activation) | run time per run (s) |")
+          "T1s (active) | first forward (t* after activation) | run time per run (s, median) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for key, rs in groups.items():
         ok = sum(r["status"] == "ok" for r in rs)
@@ -146,7 +170,7 @@ def _print_table(rows) -> None:
               f"{sum(nfwd) / len(rs):.1f} | "
               f"{(min(onset) if onset else float('nan')):.0f}–"
               f"{(max(onset) if onset else float('nan')):.0f} | "
-              f"{sum(wall) / len(rs):.0f} |")
+              f"{statistics.median(wall):.0f} |")
     for r in rows:
         if r["status"] != "ok":
             print(f"failed: {r['sweep']} {r.get('mesh.n_cells')} {r.get('model.beta')} "
