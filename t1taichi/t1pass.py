@@ -41,7 +41,7 @@ from t1taichi.mesh.rules import (
     short_junction_action,
 )
 
-__all__ = ["T1Pass", "FourFold", "Patch", "pinch_keep"]
+__all__ = ["T1Pass", "FourFold", "Patch"]
 
 
 @dataclass
@@ -283,7 +283,8 @@ class T1Pass:
             What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
             read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
             ``ff_pair`` (K,), ``ff_dir`` (K, 2); with collapses, ``keep`` (E,): the
-            pinched-corner sides' ends to keep (:func:`pinch_keep`); ``parked``: the
+            ends pinched corners' sides keep (the device's ``e_keep``), −1 elsewhere;
+            ``parked``: the
             junctions the device holds collapsed (none of which is in the way of this pass:
             :meth:`parked_in_the_way`), if any.
         halt : int
@@ -426,22 +427,6 @@ class T1Pass:
                     angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]])))
         self.records = keep
         return done
-
-
-def pinch_keep(c_pinch: np.ndarray, c_pinch_far: np.ndarray, lengths: np.ndarray,
-               l_T1: float) -> np.ndarray:
-    """Per junction, the end a collapse keeps if it is a pinched corner's shorter side, from
-    the device's per-cell ``c_pinch``/``c_pinch_far`` (C,) — what
-    :func:`t1taichi.engine.physics.pinch_far` gives on the device — or −1.
-
-    ``lengths`` (E,) in the device's precision: junctions shorter than l_T1 are not sides
-    of pinched corners (they collapse at their midpoint anyway)."""
-    keep = np.full(len(lengths), -1, np.int64)
-    for side in (1, 0):  # the device looks at a junction's first side's cell first
-        sel = (c_pinch >= 0) & (c_pinch % 2 == side)
-        keep[c_pinch[sel] >> 1] = c_pinch_far[sel]
-    keep[lengths < lengths.dtype.type(l_T1)] = -1
-    return keep
 
 
 def _outgoing(t, verts) -> np.ndarray:

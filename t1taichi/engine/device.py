@@ -403,16 +403,16 @@ class DeviceTissue:
         Of the collapses the device holds itself, those due a forward split or in the way of
         the pass are performed on the host first, and the step is redone (the device flags
         again what is still due); the others stay on the device."""
-        from t1taichi.t1pass import pinch_keep
-
         s = self.state
         self.drain_events()
         parked = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
         dyn = self.sync_host()
         if halt & st.HALT_COLLAPSE:
-            nc = self.tissue.n_cells
-            dyn["keep"] = pinch_keep(s.c_pinch.to_numpy()[:nc], s.c_pinch_far.to_numpy()[:nc],
-                                     dyn["length"], self.params.l_T1)
+            # the ends pinched corners' sides keep (a junction the crossing guard found
+            # reaching zero length within the step collapses at its midpoint)
+            keep = s.e_keep.to_numpy()[:self.tissue.n_edges].astype(np.int64)
+            keep[dyn["length"] < dyn["length"].dtype.type(self.params.l_T1)] = -1
+            dyn["keep"] = keep
         if parked is not None:
             need = self.t1pass.parked_in_the_way(self.tissue, parked, dyn, halt)
             if need.any():

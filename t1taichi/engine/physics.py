@@ -36,6 +36,7 @@ from t1taichi.engine.state import (
     I_LOCAL_HALT,
     I_T1REF,
     LEVEL,
+    MAX_DEGREE,
     P_ACT_HALF,
     P_ALPHA,
     P_DECAY_M,
@@ -140,6 +141,46 @@ def pinch_far(s: ti.template(), e: ti.i32) -> ti.i32:
             far = s.c_pinch_far[c0]
         elif c1 >= 0 and s.c_pinch[ti.max(c1, 0)] == h + 1:
             far = s.c_pinch_far[c1]
+    return far
+
+
+@ti.func
+def outline_far(s: ti.template(), e: ti.i32) -> ti.i32:
+    """If junction e (on the boundary, not shorter than l_T1) is the shorter side of a pinched
+    corner of the patch's outline — the outside's corner at either end of e, narrowest first —
+    the end a collapse keeps (e's far end from that corner); else −1.  Only corners narrower
+    than ``min_corner`` count, not ones just turned inside out.  The device copy of
+    :func:`t1taichi.mesh.rules.pinched_outline` (its home and documentation), in its order."""
+    h = 2 * e
+    if s.he_face[h] >= 0:
+        h = 2 * e + 1  # the half-edge with the outside on its left
+    far = -1
+    best = s.par[P_TANCORNER]
+    if s.he_face[h] < 0 and best > 0.0 and s.length[e] >= s.par[P_LT1]:
+        a = s.he_org[h]
+        b = s.he_org[h ^ 1]
+        d = s.x[b] - s.x[a]
+        dd = d[0] * d[0] + d[1] * d[1]
+        for j in ti.static(range(MAX_DEGREE)):  # the corner at b: from the next side back to e
+            g = s.v_out[b, j]
+            if g >= 0 and s.he_face[ti.max(g, 0)] < 0:
+                e_out = s.x[s.he_org[g ^ 1]] - s.x[b]
+                cross = d[0] * e_out[1] - d[1] * e_out[0]
+                dot = -(d[0] * e_out[0] + d[1] * e_out[1])
+                if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
+                        dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
+                    best = cross / dot
+                    far = a
+        for j in ti.static(range(MAX_DEGREE)):  # the corner at a: from e back to the previous
+            g = s.v_out[a, j]
+            if g >= 0 and s.he_face[ti.max(g, 0) ^ 1] < 0:
+                e_in = s.x[a] - s.x[s.he_org[g ^ 1]]
+                cross = e_in[0] * d[1] - e_in[1] * d[0]
+                dot = -(e_in[0] * d[0] + e_in[1] * d[1])
+                if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
+                        dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+                    best = cross / dot
+                    far = b
     return far
 
 
@@ -275,7 +316,10 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
         far = -1
         if not due and s.ctrl[PINCHED] != 0:
             far = pinch_far(s, e)
-            due = far >= 0
+        if not due and far < 0 and (c0 < 0 or c1 < 0):
+            far = outline_far(s, e)
+        due = due or far >= 0
+        s.e_keep[e] = far  # what the host's T1 pass keeps (engine.device)
         if due and s.e_park[e] < 0:
             action = short_junction_action(s, e)
             a = s.he_org[h]

@@ -9,7 +9,9 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   touched the vertex), ``v_short`` (last step a junction shorter than l_T1 ended at the
   four-fold vertex);
 * junction state: ``l0`` (a), ``myo`` (per half-edge), their backups, ``length``, ``tension``;
-* junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e);
+* junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e),
+  ``e_keep`` (the end a collapse of e keeps when e is a pinched corner's shorter side, of a
+  cell or of the outline; −1 otherwise; written by every step's tension loop);
 * cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
   ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``,
   ``c_pinch``/``c_pinch_far`` (a pinched corner's shorter side and its far end),
@@ -135,6 +137,7 @@ class DeviceState:
         # half-edge and its far end, −1 if none
         self.c_pinch = ti.field(ti.i32, cc)
         self.c_pinch_far = ti.field(ti.i32, cc)
+        self.e_keep = ti.field(ti.i32, ec)
         self.c_touched = ti.field(ti.i64, cc)  # last step a device collapse/split changed it
         # ensembles packed in one mesh: each cell's copy, each copy's first cell and seed
         self.c_copy = ti.field(ti.i32, cc)

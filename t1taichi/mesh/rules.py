@@ -40,8 +40,16 @@ Pinched corners
     where the longer side touches it when the corner closes (the vertex meets the other
     junction; the pinched vertex, left between two cells, is removed).  So a pinched corner
     resolves as a collapse and then the four-fold test, like any other T1.
-    :func:`pinched_corners` finds them; the device's copy is
-    :func:`t1taichi.engine.physics.pinched_corner`.
+    :func:`pinched_corners` finds them; the device's copy is in
+    :func:`t1taichi.engine.physics.cell_geometry`.
+
+    The outside counts as a cell here: a corner of the patch's outline narrower than
+    ``min_corner`` is a crack in the boundary closing (two boundary junctions swinging onto
+    each other).  Its shorter side, a boundary junction, is treated the same way, by the
+    boundary rows of the table; a collapse keeps its far end, so the crack closes by the
+    length of that side.  Only narrow corners count: an outline's corner just short of 360°
+    is the tip of a narrow cell, whose own corner is pinched.  :func:`pinched_outline` finds
+    them; the device's copy is :func:`t1taichi.engine.physics.outline_far`.
 
 Where the ends merge
     A collapse merges the two corners that each of its two cells has at the junction's ends
@@ -65,8 +73,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["WAIT", "COLLAPSE", "RESOLVE", "ACTION_NAMES", "short_junction_action",
-           "short_junction_actions", "pinched_corners", "FOLD_WINDOW", "MIDPOINT", "FOLDS",
-           "merge_vertex", "merge_position", "winds_once"]
+           "short_junction_actions", "pinched_corners", "pinched_outline", "FOLD_WINDOW",
+           "MIDPOINT", "FOLDS", "merge_vertex", "merge_position", "winds_once"]
 
 WAIT, COLLAPSE, RESOLVE = 0, 1, 2
 #: :func:`merge_vertex` results that are not a vertex: merge at the midpoint; every place folds.
@@ -172,6 +180,66 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
             e_in = e_out
             hp = h
     return pin, far
+
+
+def pinched_outline(tissue, min_corner: float, l_T1: float) -> np.ndarray:
+    """The far end of each boundary junction that is the shorter side of a pinched corner of
+    the patch's outline (the outside's corner at one of its ends), −1 for the others.
+
+    The same test as :func:`pinched_corners` on the outside's corners: at the junction's end
+    b (coming from a), with the outside's next side; then at a, with its previous side; of
+    the two, the narrower (a tie goes to the outgoing side, as in a cell); junctions shorter
+    than l_T1 are left out (they are short anyway).  Unlike a cell's, a corner of the
+    outline just turned inside out does not count: the outline's corner of 330–360° at the
+    tip of a narrow cell is not folded (that cell's own corner is then narrow, and pinched).
+    The device's copy is
+    :func:`t1taichi.engine.physics.outline_far`, in the same order.
+
+    Parameters
+    ----------
+    tissue : Tissue
+    min_corner : float
+        θ in degrees (0: no corner is pinched).
+    l_T1 : float
+        The T1 threshold (a).
+
+    Returns
+    -------
+    far : (E,) int64
+        The end a collapse keeps, −1 where the junction is not such a side.
+    """
+    far = np.full(tissue.n_edges, -1, np.int64)
+    tan_min = np.tan(np.radians(min_corner))
+    if not tan_min > 0:
+        return far
+    x, org, face = tissue.x, tissue.he_origin, tissue.he_face
+    out = tissue.vertex_outgoing()
+    on_boundary = (face[0::2] < 0) | (face[1::2] < 0)
+    for e in np.flatnonzero(on_boundary & (tissue.edge_lengths() >= l_T1)):
+        h = 2 * e if face[2 * e] < 0 else 2 * e + 1
+        a, b = int(org[h]), int(org[h ^ 1])
+        d = x[b] - x[a]
+        dd = d[0] * d[0] + d[1] * d[1]
+        best = tan_min
+        for g in out[b][out[b] >= 0]:
+            if face[g] < 0:
+                e_out = x[org[g ^ 1]] - x[b]
+                cross = d[0] * e_out[1] - d[1] * e_out[0]
+                dot = -(d[0] * e_out[0] + d[1] * e_out[1])
+                if dot > 0.0 and best * dot > cross >= 0.0 and \
+                        dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
+                    best = cross / dot
+                    far[e] = a
+        for g in out[a][out[a] >= 0]:
+            if face[g ^ 1] < 0:
+                e_in = x[a] - x[org[g ^ 1]]
+                cross = e_in[0] * d[1] - e_in[1] * d[0]
+                dot = -(e_in[0] * d[0] + e_in[1] * d[1])
+                if dot > 0.0 and best * dot > cross >= 0.0 and \
+                        dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+                    best = cross / dot
+                    far[e] = b
+    return far
 
 
 def merge_vertex(tissue, e: int, keep: int = -1, unfold: bool = True) -> int:

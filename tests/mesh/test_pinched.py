@@ -5,7 +5,8 @@ side's far end.  Checked on a constructed mesh with one such corner: the host fi
 the device's copy (``physics.pinched_corner``) finds the same corner there and on a sheared
 random patch with many acute corners; one step collapses the side onto its
 far end, on the device path and the host path alike, leaving an unfolded mesh; the rule off
-(``min_corner = 0``) leaves the corner alone.
+(``min_corner = 0``) leaves the corner alone.  The same for a corner of the patch's outline
+(``pinched_outline``, ``physics.outline_far``): a crack in the boundary closing.
 """
 
 import numpy as np
@@ -14,10 +15,10 @@ import taichi as ti
 
 from t1taichi import ModelParams, RunOptions, Simulation
 from t1taichi.engine import physics
-from t1taichi.engine.state import N_C
+from t1taichi.engine.state import N_C, N_E
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import hexagonal_patch, random_patch
-from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners
+from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners, pinched_outline
 from tests.arch import ARCH
 
 #: The corner made by :func:`_pinched` (degrees) and the rule's threshold used here.
@@ -160,6 +161,96 @@ def test_device_and_host_paths_agree_on_a_pinched_corner():
 def test_the_rule_off_leaves_the_corner():
     t, cell, h, u = _pinched()
     sim = _sim(t, 0.0)
+    sim.run(steps=1)
+    assert len(sim.events) == 0
+    sim.close()
+
+
+# --- the outline: a crack in the boundary closing ---------------------------------------------
+@ti.kernel
+def _device_outline(s: ti.template(), far: ti.types.ndarray()):
+    for e in range(s.ctrl[N_E]):
+        s.length[e] = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()
+    for e in range(s.ctrl[N_E]):
+        far[e] = physics.outline_far(s, e)
+
+
+def _cracked(corner=CORNER):
+    """A 7 × 7 hexagonal patch in which a boundary side v→u ending at a two-fold corner u is
+    swung (and shortened) through the outside to within ``corner`` degrees of v's other
+    boundary side v→p: the outline has a ``corner``° corner at v, a crack about to close.
+    Returns the tissue, the swung side's junction, v and u."""
+    t = hexagonal_patch(7, 7)
+    bnd, deg, dest, face = t.vertex_boundary(), t.vertex_degree(), t.he_dest(), t.he_face
+    rows = t.vertex_outgoing_rows(np.arange(t.n_vertices))
+    for v in np.flatnonzero(bnd & (deg == 3)):
+        arms = rows[v][rows[v] >= 0]
+        to_p = [int(h) for h in arms if face[h] < 0]  # the outside on its left
+        to_u = [int(h) for h in arms if face[h ^ 1] < 0]
+        if len(to_p) == 1 and len(to_u) == 1 and deg[dest[to_u[0]]] == 2:
+            break
+    u, p = int(dest[to_u[0]]), int(dest[to_p[0]])
+    dp = t.x[p] - t.x[v]
+    ang = np.arctan2(dp[1], dp[0]) + np.radians(corner)
+    t.x[u] = t.x[v] + 0.6 * np.hypot(*dp) * np.array([np.cos(ang), np.sin(ang)])
+    t.validate(unfolded=True)
+    return t, to_u[0] >> 1, int(v), u
+
+
+def test_the_host_finds_the_closing_crack():
+    t, e, v, u = _cracked()
+    far = pinched_outline(t, THRESHOLD, 0.02)
+    assert np.flatnonzero(far >= 0).tolist() == [e]
+    assert far[e] == u  # the swung side's far end from the corner
+    assert (pinched_outline(t, CORNER * 0.9, 0.02) < 0).all()
+    assert (pinched_outline(t, 0.0, 0.02) < 0).all()
+    assert (pinched_outline(t, THRESHOLD, 1.0) < 0).all()  # a side shorter than l_T1 is short
+    # the cells' corners are all wide: the crack is the outline's alone
+    assert (pinched_corners(t, THRESHOLD)[0] < 0).all()
+
+
+@pytest.mark.parametrize("mesh", ["cracked", "squashed hexagons, 30°"])
+def test_device_outline_equals_host_outline(mesh):
+    if mesh == "cracked":
+        t, threshold = _cracked()[0], THRESHOLD
+    else:  # y × 0.15 makes the zigzag outline's 120° corners ≈ 25°; jitter breaks the ties
+        t, threshold = hexagonal_patch(7, 7), 30.0
+        t.x[:, 1] *= 0.15
+        t.x += np.random.default_rng(5).normal(0.0, 0.02, t.x.shape)
+        t.validate(unfolded=True)
+    host = pinched_outline(t, threshold, ModelParams().l_T1)
+    assert (host >= 0).sum() >= (1 if mesh == "cracked" else 9)
+    sim = Simulation(t, ModelParams(noise=0.0, min_corner=threshold),
+                     options=RunOptions(arch=ARCH))
+    dev = np.zeros(t.n_edges, np.int64)
+    _device_outline(sim.state, dev)
+    sim.close()
+    np.testing.assert_array_equal(dev, host)
+
+
+@pytest.mark.parametrize("device_t1", [True, False], ids=["device", "host"])
+def test_a_closing_crack_collapses_onto_the_far_end(device_t1):
+    t, e, v, u = _cracked()
+    x_far = t.x[u].copy()
+    sim = _sim(t, THRESHOLD, device_t1)
+    sim.run(steps=1)
+    ev = sim.events.array
+    assert ev["kind"].tolist() == [COLLAPSE]
+    assert set(ev["cells"][0][:2].tolist()) == set(t.edge_cells()[e].tolist())
+    sim.snapshot()
+    tissue = sim.tissue
+    assert tissue.n_vertices == t.n_vertices - 1
+    # the merged vertex, of degree 3 (a two-fold corner merged in), stays by the far end
+    merged = int(np.argmin(np.hypot(*(tissue.x - x_far).T)))
+    assert np.hypot(*(tissue.x[merged] - x_far)) < 0.01
+    assert tissue.vertex_degree()[merged] == 3
+    tissue.validate(unfolded=True)
+    assert (pinched_outline(tissue, THRESHOLD, 0.02) < 0).all()
+    sim.close()
+
+
+def test_the_rule_off_leaves_the_crack():
+    sim = _sim(_cracked()[0], 0.0)
     sim.run(steps=1)
     assert len(sim.events) == 0
     sim.close()
