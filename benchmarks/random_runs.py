@@ -110,9 +110,8 @@ def main(argv=None) -> int:
     if authors and not (ROOT.parent / "shared" / "data").exists():
         print(f"skipping {', '.join(authors)}: they read ../shared/data, which is absent")
         authors = []
+    fixed_a = {"run.arch": "cpu", "record.every": 2000, **scale}  # 20 t* active, 200 pulling
     for name in authors:
-        fixed_a = {"run.arch": "cpu", "record.every": 2000,  # 20 t* active, 200 pulling
-                   **scale}
         sweeps.append((name, _spec(name, SCENES / f"{name}.toml", {}, fixed_a, seeds)))
     for label, spec in sweeps:
         t0 = time.perf_counter()

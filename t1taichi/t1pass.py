@@ -284,9 +284,8 @@ class T1Pass:
             read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
             ``ff_pair`` (K,), ``ff_dir`` (K, 2); with collapses, ``keep`` (E,): the
             ends pinched corners' sides keep (the device's ``e_keep``), −1 elsewhere;
-            ``parked``: the
-            junctions the device holds collapsed (none of which is in the way of this pass:
-            :meth:`parked_in_the_way`), if any.
+            ``parked``: the junctions the device holds collapsed (none of which is in the way
+            of this pass: :meth:`parked_in_the_way`), if any.
         halt : int
             The device's halt bits: collapses are done first; splits in a pass without any.
         step, t : int, float
@@ -327,9 +326,10 @@ class T1Pass:
 
         ``lengths`` (E,): the device's junction lengths at this step, in its precision
         (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
-        the device's pinched-corner sides (:func:`t1taichi.mesh.rules.pinched_corners`), the
-        end whose position a collapse keeps, −1 for the others; ``parked``: the junctions the
-        device holds collapsed (not candidates here), or None.  The merged vertex goes where
+        for the sides of pinched corners of cells and of the outline
+        (:func:`t1taichi.mesh.rules.pinched_corners`, ``pinched_outline``), the end whose
+        position a collapse keeps, −1 for the others; ``parked``: the junctions the device
+        holds collapsed (not candidates here), or None.  The merged vertex goes where
         it folds nothing (:func:`t1taichi.mesh.rules.merge_vertex`), or, where every place
         folds, to the usual one."""
         from t1taichi.mesh import collapse_edge

@@ -192,8 +192,7 @@ def pinched_outline(tissue, min_corner: float, l_T1: float) -> np.ndarray:
     than l_T1 are left out (they are short anyway).  Unlike a cell's, a corner of the
     outline just turned inside out does not count: the outline's corner of 330–360° at the
     tip of a narrow cell is not folded (that cell's own corner is then narrow, and pinched).
-    The device's copy is
-    :func:`t1taichi.engine.physics.outline_far`, in the same order.
+    The device's copy is :func:`t1taichi.engine.physics.outline_far`, in the same order.
 
     Parameters
     ----------
