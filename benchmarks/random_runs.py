@@ -3,18 +3,20 @@
     python -m benchmarks.random_runs                    # the grid below, 8 seeds
     python -m benchmarks.random_runs --seeds 2 --t-active 200 --n-cells 100
     python -m benchmarks.random_runs --only fig6_authors fig7_authors   # the authors' scenes
+    python -m benchmarks.random_runs --only fig7_authors --first-seed 5 --seeds 4   # 5..8
 
 Runs, through the sweep runner (local worker processes), the built-in random patch at 100 and
-600 cells, β ∈ {0.5, 0.7}, f_pull ∈ {0.2, 0.3}, ``--seeds`` random patches each (``mesh.seed``
-1..N, noise seed 1), the scene's protocol and dt (1000 t* of pulling, 1600 t* of activity at
-dt = 0.01), a frame every 100 t*; then the authors' scenes ``demos/scenes/fig6_authors.toml``
-and ``fig7_authors.toml`` with noise seeds 1..N (they need ``../shared``).  Every recorded frame
-of every run is checked with ``Tissue.validate(unfolded=True)`` (the half-edge invariants and no
-crossed junctions) in the worker, by the sweep's analysis hook :func:`check_frames`.
+600 cells, β ∈ {0.5, 0.7}, f_pull ∈ {0.2, 0.3}, ``--seeds`` N random patches each
+(``mesh.seed`` K..K+N−1 from ``--first-seed`` K = 1, noise seed 1), the scene's protocol and
+dt (1000 t* of pulling, 1600 t* of activity at dt = 0.01), a frame every 100 t*; then the
+authors' scenes ``demos/scenes/fig6_authors.toml`` and ``fig7_authors.toml`` with noise seeds
+K..K+N−1 (they need ``../shared``).  Every recorded frame of every run is checked with
+``Tissue.validate(unfolded=True)`` (the half-edge invariants and no crossed junctions) in the
+worker, by the sweep's analysis hook :func:`check_frames`.
 
 Writes ``benchmarks/results/random_runs.json`` (one row per run: status, the error of a
 failed run, frames checked and invalid, T1 counts, host entries, wall time; per sweep the
-commit it ran at), rewritten after every sweep and keeping the rows of sweeps not run, and
+commit it ran at), rewritten after every sweep and keeping the rows of runs not rerun, and
 prints a table per grid point.  Each sweep resumes where it stopped (``--out``).
 """
 
@@ -80,7 +82,9 @@ def _spec(name, scene, grid, fixed, seeds):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog=f"python -m {__spec__.name}",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--seeds", type=int, default=8, help="how many seeds (default: 8)")
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="the first of them (default: 1); rows of other seeds are kept")
     ap.add_argument("--n-cells", type=int, nargs="+", default=[100, 600])
     ap.add_argument("--t-active", type=float, default=None, help="default: the scenes' 1600")
     ap.add_argument("--t-pull", type=float, default=None, help="default: the scenes' 1000")
@@ -99,7 +103,7 @@ def main(argv=None) -> int:
     scale = {f"protocol.{k}": v for k, v in (("t_active", args.t_active),
                                               ("t_pull", args.t_pull)) if v is not None}
     fixed.update(scale)
-    seeds = range(1, args.seeds + 1)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
     sweeps = []
     if "random" in args.only:
         sweeps.append(("random", _spec("random_runs", "random",
@@ -129,19 +133,32 @@ def main(argv=None) -> int:
 
 
 def _merge(path: Path, label: str, rows: list, wall: float, workers: int) -> None:
-    """Replace one sweep's rows in the result file (written after every sweep)."""
+    """Replace the rows of the runs just made in the result file (written after every sweep);
+    each row names the commit it ran at."""
     import subprocess
 
     data = json.loads(path.read_text()) if path.exists() else {}
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
                             capture_output=True, text=True).stdout.strip() or None
+    done = {_run_key(r) for r in rows}
+    old = [r for r in data.get("rows", []) if _run_key(r) not in done]
+    sweeps = data.setdefault("sweeps", {})
+    for r in old:  # rows written before rows named their commit: the sweep's
+        r.setdefault("commit", sweeps.get(r["sweep"], {}).get("commit"))
     data["machine"] = machine()
-    data["rows"] = [r for r in data.get("rows", []) if r["sweep"] != label] + rows
-    data.setdefault("sweeps", {})[label] = {"commit": commit, "wall_s": wall,
-                                            "workers": workers, "runs": len(rows)}
+    data["rows"] = old + [{**r, "commit": commit} for r in rows]
+    mine = [r for r in data["rows"] if r["sweep"] == label]
+    sweeps[label] = {"commit": ", ".join(sorted({str(r["commit"]) for r in mine})),
+                     "wall_s": wall, "workers": workers, "runs": len(mine)}
     data.pop("wall_s", None)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1))
+
+
+def _run_key(row: dict) -> tuple:
+    """What names one run of the grid: sweep, cells, β, f_pull, mesh seed, noise seed."""
+    return tuple(row.get(k) for k in ("sweep", "mesh.n_cells", "model.beta", "model.f_pull",
+                                      "mesh.seed", "seed"))
 
 
 def _print_table(rows) -> None:

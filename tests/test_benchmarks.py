@@ -76,3 +76,28 @@ def test_a_failing_benchmark_stops_the_run(monkeypatch, capsys):
     assert main(["topology", "render"]) == 3
     assert len(calls) == 1
     assert "topology failed (exit status 3)" in capsys.readouterr().err
+
+
+def test_random_runs_merge_replaces_only_the_runs_rerun(tmp_path, monkeypatch):
+    """Seeds 5..8 of a sweep added later keep seeds 1..4 and other sweeps, each row with its
+    commit (the result file of ``benchmarks.random_runs --first-seed``)."""
+    import json
+
+    from benchmarks import random_runs
+
+    path = tmp_path / "r.json"
+    old = [{"sweep": "fig7_authors", "seed": s, "status": "ok"} for s in (1, 2, 3, 4)]
+    other = [{"sweep": "random", "mesh.seed": 1, "seed": 1, "status": "ok"}]
+    path.write_text(json.dumps({"rows": old + other,
+                                "sweeps": {"fig7_authors": {"commit": "aaa"},
+                                           "random": {"commit": "bbb"}}}))
+    monkeypatch.setattr(random_runs, "machine", lambda: {})
+    new = [{"sweep": "fig7_authors", "seed": s, "status": "ok"} for s in (4, 5)]
+    random_runs._merge(path, "fig7_authors", new, 1.0, 2)
+    data = json.loads(path.read_text())
+    got = sorted((r["sweep"], r["seed"], r["commit"]) for r in data["rows"])
+    now = [c for (sw, s, c) in got if sw == "fig7_authors" and s in (4, 5)]
+    assert len(got) == 6 and len(set(now)) == 1 and now[0] != "aaa"
+    assert [c for (sw, s, c) in got if sw == "fig7_authors" and s < 4] == ["aaa"] * 3
+    assert [c for (sw, s, c) in got if sw == "random"] == ["bbb"]
+    assert data["sweeps"]["fig7_authors"]["runs"] == 5
