@@ -11,9 +11,10 @@ with :func:`t1taichi.analysis.summary.run_analysis` (active cells, flicker windo
 * net forward T1s (flicker-filtered) in the first 100, 300 and 700 t* and over the run;
 * ε_xx − ε_yy of ε_tot at 700 t* after activation (the frame nearest to it).
 
-Writes ``benchmarks/results/random_onset.json`` (replacing the rows of the sweeps found under
-``--out``, keeping the others) and prints a table of means and ranges per point, to set
-beside the paper and the reference behaviour (docs/REPRODUCTION.md).
+Writes ``benchmarks/results/random_onset.json`` (replacing the rows of the runs found under
+``--out``, keeping the others: a sweep run in parts, or elsewhere) and prints a table of
+means and ranges per point, to set beside the paper and the reference behaviour
+(docs/REPRODUCTION.md).
 """
 
 from __future__ import annotations
@@ -80,10 +81,11 @@ def main(argv=None) -> int:
         row["sweep"] = path.parent.parent.name
         if row.get("n_cells", args.min_cells) >= args.min_cells:
             rows.append(row)
-    # the rows of sweeps whose trajectories are not here (run elsewhere) are kept
-    found = {r["sweep"] for r in rows}
+    # the rows of runs whose trajectories are not here (run elsewhere, or earlier) are kept
+    found = {(r["sweep"], r["file"]) for r in rows}
     if RESULT.exists():
-        rows = [r for r in json.loads(RESULT.read_text()) if r.get("sweep") not in found] + rows
+        rows = [r for r in json.loads(RESULT.read_text())
+                if (r.get("sweep"), r.get("file")) not in found] + rows
     RESULT.write_text(json.dumps(rows, indent=1))
     groups = defaultdict(list)
     for r in rows:
