@@ -182,6 +182,7 @@ class DeviceTissue:
         s.copy_seed.from_numpy(_pad(seeds, s.ccap))
         m_abs = float(np.abs(t.myosin).max()) if t.myosin.size else 0.0
         par, ipar = pack_params(self.params, self.options, self.grid, m_abs)
+        ipar[st.I_COPIES] = len(offsets)
         s.par.from_numpy(par)
         s.ipar.from_numpy(ipar)
         s.lvl.from_numpy(self.grid.level_table(self.params).astype(s.real_dtype))

@@ -77,11 +77,13 @@ def flag_error(s: ti.template(), kind: ti.i32, step: ti.i64, elem: ti.i32):
 # --- cells ------------------------------------------------------------------------------------
 @ti.func
 def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
-    """Area (shoelace about the first vertex), perimeter and m_act of cell c, and its pinched
-    corner: the narrowest corner below ``min_corner`` (or turned inside out by less than
-    ``rules.FOLD_WINDOW``), whose shorter side's half-edge goes to
-    ``c_pinch[c]`` and that side's far end to ``c_pinch_far[c]`` (−1 if none; the device copy
-    of :func:`t1taichi.mesh.rules.pinched_corners`, its home and documentation)."""
+    """Area (shoelace about the first vertex), perimeter, m_act, the pressure term κ (A − A0)
+    and the perimeter tension Γ (P − P0) of cell c, and its pinched corner: the narrowest
+    corner below ``min_corner`` (or turned inside out by less than ``rules.FOLD_WINDOW``),
+    whose shorter side's half-edge goes to ``c_pinch[c]`` and that side's far end to
+    ``c_pinch_far[c]`` (−1 if none; the device copy of
+    :func:`t1taichi.mesh.rules.pinched_corners`, its home and documentation).  Each vertex
+    is read once: a side starts where the previous one ended."""
     n = s.c_ns[c]
     x0 = s.x[s.he_org[s.c_he[c, 0]]]
     area = 0.0
@@ -92,10 +94,10 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
     pin = -1
     far = -1
     hp = s.c_he[c, n - 1]
-    e_in = s.x[s.he_org[hp ^ 1]] - s.x[s.he_org[hp]]
+    e_in = x0 - s.x[s.he_org[hp]]  # the last side ends at the first vertex
+    a = x0 - x0
     for j in range(n):
         h = s.c_he[c, j]
-        a = s.x[s.he_org[h]] - x0
         b = s.x[s.he_org[h ^ 1]] - x0
         area += a[0] * b[1] - a[1] * b[0]
         e_out = b - a
@@ -116,9 +118,12 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
                     far = s.he_org[hp]
             e_in = e_out
             hp = h
+        a = b
     area *= 0.5
     s.c_area[c] = area
     s.c_perim[c] = per
+    s.c_press[c] = s.c_kappa[c] * (area - s.c_A0[c])  # what every side reads, once per cell
+    s.c_ptens[c] = s.c_gamma[c] * (per - s.c_P0[c])
     s.c_mact[c] = mact
     s.c_pinch[c] = pin
     s.c_pinch_far[c] = far
@@ -145,12 +150,79 @@ def pinch_far(s: ti.template(), e: ti.i32) -> ti.i32:
 
 
 @ti.func
+def outline_links(s: ti.template(), e: ti.i32):
+    """The outline's sides next to junction e, for :func:`outline_far`: ``e_onext[e]`` the
+    half-edge leaving e's end b (e's half-edge with the outside on its left runs a → b) with
+    the outside on its left, the next side; ``e_oprev[e]`` the half-edge leaving a whose twin
+    has the outside on its left, the previous side reversed.  −1 off the boundary and where an
+    end touches the outside other than once (:func:`outline_far` then searches that end's
+    half-edges).  The outline changes only in the host's T1 passes (device collapses are away
+    from the boundary), so the step kernels compute this once per batch."""
+    h = 2 * e
+    if s.he_face[h] >= 0:
+        h = 2 * e + 1
+    nxt = -1
+    prv = -1
+    if s.he_face[h] < 0:
+        a = s.he_org[h]
+        b = s.he_org[h ^ 1]
+        n_next = 0
+        n_prev = 0
+        for j in ti.static(range(MAX_DEGREE)):
+            g = s.v_out[b, j]
+            if g >= 0 and s.he_face[ti.max(g, 0)] < 0:
+                n_next += 1
+                nxt = g
+            g = s.v_out[a, j]
+            if g >= 0 and s.he_face[ti.max(g, 0) ^ 1] < 0:
+                n_prev += 1
+                prv = g
+        if n_next != 1:
+            nxt = -1
+        if n_prev != 1:
+            prv = -1
+    s.e_onext[e] = nxt
+    s.e_oprev[e] = prv
+
+
+@ti.func
+def _outline_corner_next(s: ti.template(), g: ti.i32, a: ti.i32, b: ti.i32, d, dd, best,
+                         far: ti.i32):
+    """The corner at b from the next side g back to e = a → b (``d``, length² ``dd``):
+    (its tangent, a) if narrower than ``best`` and e is its shorter side, else (best, far)."""
+    e_out = s.x[s.he_org[g ^ 1]] - s.x[b]
+    cross = d[0] * e_out[1] - d[1] * e_out[0]
+    dot = -(d[0] * e_out[0] + d[1] * e_out[1])
+    if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
+            dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
+        best = cross / dot
+        far = a
+    return best, far
+
+
+@ti.func
+def _outline_corner_prev(s: ti.template(), g: ti.i32, a: ti.i32, b: ti.i32, d, dd, best,
+                         far: ti.i32):
+    """The corner at a from e = a → b back to the previous side (g leaves a along it):
+    (its tangent, b) if narrower than ``best`` and e is its shorter side, else (best, far)."""
+    e_in = s.x[a] - s.x[s.he_org[g ^ 1]]
+    cross = e_in[0] * d[1] - e_in[1] * d[0]
+    dot = -(e_in[0] * d[0] + e_in[1] * d[1])
+    if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
+            dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+        best = cross / dot
+        far = b
+    return best, far
+
+
+@ti.func
 def outline_far(s: ti.template(), e: ti.i32) -> ti.i32:
     """If junction e (on the boundary, not shorter than l_T1) is the shorter side of a pinched
     corner of the patch's outline — the outside's corner at either end of e, narrowest first —
     the end a collapse keeps (e's far end from that corner); else −1.  Only corners narrower
     than ``min_corner`` count, not ones just turned inside out.  The device copy of
-    :func:`t1taichi.mesh.rules.pinched_outline` (its home and documentation), in its order."""
+    :func:`t1taichi.mesh.rules.pinched_outline` (its home and documentation), in its order;
+    reads the sides next to e from :func:`outline_links`."""
     h = 2 * e
     if s.he_face[h] >= 0:
         h = 2 * e + 1  # the half-edge with the outside on its left
@@ -161,26 +233,22 @@ def outline_far(s: ti.template(), e: ti.i32) -> ti.i32:
         b = s.he_org[h ^ 1]
         d = s.x[b] - s.x[a]
         dd = d[0] * d[0] + d[1] * d[1]
-        for j in ti.static(range(MAX_DEGREE)):  # the corner at b: from the next side back to e
-            g = s.v_out[b, j]
-            if g >= 0 and s.he_face[ti.max(g, 0)] < 0:
-                e_out = s.x[s.he_org[g ^ 1]] - s.x[b]
-                cross = d[0] * e_out[1] - d[1] * e_out[0]
-                dot = -(d[0] * e_out[0] + d[1] * e_out[1])
-                if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
-                        dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
-                    best = cross / dot
-                    far = a
-        for j in ti.static(range(MAX_DEGREE)):  # the corner at a: from e back to the previous
-            g = s.v_out[a, j]
-            if g >= 0 and s.he_face[ti.max(g, 0) ^ 1] < 0:
-                e_in = s.x[a] - s.x[s.he_org[g ^ 1]]
-                cross = e_in[0] * d[1] - e_in[1] * d[0]
-                dot = -(e_in[0] * d[0] + e_in[1] * d[1])
-                if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
-                        dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
-                    best = cross / dot
-                    far = b
+        g = s.e_onext[e]
+        if g >= 0:
+            best, far = _outline_corner_next(s, g, a, b, d, dd, best, far)
+        else:  # b touches the outside more than once: every next side, in row order
+            for j in ti.static(range(MAX_DEGREE)):
+                g = s.v_out[b, j]
+                if g >= 0 and s.he_face[ti.max(g, 0)] < 0:
+                    best, far = _outline_corner_next(s, g, a, b, d, dd, best, far)
+        g = s.e_oprev[e]
+        if g >= 0:
+            best, far = _outline_corner_prev(s, g, a, b, d, dd, best, far)
+        else:
+            for j in ti.static(range(MAX_DEGREE)):
+                g = s.v_out[a, j]
+                if g >= 0 and s.he_face[ti.max(g, 0) ^ 1] < 0:
+                    best, far = _outline_corner_prev(s, g, a, b, d, dd, best, far)
     return far
 
 
@@ -189,7 +257,7 @@ def pressure_term(s: ti.template(), c: ti.i32):
     """κ_C (A_C − A0_C), or 0 for the outside (c = −1)."""
     p = 0.0
     if c >= 0:
-        p = s.c_kappa[c] * (s.c_area[c] - s.c_A0[c])
+        p = s.c_press[c]  # (cell_geometry)
     return p
 
 
@@ -198,7 +266,7 @@ def perimeter_tension(s: ti.template(), c: ti.i32):
     """Γ_C (P_C − P0_C), or 0 for the outside."""
     t = 0.0
     if c >= 0:
-        t = s.c_gamma[c] * (s.c_perim[c] - s.c_P0[c])
+        t = s.c_ptens[c]  # (cell_geometry)
     return t
 
 
@@ -341,10 +409,10 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
 
 
 @ti.func
-def junction_force(s: ti.template(), h: ti.i32):
-    """Force of the junction of half-edge h on its origin vertex (SPEC §2):
+def junction_force(s: ti.template(), h: ti.i32, xo):
+    """Force of the junction of half-edge h on its origin vertex, at ``xo`` (SPEC §2):
     ½ (κ_L δA_L − κ_R δA_R) (e_z × l_e) + T_e l̂_e."""
-    lv = s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]
+    lv = s.x[s.he_org[h ^ 1]] - xo
     e = h >> 1
     dp = pressure_term(s, s.he_face[h]) - pressure_term(s, s.he_face[h ^ 1])
     return 0.5 * dp * ti.Vector([-lv[1], lv[0]]) + (s.tension[e] / s.length[e]) * lv
@@ -355,10 +423,11 @@ def junction_force(s: ti.template(), h: ti.i32):
 def vertex_force(s: ti.template(), v: ti.i32, pull: ti.template()):
     """Total force on vertex v: gather over its outgoing half-edges plus external pull."""
     f = ti.Vector([0.0, 0.0])
+    xv = s.x[v]
     for j in ti.static(range(4)):
         h = s.v_out[v, j]
         if h >= 0:
-            f += junction_force(s, h)
+            f += junction_force(s, h, xv)
     if ti.static(pull):
         f[0] += s.v_pull[v] * s.par[P_FPULL]
     return f
@@ -462,12 +531,22 @@ def myosin_rate(s: ti.template(), h: ti.i32, F):
     return (s.par[P_MPOOL] - s.c_mact[c]) - s.c_ns[c] * s.myo[h] * F
 
 
+#: Exponents below ``2**POW_BITS`` (every cell's number of sides in practice) take the
+#: unrolled, branch-free part of :func:`int_power`; larger ones go on in its loop.
+POW_BITS = 5
+
+
 @ti.func
 def int_power(q, n: ti.i32):
-    """q**n for an integer n ≥ 0, by repeated squaring (a few multiplications, no exp/log)."""
+    """q**n for an integer n ≥ 0, by repeated squaring (a few multiplications, no exp/log):
+    the low ``POW_BITS`` bits unrolled (a factor 1.0 where a bit is clear, which changes
+    nothing), the rest by a loop; the same products in the same order either way."""
     r = 1.0
     b = q
-    k = n
+    for i in ti.static(range(POW_BITS)):
+        r *= ti.select(n & (1 << i) != 0, b, 1.0)
+        b *= b
+    k = n >> POW_BITS
     while k > 0:
         if k & 1:
             r *= b
@@ -566,6 +645,7 @@ def split_decision(s: ti.template(), v: ti.i32, cell0: ti.i32, cell1: ti.i32, my
     neither pairing grows, the pairing with the larger g splits anyway, along F̂ where allowed,
     otherwise along the bisector of the two groups of arms.
     """
+    xv = s.x[v]
     best_g = 0.0
     best_k = -1
     best_dir = ti.Vector([0.0, 0.0])
@@ -579,8 +659,8 @@ def split_decision(s: ti.template(), v: ti.i32, cell0: ti.i32, cell1: ti.i32, my
         ub = ti.Vector([0.0, 0.0])
         for j in ti.static(range(4)):
             h = s.v_out[v, (k + j) % 4]
-            fj = junction_force(s, h)
-            uj = (s.x[s.he_org[h ^ 1]] - s.x[s.he_org[h]]) / s.length[h >> 1]
+            fj = junction_force(s, h, xv)
+            uj = (s.x[s.he_org[h ^ 1]] - xv) / s.length[h >> 1]
             if ti.static(j < 2):
                 fa += fj
                 ua += uj

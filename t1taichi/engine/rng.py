@@ -6,7 +6,9 @@ refined: with ``noise_substeps = r`` a step's Brownian increment is the sum of `
 of the fine grid ``dt / r`` (fine index ``step * r + j``), so halving ``dt`` while doubling
 ``r`` gives the same Brownian path.
 
-The key hash is the MurmurHash3 32-bit finaliser chained over the key words.  Each side of a
+The key hash is the MurmurHash3 32-bit finaliser chained over the key words, (seed, step)
+first: that half is the same for every junction of a copy, and a fixed step computes it once
+per copy (:func:`start_step`) before the junctions add their cell pair.  Each side of a
 junction then draws from its own counter stream ``w_j = fmix32(h_side + j·φ)``, j = 0, 1, …,
 through the ziggurat method of Marsaglia & Tsang (2000, 128 layers): 97.5 % of draws cost one
 hash, one table look-up, one comparison and one multiplication; the rest take the exact
@@ -68,15 +70,26 @@ def fmix32(h: ti.u32) -> ti.u32:
 
 
 @ti.func
-def key_hash(seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32, c_hi: ti.i32) -> ti.u32:
-    """Hash of (seed, fine step, cell pair) with ``c_lo < c_hi`` (−1 is the outside)."""
+def step_hash(seed: ti.i32, fine_step: ti.i64) -> ti.u32:
+    """The part of :func:`key_hash` that depends on (seed, fine step) only: one value per
+    ensemble copy and step (``copy_hstep``, :func:`start_step`), shared by all its junctions."""
     lo = ti.cast(fine_step & ti.i64(0xFFFFFFFF), ti.u32)
     hi = ti.cast((fine_step >> 32) & ti.i64(0xFFFFFFFF), ti.u32)
     h = fmix32(ti.cast(seed, ti.u32) * ti.u32(_GOLD) + lo)
-    h = fmix32(h ^ (hi * ti.u32(_C2) + ti.u32(0x27D4EB2F)))
-    h = fmix32(h ^ ti.cast(c_lo + 1, ti.u32) * ti.u32(_C1))
-    h = fmix32(h ^ ti.cast(c_hi + 1, ti.u32) * ti.u32(_GOLD))
-    return h
+    return fmix32(h ^ (hi * ti.u32(_C2) + ti.u32(0x27D4EB2F)))
+
+
+@ti.func
+def pair_hash(h_step: ti.u32, c_lo: ti.i32, c_hi: ti.i32) -> ti.u32:
+    """The rest of :func:`key_hash`: the cell pair ``c_lo < c_hi`` mixed into a step hash."""
+    h = fmix32(h_step ^ ti.cast(c_lo + 1, ti.u32) * ti.u32(_C1))
+    return fmix32(h ^ ti.cast(c_hi + 1, ti.u32) * ti.u32(_GOLD))
+
+
+@ti.func
+def key_hash(seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32, c_hi: ti.i32) -> ti.u32:
+    """Hash of (seed, fine step, cell pair) with ``c_lo < c_hi`` (−1 is the outside)."""
+    return pair_hash(step_hash(seed, fine_step), c_lo, c_hi)
 
 
 @ti.func
@@ -138,15 +151,20 @@ def normal_pair(s: ti.template(), seed: ti.i32, fine_step: ti.i64, c_lo: ti.i32,
                 c_hi: ti.i32):
     """Two independent standard normals for the two sides of the junction between cells
     ``c_lo < c_hi`` (first for ``c_lo``'s side, second for ``c_hi``'s)."""
-    h = key_hash(seed, fine_step, c_lo, c_hi)
+    return hashed_pair(s, key_hash(seed, fine_step, c_lo, c_hi))
+
+
+@ti.func
+def hashed_pair(s: ti.template(), h: ti.u32):
+    """:func:`normal_pair` from its key hash."""
     return ziggurat(s, fmix32(h ^ ti.u32(_SIDE_LO))), ziggurat(s, fmix32(h ^ ti.u32(_SIDE_HI)))
 
 
 @ti.func
 def pair_key(s: ti.template(), e: ti.i32):
-    """The noise key of junction e: its copy's seed and its cell pair ``lo < hi`` in the ids
-    local to its ensemble copy (so a copy packed with others draws exactly the numbers of a
-    lone run)."""
+    """The noise key of junction e: its ensemble copy and its cell pair ``lo < hi`` in the
+    ids local to that copy (so a copy packed with others draws exactly the numbers of a lone
+    run); the copy's seed is ``copy_seed[copy]``."""
     c0 = s.he_face[2 * e]
     c1 = s.he_face[2 * e + 1]
     k = s.c_copy[ti.max(c0, c1)]
@@ -157,7 +175,7 @@ def pair_key(s: ti.template(), e: ti.i32):
         l0 = c0 - off
     if c1 >= 0:
         l1 = c1 - off
-    return s.copy_seed[k], ti.min(l0, l1), ti.max(l0, l1)
+    return k, ti.min(l0, l1), ti.max(l0, l1)
 
 
 @ti.func
@@ -172,17 +190,30 @@ def by_side(e_faces_swapped, z_lo, z_hi):
 
 
 @ti.func
+def start_step(s: ti.template(), step: ti.i64, n_copies: ti.i32):
+    """The step part of the noise keys of copies 0..n_copies−1 at ``step`` into
+    ``copy_hstep`` (what :func:`noise_pair` with one substep reads): once per step, not once
+    per junction (a serial loop: a handful of copies, no thread-pool wake-up)."""
+    ti.loop_config(serialize=True)
+    for k in range(n_copies):
+        s.copy_hstep[k] = step_hash(s.copy_seed[k], step)
+
+
+@ti.func
 def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
     """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
-    sum of ``substeps`` fine-grid increments, scaled to unit variance."""
-    seed, lo, hi = pair_key(s, e)
+    sum of ``substeps`` fine-grid increments, scaled to unit variance.  With one substep the
+    key's step part comes from :func:`start_step`, which must have run for ``step``."""
+    k, lo, hi = pair_key(s, e)
     z_lo = 0.0
     z_hi = 0.0
-    for j in ti.static(range(substeps)):
-        a, b = normal_pair(s, seed, step * substeps + j, lo, hi)
-        z_lo += a
-        z_hi += b
-    if ti.static(substeps > 1):
+    if ti.static(substeps == 1):
+        z_lo, z_hi = hashed_pair(s, pair_hash(s.copy_hstep[k], lo, hi))
+    else:
+        for j in ti.static(range(substeps)):
+            a, b = normal_pair(s, s.copy_seed[k], step * substeps + j, lo, hi)
+            z_lo += a
+            z_hi += b
         scale = 1.0 / ti.sqrt(ti.cast(substeps, ti.f64))
         z_lo *= scale
         z_hi *= scale
@@ -208,7 +239,8 @@ def tree_pair(s: ti.template(), e: ti.i32, step: ti.i64, levels: ti.i32, level: 
     are independent N(0, 1) given nothing, so every choice of levels samples one Brownian
     path.  Costs K − level + 1 draws per side.
     """
-    seed, lo, hi = pair_key(s, e)
+    k, lo, hi = pair_key(s, e)
+    seed = s.copy_seed[k]
     z_lo, z_hi = normal_pair(s, seed, step >> levels, lo, hi)
     inv_sqrt2 = 0.7071067811865476
     j = levels - 1

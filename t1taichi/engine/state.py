@@ -11,11 +11,16 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 * junction state: ``l0`` (a), ``myo`` (per half-edge), their backups, ``length``, ``tension``;
 * junction topology: ``he_org``, ``he_face`` (half-edges ``2e``, ``2e+1`` of junction e),
   ``e_keep`` (the end a collapse of e keeps when e is a pinched corner's shorter side, of a
-  cell or of the outline; −1 otherwise; written by every step's tension loop);
+  cell or of the outline; −1 otherwise; written by every step's tension loop),
+  ``e_onext``/``e_oprev`` (a boundary junction's next and previous sides of the outline,
+  computed at each batch start);
 * cells: ``c_he`` (CCW half-edges, padded), ``c_ns``, per-cell parameters ``c_kappa``,
   ``c_gamma``, ``c_A0``, ``c_P0``, ``c_beta``, derived ``c_area``, ``c_perim``, ``c_mact``,
+  ``c_press`` (κ (A − A0)), ``c_ptens`` (Γ (P − P0)),
   ``c_pinch``/``c_pinch_far`` (a pinched corner's shorter side and its far end),
-  ``c_touched`` (the last step a device collapse or split changed the cell);
+  ``c_touched`` (the last step a device collapse or split changed the cell); ensemble copies
+  ``c_copy`` (each cell's), ``copy_off`` (each copy's first cell), ``copy_seed``,
+  ``copy_hstep`` (the step part of its noise keys, :func:`t1taichi.engine.rng.start_step`);
 * four-fold vertices: ``ff_v``, stored ``ff_cells``, ``ff_myo``, ``ff_l0``, the step each was
   made ``ff_born`` and the device's decision ``ff_pair``/``ff_dir``/``ff_growth``;
 * device-side collapses (:mod:`t1taichi.engine.flicker`): ``e_park`` (the step a junction was
@@ -61,8 +66,9 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 # adaptive steps (engine.adaptive): P_TICK = dt_min, P_DT_CAP the host's cap, P_SAFETY, the
 # largest move P_MOVE, this step's smallest local limit P_LIM and largest force P_FMAX
 # ipar indices (integer parameters): I_LEVELS = K (dt = dt_min · 2**K), the level of dt_max
-# I_LOCAL_HALT: a step above a local limit is an error (RunOptions.local_dt = "error")
-I_ACT_BOTH, I_T1REF, I_LEVELS, I_MAX_LEVEL, I_LOCAL_HALT, N_IPAR = range(6)
+# I_LOCAL_HALT: a step above a local limit is an error (RunOptions.local_dt = "error");
+# I_COPIES: the number of ensemble copies (1 for a lone run)
+I_ACT_BOTH, I_T1REF, I_LEVELS, I_MAX_LEVEL, I_LOCAL_HALT, I_COPIES, N_IPAR = range(7)
 
 #: Levels of an adaptive step (``Protocol.MAX_LEVELS``): dt_min = dt / 2**12 at most.
 MAX_LEVELS = 12
@@ -133,16 +139,22 @@ class DeviceState:
         self.c_area = ti.field(real, cc)
         self.c_perim = ti.field(real, cc)
         self.c_mact = ti.field(real, cc)
+        self.c_press = ti.field(real, cc)  # κ (A − A0), with the geometry
+        self.c_ptens = ti.field(real, cc)  # Γ (P − P0)
         # a pinched corner of the cell (mesh.rules.pinched_corners): the shorter side's
         # half-edge and its far end, −1 if none
         self.c_pinch = ti.field(ti.i32, cc)
         self.c_pinch_far = ti.field(ti.i32, cc)
         self.e_keep = ti.field(ti.i32, ec)
+        # the outline's sides next to a boundary junction (physics.outline_links), per batch
+        self.e_onext = ti.field(ti.i32, ec)
+        self.e_oprev = ti.field(ti.i32, ec)
         self.c_touched = ti.field(ti.i64, cc)  # last step a device collapse/split changed it
         # ensembles packed in one mesh: each cell's copy, each copy's first cell and seed
         self.c_copy = ti.field(ti.i32, cc)
         self.copy_off = ti.field(ti.i32, cc)
         self.copy_seed = ti.field(ti.i32, cc)
+        self.copy_hstep = ti.field(ti.u32, cc)  # this step's noise-key part (rng.start_step)
         # four-fold vertices
         self.ff_v = ti.field(ti.i32, fc)
         self.ff_cells = ti.field(ti.i32, (fc, 2))

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from t1taichi.engine import adaptive, flicker, physics
+from t1taichi.engine import adaptive, flicker, physics, rng
 from t1taichi.engine.state import (
     DEV,
     DEV_PARK,
@@ -38,6 +38,7 @@ from t1taichi.engine.state import (
     ERR_KIND,
     ERR_STEP,
     HALT,
+    I_COPIES,
     N_C,
     N_E,
     N_FF,
@@ -64,6 +65,12 @@ class Features:
     substeps: int = 1
     device_t1: bool = False  # collapses and backward splits on the device (engine.flicker)
     adaptive: bool = False   # each step chooses its dt (engine.adaptive)
+
+    @property
+    def step_keys(self) -> bool:
+        """Whether each step starts by the step part of the noise keys (``rng.start_step``:
+        fixed steps of one substep; the others key each draw whole)."""
+        return self.noise and not self.adaptive and self.substeps == 1
 
     @property
     def dt_check(self) -> int:
@@ -107,8 +114,9 @@ def backup_junction(s: ti.template(), e: ti.i32):
 def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
 
-    Starting a batch clears the flags and backs up x, l0 and myosin (what :func:`restore`
-    puts back), as :func:`begin_batch` does for the parallel engine; ``ctrl64[STEP]`` is
+    Starting a batch clears the flags, backs up x, l0 and myosin (what :func:`restore` puts
+    back) and, with T1s on, finds the outline's sides next to each boundary junction, as
+    :func:`begin_batch` does for the parallel engine; ``ctrl64[STEP]`` is
     advanced by the number of ticks completed (one per step unless ``feat.adaptive``).  (No
     return value: a kernel that returns one costs ≈ 15 µs more per launch than reading
     ``ctrl`` afterwards.)
@@ -120,6 +128,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     ti.loop_config(serialize=True)
     for e in range(s.ctrl[N_E]):
         backup_junction(s, e)
+        if ti.static(feat.topology):
+            physics.outline_links(s, e)
     done = ti.i64(0)
     step0 = s.ctrl64[STEP]
     goal = step0 + nsteps
@@ -203,6 +213,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         else:
             for v in range(s.ctrl[N_V]):
                 physics.move_vertex(s, v)
+        if ti.static(feat.step_keys):
+            rng.start_step(s, step, s.ipar[I_COPIES])
         for e in range(s.ctrl[N_E]):
             physics.update_junction(s, e, step, feat)
         done += inc
@@ -320,6 +332,8 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for v in range(s.ctrl[N_V]):
             if gate == 0:
                 physics.move_vertex(s, v)
+    if ti.static(feat.step_keys):
+        rng.start_step(s, step, s.ipar[I_COPIES])
     for e in range(s.ctrl[N_E]):
         if gate == 0:
             physics.update_junction(s, e, step, feat)
@@ -378,12 +392,14 @@ def clear_flags(s: ti.template()):
 
 @ti.kernel
 def begin_batch(s: ti.template()):
-    """Clear the flags and copy the dynamic state (x, l0, myosin) to the backup fields."""
+    """Clear the flags, copy the dynamic state (x, l0, myosin) to the backup fields and find
+    the outline's sides next to each boundary junction (``physics.outline_links``)."""
     start_batch_func(s)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
     for e in range(s.ctrl[N_E]):
         backup_junction(s, e)
+        physics.outline_links(s, e)
 
 
 @ti.kernel

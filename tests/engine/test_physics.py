@@ -156,3 +156,34 @@ def test_pool_law_per_cell(small_random):
     loss = np.bincount(cells[inner], (f0["myosin"] * F[:, None])[inner], minlength=len(z))
     expect = mact0 + sim.dt / p.tau_m * (z * (p.M - mact0) - z * loss)
     assert np.allclose(mact1, expect, rtol=0, atol=1e-12)
+
+
+def test_int_power_is_repeated_squaring_for_every_exponent():
+    """``physics.int_power`` (the exact myosin step's q**z) equals the plain square-and-multiply
+    loop bit for bit, below and above its unrolled range, and q**n to round-off (a product of
+    ≤ 2 log2(n) factors, each rounded once: 1e-14 relative)."""
+    import taichi as ti
+
+    from t1taichi.engine import physics, runtime
+
+    runtime.init(ARCH)
+    qs = np.array([0.0, 1e-3, 0.3, 0.97, 1.0, 1.01])
+    ns = np.arange(0, 2 ** physics.POW_BITS + 40, dtype=np.int32)
+
+    @ti.kernel
+    def powers(q: ti.types.ndarray(), n: ti.types.ndarray(), out: ti.types.ndarray()):
+        for i, j in ti.ndrange(q.shape[0], n.shape[0]):
+            out[i, j] = physics.int_power(q[i], n[j])
+
+    out = np.zeros((len(qs), len(ns)))
+    powers(qs, ns, out)
+    for i, q in enumerate(qs):
+        for j, n in enumerate(ns):
+            r, b, k = 1.0, float(q), int(n)
+            while k:
+                if k & 1:
+                    r *= b
+                b *= b
+                k >>= 1
+            assert out[i, j] == r, (q, n)
+            assert out[i, j] == pytest.approx(float(q) ** int(n), rel=1e-14, abs=1e-300)

@@ -168,9 +168,15 @@ def test_the_rule_off_leaves_the_corner():
 
 # --- the outline: a crack in the boundary closing ---------------------------------------------
 @ti.kernel
-def _device_outline(s: ti.template(), far: ti.types.ndarray()):
+def _device_outline(s: ti.template(), far: ti.types.ndarray(), search: ti.i32):
+    """``physics.outline_far`` of every junction, from the outline's links or (``search``)
+    from each end's half-edges, as where an end touches the outside twice."""
     for e in range(s.ctrl[N_E]):
         s.length[e] = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()
+        physics.outline_links(s, e)
+        if search != 0:
+            s.e_onext[e] = -1
+            s.e_oprev[e] = -1
     for e in range(s.ctrl[N_E]):
         far[e] = physics.outline_far(s, e)
 
@@ -209,8 +215,9 @@ def test_the_host_finds_the_closing_crack():
     assert (pinched_corners(t, THRESHOLD)[0] < 0).all()
 
 
+@pytest.mark.parametrize("search", [0, 1], ids=["links", "search"])
 @pytest.mark.parametrize("mesh", ["cracked", "squashed hexagons, 30°"])
-def test_device_outline_equals_host_outline(mesh):
+def test_device_outline_equals_host_outline(mesh, search):
     if mesh == "cracked":
         t, threshold = _cracked()[0], THRESHOLD
     else:  # y × 0.15 makes the zigzag outline's 120° corners ≈ 25°; jitter breaks the ties
@@ -223,7 +230,7 @@ def test_device_outline_equals_host_outline(mesh):
     sim = Simulation(t, ModelParams(noise=0.0, min_corner=threshold),
                      options=RunOptions(arch=ARCH))
     dev = np.zeros(t.n_edges, np.int64)
-    _device_outline(sim.state, dev)
+    _device_outline(sim.state, dev, search)
     sim.close()
     np.testing.assert_array_equal(dev, host)
 

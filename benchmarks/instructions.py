@@ -1,0 +1,147 @@
+"""Instructions per active step of the hexagonal scene, counted by Valgrind (load-independent).
+
+    python -m benchmarks.instructions                    # the working tree against 9f10662
+    python -m benchmarks.instructions --rev 9f10662 --rev . --variants base nonoise notopo
+
+Wall time on the shared 2-core machine varies 3–4× from one session to the next; the count of
+instructions executed does not.  For each tree (``.`` is the working tree; any other revision
+is checked out into a temporary git worktree) and each variant, the built-in ``hex`` scene
+(158 cells, ``protocol.t_pull = 2``, ``run.threads = 1``, the scene's ``exp`` integrator,
+noise and T1s) makes 200 pulling and 100 active steps, then ``--steps`` more active steps;
+``valgrind --tool=callgrind`` counts only inside Taichi's kernel launches
+(``--toggle-collect``), once with 10 steps after the first 300 and once with 10 + ``--steps``,
+and the difference over ``--steps`` is the count per active step (start-up, compilation and
+the batch's set-up cancel).  Each tree gets an offline kernel cache of its own, warmed by one
+run without Valgrind first.  No T1 happens in these steps.
+
+Writes ``benchmarks/results/instructions.json`` (per tree and variant: instructions per step,
+the revision) and prints a table with the ratio of each tree to the first.  Needs ``valgrind``
+on the PATH (Debian: ``apt-get install valgrind``); ≈ 5 min per tree and variant here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULT = ROOT / "benchmarks" / "results" / "instructions.json"
+
+#: Scene overrides of each variant (on top of the fixed ones of :func:`_child`).
+VARIANTS = {
+    "base": {},
+    "nonoise": {"model.noise": 0.0},
+    "notopo": {"run.topology": False},
+    "euler": {"run.integrator": "euler"},
+}
+FIRST = 10  # active steps of the short run, after the 300 of the warm-up
+
+
+def _child(variant: str, steps: int) -> None:
+    """Run the hex scene as described above (in the tree on ``PYTHONPATH``)."""
+    from t1taichi.scenes import load_scene
+
+    scene = load_scene("hex", {"protocol.t_pull": 2.0, "run.arch": "cpu", "run.threads": 1,
+                               **VARIANTS[variant]})
+    sim = scene.simulation()
+    sim.run(steps=200)
+    sim.set_phase(2)
+    sim.run(steps=100)
+    sim.run(steps=steps)
+    sim.close()
+
+
+def _child_cmd(variant: str, steps: int) -> list[str]:
+    """This file as a script (not ``-m``: the current directory would come first on the path
+    and shadow the tree's t1taichi)."""
+    return [sys.executable, str(Path(__file__).resolve()), "--child", variant, str(steps)]
+
+
+def _count(tree: Path, cache: Path, variant: str, steps: int) -> int:
+    """Instructions inside kernel launches of one child run under callgrind."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "TI_OFFLINE_CACHE_FILE_PATH": str(cache)}
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no",
+               "--toggle-collect=taichi::lang::Program::launch_kernel*",
+               f"--callgrind-out-file={tmp}/cg.out", *_child_cmd(variant, steps)]
+        out = subprocess.run(cmd, env=env, cwd=tmp, capture_output=True, text=True)
+    found = re.search(r"Collected\s*:\s*(\d+)", out.stderr)
+    if out.returncode != 0 or not found:
+        raise RuntimeError(f"callgrind run of {tree} ({variant}, {steps} steps) failed:\n"
+                           + out.stderr[-2000:])
+    return int(found.group(1))
+
+
+def _tree(rev: str, tmp: Path) -> tuple[Path, str]:
+    """The directory to import t1taichi from for ``rev`` and its short commit."""
+    if rev == ".":
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "t1taichi"],
+                               capture_output=True, text=True).stdout.strip()
+        return ROOT, head + ("+changes" if dirty else "")
+    path = tmp / f"tree_{rev}"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(path),
+                    rev], check=True, capture_output=True)
+    short = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"],
+                           capture_output=True, text=True).stdout.strip()
+    return path, short
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.instructions",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--rev", action="append", default=None,
+                    help="a tree to count, repeatable ('.': the working tree; default: "
+                         "9f10662 and .)")
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=["base"])
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--child", nargs=2, metavar=("VARIANT", "STEPS"), help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        _child(args.child[0], int(args.child[1]))
+        return 0
+    if shutil.which("valgrind") is None:
+        print("valgrind is not on the PATH (Debian: apt-get install valgrind)", file=sys.stderr)
+        return 2
+    revs = args.rev or ["9f10662", "."]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="t1taichi_instr_") as tmp_name:
+        tmp = Path(tmp_name)
+        try:
+            for rev in revs:
+                tree, commit = _tree(rev, tmp)
+                cache = tmp / f"cache_{len(rows)}"
+                for variant in args.variants:
+                    env = {**os.environ, "PYTHONPATH": str(tree),
+                           "TI_OFFLINE_CACHE_FILE_PATH": str(cache)}
+                    subprocess.run(_child_cmd(variant, FIRST), env=env, cwd=tmp, check=True,
+                                   capture_output=True)  # compiles into the tree's cache
+                    short = _count(tree, cache, variant, FIRST)
+                    long = _count(tree, cache, variant, FIRST + args.steps)
+                    rows.append({"rev": rev, "commit": commit, "variant": variant,
+                                 "per_step": (long - short) / args.steps})
+                    print(f"{commit:>16} {variant:>8}: {rows[-1]['per_step'] / 1e3:.1f} k "
+                          "instructions per step", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "prune"], capture_output=True)
+    first = {r["variant"]: r["per_step"] for r in rows if r["rev"] == revs[0]}
+    print("| tree | variant | instructions per step | ratio to the first |")
+    print("|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['commit']} | {r['variant']} | {r['per_step'] / 1e3:.1f} k | "
+              f"{r['per_step'] / first[r['variant']]:.3f} |")
+    RESULT.parent.mkdir(parents=True, exist_ok=True)
+    RESULT.write_text(json.dumps({"steps": args.steps, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
