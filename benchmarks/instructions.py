@@ -39,6 +39,7 @@ VARIANTS = {
     "base": {},
     "nonoise": {"model.noise": 0.0},
     "notopo": {"run.topology": False},
+    "nocorner": {"model.min_corner": 0.0},
     "euler": {"run.integrator": "euler"},
 }
 FIRST = 10  # active steps of the short run, after the 300 of the warm-up
