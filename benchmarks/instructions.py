@@ -105,18 +105,17 @@ def _count(tree: Path, cache: Path, variant: str, steps: int, helper: str) -> fl
 
 def _tree(rev: str, tmp: Path) -> tuple[Path, str]:
     """The directory to import t1taichi from for ``rev`` and its short commit."""
+    from benchmarks.machine import commit  # (the parent only: a child runs as a script)
+
     if rev == ".":
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              capture_output=True, text=True).stdout.strip()
+        head = commit(ROOT) or "?"
         dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "t1taichi"],
                                capture_output=True, text=True).stdout.strip()
         return ROOT, head + ("+changes" if dirty else "")
     path = tmp / f"tree_{rev}"
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(path),
                     rev], check=True, capture_output=True)
-    short = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"],
-                           capture_output=True, text=True).stdout.strip()
-    return path, short
+    return path, commit(path) or rev
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,9 @@
-"""Machine description written into every benchmark's results."""
+"""Machine description written into every benchmark's results, and the commit of a tree."""
 
 import os
 import platform
+import subprocess
+from pathlib import Path
 
 
 def machine() -> dict:
@@ -14,3 +16,10 @@ def machine() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "platform": platform.platform()}
+
+
+def commit(tree: Path) -> str | None:
+    """The short hash of the commit checked out in ``tree`` (None outside git)."""
+    out = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"],
+                         capture_output=True, text=True)
+    return out.stdout.strip() or None

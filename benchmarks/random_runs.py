@@ -28,7 +28,7 @@ import statistics
 import time
 from pathlib import Path
 
-from benchmarks.machine import machine
+from benchmarks.machine import commit, machine
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -135,18 +135,15 @@ def main(argv=None) -> int:
 def _merge(path: Path, label: str, rows: list, wall: float, workers: int) -> None:
     """Replace the rows of the runs just made in the result file (written after every sweep);
     each row names the commit it ran at."""
-    import subprocess
-
     data = json.loads(path.read_text()) if path.exists() else {}
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                            capture_output=True, text=True).stdout.strip() or None
+    head = commit(ROOT)
     done = {_run_key(r) for r in rows}
     old = [r for r in data.get("rows", []) if _run_key(r) not in done]
     sweeps = data.setdefault("sweeps", {})
     for r in old:  # rows written before rows named their commit: the sweep's
         r.setdefault("commit", sweeps.get(r["sweep"], {}).get("commit"))
     data["machine"] = machine()
-    data["rows"] = old + [{**r, "commit": commit} for r in rows]
+    data["rows"] = old + [{**r, "commit": head} for r in rows]
     mine = [r for r in data["rows"] if r["sweep"] == label]
     sweeps[label] = {"commit": ", ".join(sorted({str(r["commit"]) for r in mine})),
                      "wall_s": wall, "workers": workers, "runs": len(mine)}
