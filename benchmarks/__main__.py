@@ -12,8 +12,8 @@ Each benchmark runs as ``python -m MODULE [ARGS]`` in a fresh process (every ben
 initialises Taichi, once per process), in the working directory and environment of this one;
 the first that fails stops the run with its exit status.  ``all`` runs the benchmarks whose
 results docs/PERFORMANCE.md shows, then :mod:`benchmarks.report`; the others (``mesh``,
-``random_runs``, ``random_onset``, ``accuracy``, ``gpu``, ``instructions``) feed other pages,
-need a GPU or Valgrind, and are run by name.
+``random_runs``, ``random_onset``, ``accuracy``, ``gpu``, ``instructions``, ``pairs``) feed
+other pages, need a GPU, Valgrind or two idle cores, and are run by name.
 """
 
 from __future__ import annotations
@@ -73,6 +73,9 @@ BENCHMARKS = (
     Benchmark("instructions", "benchmarks.instructions",
               "instructions per active step of the hexagonal scene (Valgrind), tree against "
               "tree"),
+    Benchmark("pairs", "benchmarks.pairs",
+              "µs per active step of the hexagonal scene, tree against tree, run at once on "
+              "two pinned cores"),
     Benchmark("report", "benchmarks.report",
               "docs/PERFORMANCE.md from benchmarks/results/*.json (runs nothing)"),
 )

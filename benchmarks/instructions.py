@@ -103,21 +103,6 @@ def _count(tree: Path, cache: Path, variant: str, steps: int, helper: str) -> fl
     return (counts["long"] - counts["short"]) / steps
 
 
-def _tree(rev: str, tmp: Path) -> tuple[Path, str]:
-    """The directory to import t1taichi from for ``rev`` and its short commit."""
-    from benchmarks.machine import commit  # (the parent only: a child runs as a script)
-
-    if rev == ".":
-        head = commit(ROOT) or "?"
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "t1taichi"],
-                               capture_output=True, text=True).stdout.strip()
-        return ROOT, head + ("+changes" if dirty else "")
-    path = tmp / f"tree_{rev}"
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-f", str(path),
-                    rev], check=True, capture_output=True)
-    return path, commit(path) or rev
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.instructions",
                                  description=__doc__.splitlines()[0])
@@ -132,6 +117,8 @@ def main(argv=None) -> int:
     if args.child:
         _child(args.child[0], int(args.child[1]), args.child[2] or None)
         return 0
+    from benchmarks.machine import checkout  # (the parent only: a child runs as a script)
+
     if shutil.which("valgrind") is None or shutil.which("cc") is None:
         print("needs valgrind and a C compiler on the PATH (Debian: apt-get install valgrind "
               "gcc)", file=sys.stderr)
@@ -150,7 +137,7 @@ def main(argv=None) -> int:
             return 2
         try:
             for rev in revs:
-                tree, commit = _tree(rev, tmp)
+                tree, commit = checkout(ROOT, rev, tmp)
                 cache = tmp / f"cache_{len(rows)}"
                 for variant in args.variants:
                     env = {**os.environ, "PYTHONPATH": str(tree),

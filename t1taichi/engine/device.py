@@ -244,7 +244,8 @@ class DeviceTissue:
             pull=p.f_pull > 0 and bool(np.any(self.tissue.vertex_pull != 0)),
             topology=self.t1pass.enabled, exact=o.integrator in ("exp", "heun"),
             heun=o.integrator == "heun", substeps=o.noise_substeps,
-            device_t1=self.t1pass.enabled and o.device_t1, adaptive=self.grid.adaptive)
+            device_t1=self.t1pass.enabled and o.device_t1, adaptive=self.grid.adaptive,
+            packed=self.packed)
 
     # --- stepping -------------------------------------------------------------------------
     def advance(self, n: int) -> GuardTrip | None:

@@ -531,9 +531,11 @@ def myosin_rate(s: ti.template(), h: ti.i32, F):
     return (s.par[P_MPOOL] - s.c_mact[c]) - s.c_ns[c] * s.myo[h] * F
 
 
-#: Exponents below ``2**POW_BITS`` (every cell's number of sides in practice) take the
-#: unrolled, branch-free part of :func:`int_power`; larger ones go on in its loop.
-POW_BITS = 5
+#: Exponents below ``2**POW_BITS`` (the number of sides of nearly every cell: 3–7) take the
+#: unrolled, branch-free part of :func:`int_power`; larger ones go on in its loop (one
+#: round up to 15 sides).  Every unrolled bit costs each side of each junction a select and
+#: two multiplications, whether set or not.
+POW_BITS = 3
 
 
 @ti.func
@@ -567,13 +569,13 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.template
     """
     if s.e_park[e] < 0:
         _update_junction(s, e, step, feat.noise, feat.visco, feat.exact, feat.substeps,
-                         feat.heun, feat.adaptive)
+                         feat.heun, feat.adaptive, feat.packed)
 
 
 @ti.func
 def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.template(),
                      visco: ti.template(), exact: ti.template(), substeps: ti.template(),
-                     heun: ti.template(), adaptive: ti.template()):
+                     heun: ti.template(), adaptive: ti.template(), packed: ti.template()):
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
     T = s.tension[e]
@@ -588,9 +590,9 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise and adaptive):
-        n0, n1 = rng.tree_pair(s, e, step, s.ipar[I_LEVELS], s.ctrl[LEVEL])
+        n0, n1 = rng.tree_pair(s, e, step, s.ipar[I_LEVELS], s.ctrl[LEVEL], packed)
     elif ti.static(noise):
-        n0, n1 = rng.noise_pair(s, e, step, substeps)
+        n0, n1 = rng.noise_pair(s, e, step, substeps, packed)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
     for side in ti.static(range(2)):
         h = 2 * e + side

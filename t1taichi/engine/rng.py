@@ -161,20 +161,25 @@ def hashed_pair(s: ti.template(), h: ti.u32):
 
 
 @ti.func
-def pair_key(s: ti.template(), e: ti.i32):
+def pair_key(s: ti.template(), e: ti.i32, packed: ti.template()):
     """The noise key of junction e: its ensemble copy and its cell pair ``lo < hi`` in the
     ids local to that copy (so a copy packed with others draws exactly the numbers of a lone
-    run); the copy's seed is ``copy_seed[copy]``."""
+    run); the copy's seed is ``copy_seed[copy]``.  A lone run (``packed`` False) is copy 0
+    with offset 0: its ids are the local ones."""
     c0 = s.he_face[2 * e]
     c1 = s.he_face[2 * e + 1]
-    k = s.c_copy[ti.max(c0, c1)]
-    off = s.copy_off[k]
-    l0 = -1
-    l1 = -1
-    if c0 >= 0:
-        l0 = c0 - off
-    if c1 >= 0:
-        l1 = c1 - off
+    k = 0
+    l0 = c0
+    l1 = c1
+    if ti.static(packed):
+        k = s.c_copy[ti.max(c0, c1)]
+        off = s.copy_off[k]
+        l0 = -1
+        l1 = -1
+        if c0 >= 0:
+            l0 = c0 - off
+        if c1 >= 0:
+            l1 = c1 - off
     return k, ti.min(l0, l1), ti.max(l0, l1)
 
 
@@ -200,11 +205,13 @@ def start_step(s: ti.template(), step: ti.i64, n_copies: ti.i32):
 
 
 @ti.func
-def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template()):
+def noise_pair(s: ti.template(), e: ti.i32, step: ti.i64, substeps: ti.template(),
+               packed: ti.template()):
     """Brownian increments (per unit √(f dt)) of both sides of junction e for this step: the
     sum of ``substeps`` fine-grid increments, scaled to unit variance.  With one substep the
-    key's step part comes from :func:`start_step`, which must have run for ``step``."""
-    k, lo, hi = pair_key(s, e)
+    key's step part comes from :func:`start_step`, which must have run for ``step``
+    (``packed``: see :func:`pair_key`)."""
+    k, lo, hi = pair_key(s, e, packed)
     z_lo = 0.0
     z_hi = 0.0
     if ti.static(substeps == 1):
@@ -228,7 +235,8 @@ def tree_node(level: ti.i32, index: ti.i64) -> ti.i64:
 
 
 @ti.func
-def tree_pair(s: ti.template(), e: ti.i32, step: ti.i64, levels: ti.i32, level: ti.i32):
+def tree_pair(s: ti.template(), e: ti.i32, step: ti.i64, levels: ti.i32, level: ti.i32,
+              packed: ti.template()):
     """Brownian increments (per unit √(f dt)) of both sides of junction e over an adaptive step
     of 2**level ticks starting at tick ``step`` (a multiple of its length), K = ``levels``.
 
@@ -237,9 +245,9 @@ def tree_pair(s: ti.template(), e: ti.i32, step: ti.i64, levels: ti.i32, level: 
     the parent's increment between its halves, (u ± z)/√2 for the first and the second half,
     with z ~ N(0, 1) keyed by the parent node.  The halves' increments sum to the parent's and
     are independent N(0, 1) given nothing, so every choice of levels samples one Brownian
-    path.  Costs K − level + 1 draws per side.
+    path.  Costs K − level + 1 draws per side (``packed``: see :func:`pair_key`).
     """
-    k, lo, hi = pair_key(s, e)
+    k, lo, hi = pair_key(s, e, packed)
     seed = s.copy_seed[k]
     z_lo, z_hi = normal_pair(s, seed, step >> levels, lo, hi)
     inv_sqrt2 = 0.7071067811865476

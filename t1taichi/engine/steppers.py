@@ -65,6 +65,7 @@ class Features:
     substeps: int = 1
     device_t1: bool = False  # collapses and backward splits on the device (engine.flicker)
     adaptive: bool = False   # each step chooses its dt (engine.adaptive)
+    packed: bool = False     # an ensemble of copies (noise keys per copy, rng.pair_key)
 
     @property
     def step_keys(self) -> bool:

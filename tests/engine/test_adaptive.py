@@ -69,7 +69,7 @@ def test_unbound_adaptive_run_is_the_fixed_run_bit_for_bit():
 def _increments(s: ti.template(), e: ti.i32, steps: ti.types.ndarray(), levels: ti.i32,
                 level: ti.i32, out: ti.types.ndarray()):
     for i in range(steps.shape[0]):
-        a, b = rng.tree_pair(s, e, steps[i], levels, level)
+        a, b = rng.tree_pair(s, e, steps[i], levels, level, False)
         out[i, 0] = a
         out[i, 1] = b
 
