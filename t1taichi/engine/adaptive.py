@@ -163,6 +163,7 @@ def choose_step(s: ti.template(), step: ti.i64, goal: ti.i64) -> ti.i64:
     s.par[P_DT] = s.lvl[k, 0]
     s.par[P_DECAY_M] = s.lvl[k, 1]
     s.par[P_DECAY_V] = s.lvl[k, 2]
+    physics.set_mobility(s)
     return ti.i64(1) << k
 
 

@@ -43,6 +43,7 @@ from t1taichi.engine.state import (
     P_DECAY_V,
     P_DT,
     P_DT_LOCAL,
+    P_DTZ,
     P_FMAX,
     P_FPULL,
     P_K0,
@@ -104,18 +105,20 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
         per += e_out.norm()
         mact += s.myo[h]
         if tan_fold > 0.0:  # the corner at h's origin, from e_out counter-clockwise to −e_in
-            cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
-            # narrower than min_corner, or just turned inside out (cross < 0): narrowest first
-            if dot > 0.0 and cross < best * dot and cross > -tan_fold * dot:
-                best = cross / dot
-                if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
-                        e_in[0] * e_in[0] + e_in[1] * e_in[1]:
-                    pin = h
-                    far = s.he_org[h ^ 1]
-                else:
-                    pin = hp
-                    far = s.he_org[hp]
+            if dot > 0.0:  # narrower than 90° (the cross product only then: most are wider)
+                cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
+                # narrower than min_corner, or just turned inside out (cross < 0): narrowest
+                # first
+                if cross < best * dot and cross > -tan_fold * dot:
+                    best = cross / dot
+                    if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
+                            e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+                        pin = h
+                        far = s.he_org[h ^ 1]
+                    else:
+                        pin = hp
+                        far = s.he_org[hp]
             e_in = e_out
             hp = h
         a = b
@@ -191,12 +194,13 @@ def _outline_corner_next(s: ti.template(), g: ti.i32, a: ti.i32, b: ti.i32, d, d
     """The corner at b from the next side g back to e = a → b (``d``, length² ``dd``):
     (its tangent, a) if narrower than ``best`` and e is its shorter side, else (best, far)."""
     e_out = s.x[s.he_org[g ^ 1]] - s.x[b]
-    cross = d[0] * e_out[1] - d[1] * e_out[0]
     dot = -(d[0] * e_out[0] + d[1] * e_out[1])
-    if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
-            dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
-        best = cross / dot
-        far = a
+    if dot > 0.0:  # (the cross product only for corners narrower than 90°)
+        cross = d[0] * e_out[1] - d[1] * e_out[0]
+        if cross < best * dot and cross >= 0.0 and \
+                dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
+            best = cross / dot
+            far = a
     return best, far
 
 
@@ -206,12 +210,13 @@ def _outline_corner_prev(s: ti.template(), g: ti.i32, a: ti.i32, b: ti.i32, d, d
     """The corner at a from e = a → b back to the previous side (g leaves a along it):
     (its tangent, b) if narrower than ``best`` and e is its shorter side, else (best, far)."""
     e_in = s.x[a] - s.x[s.he_org[g ^ 1]]
-    cross = e_in[0] * d[1] - e_in[1] * d[0]
     dot = -(e_in[0] * d[0] + e_in[1] * d[1])
-    if dot > 0.0 and cross < best * dot and cross >= 0.0 and \
-            dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
-        best = cross / dot
-        far = b
+    if dot > 0.0:
+        cross = e_in[0] * d[1] - e_in[1] * d[0]
+        if cross < best * dot and cross >= 0.0 and \
+                dd <= e_in[0] * e_in[0] + e_in[1] * e_in[1]:
+            best = cross / dot
+            far = b
     return best, far
 
 
@@ -456,9 +461,16 @@ def force_and_guard(s: ti.template(), v: ti.i32, step: ti.i64, pull: ti.template
 
 
 @ti.func
+def set_mobility(s: ti.template()):
+    """dt/ζ into ``par[P_DTZ]`` from this step's dt: the factor of every move (and of the
+    guards that test it), divided once rather than once per vertex and junction."""
+    s.par[P_DTZ] = s.par[P_DT] / s.par[P_ZETA]
+
+
+@ti.func
 def jump_guard(s: ti.template(), v: ti.i32, step: ti.i64):
     """Flag NaN or a move of v longer than max_move·l_T1 at this step's dt (pre-commit)."""
-    d = ((s.par[P_DT] / s.par[P_ZETA]) * s.force[v]).norm()
+    d = (s.par[P_DTZ] * s.force[v]).norm()
     if not d == d:
         flag_error(s, ERR_NAN, step, v)
     elif d > s.par[P_MAXMOVE] * s.par[P_LT1]:
@@ -485,7 +497,7 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.templ
     a = s.he_org[2 * e]
     b = s.he_org[2 * e + 1]
     lv = s.x[b] - s.x[a]
-    d = (s.par[P_DT] / s.par[P_ZETA]) * (s.force[b] - s.force[a])
+    d = s.par[P_DTZ] * (s.force[b] - s.force[a])
     if lv.dot(lv + d) <= 0.0 and s.e_park[e] < 0:
         action = 0
         if ti.static(topology):
@@ -507,14 +519,14 @@ def crossing_guard(s: ti.template(), e: ti.i32, step: ti.i64, topology: ti.templ
 @ti.func
 def move_vertex(s: ti.template(), v: ti.i32):
     """Forward Euler: x += dt F / ζ."""
-    s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
+    s.x[v] += s.par[P_DTZ] * s.force[v]
 
 
 @ti.func
 def predict_vertex(s: ti.template(), v: ti.i32):
     """Predictor–corrector, first half: keep x_n, move to x* = x_n + dt F(x_n)/ζ."""
     s.x_old[v] = s.x[v]
-    s.x[v] += (s.par[P_DT] / s.par[P_ZETA]) * s.force[v]
+    s.x[v] += s.par[P_DTZ] * s.force[v]
 
 
 @ti.func
@@ -594,6 +606,11 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     elif ti.static(noise):
         n0, n1 = rng.noise_pair(s, e, step, substeps, packed)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
+    # read once for both sides (a store to myo between them makes the compiler read again)
+    pool = s.par[P_MPOOL]
+    decay_m = s.par[P_DECAY_M]
+    f_noise = s.par[P_NOISE]
+    m_lim = s.par[P_MYOLIM]
     for side in ti.static(range(2)):
         h = 2 * e + side
         c = s.he_face[h]
@@ -607,19 +624,19 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
                 # the frozen pool), λ = 1 + z F(T): exact OU step.
                 z = s.c_ns[c]
                 lam = 1.0 + z * F
-                a = s.par[P_MPOOL] - s.c_mact[c] + m
-                decay = s.par[P_DECAY_M] * int_power(q, z)
+                a = pool - s.c_mact[c] + m
+                decay = decay_m * int_power(q, z)
                 m_inf = a / lam
                 m = m_inf + (m - m_inf) * decay
                 if ti.static(noise):
-                    var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * tau_m)
+                    var = f_noise * (1.0 - decay * decay) / (2.0 * lam * tau_m)
                     m += ti.sqrt(var) * n
             else:
                 m = m + (dt / tau_m) * myosin_rate(s, h, F)
                 if ti.static(noise):
                     m += amp * n
             s.myo[h] = m
-            if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
+            if not (ti.abs(m) < m_lim):  # also catches NaN
                 flag_error(s, ERR_MYOSIN, step, e)
     if ti.static(visco):
         l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()

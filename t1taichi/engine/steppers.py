@@ -123,6 +123,8 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     ``ctrl`` afterwards.)
     """
     start_batch_func(s)
+    if ti.static(not feat.adaptive):  # (an adaptive step sets it with its dt)
+        physics.set_mobility(s)
     ti.loop_config(serialize=True)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
@@ -242,6 +244,8 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
             over = 1
         else:
             adaptive.start_step(s)
+    if ti.static(not feat.adaptive):  # (an adaptive step sets it with its dt)
+        physics.set_mobility(s)
     gstep = s.ctrl64[PREV_STEP] + 1  # an inverted cell reports the last step made
     gate = s.ctrl[HALT] | over
     s.ctrl[PINCHED] = 0
