@@ -17,7 +17,8 @@ instructions in loading alone).  Each tree gets an offline kernel cache of its o
 one run without Valgrind first.  No T1 happens in these steps.
 
 Writes ``benchmarks/results/instructions.json`` (per tree and variant: instructions per step,
-the revision) and prints a table with the ratio of each tree to the first.  Needs ``valgrind``
+the revision; rows of other commits and variants already there are kept, :func:`merge`) and
+prints a table with the ratio of each tree to the first.  Needs ``valgrind``
 and its ``valgrind/callgrind.h`` (Debian: ``apt-get install valgrind``) and a C compiler;
 ≈ 5 min per tree and variant here.
 """
@@ -103,6 +104,18 @@ def _count(tree: Path, cache: Path, variant: str, steps: int, helper: str) -> fl
     return (counts["long"] - counts["short"]) / steps
 
 
+def merge(path: Path, rows: list[dict], steps: int) -> dict:
+    """The result file's content with ``rows`` in place of earlier rows of the same commit and
+    variant (the others kept: invocations run side by side, or trees counted on other days;
+    counts do not depend on the load).  Earlier rows counted over another number of steps
+    are dropped."""
+    old = json.loads(path.read_text()) if path.exists() else {}
+    new = {(r["commit"], r["variant"]) for r in rows}
+    kept = [r for r in old.get("rows", []) if (r["commit"], r["variant"]) not in new] \
+        if old.get("steps") == steps else []
+    return {"steps": steps, "rows": kept + rows}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.instructions",
                                  description=__doc__.splitlines()[0])
@@ -157,7 +170,7 @@ def main(argv=None) -> int:
         print(f"| {r['commit']} | {r['variant']} | {r['per_step'] / 1e3:.1f} k | "
               f"{r['per_step'] / first[r['variant']]:.3f} |")
     RESULT.parent.mkdir(parents=True, exist_ok=True)
-    RESULT.write_text(json.dumps({"steps": args.steps, "rows": rows}, indent=1))
+    RESULT.write_text(json.dumps(merge(RESULT, rows, args.steps), indent=1))
     return 0
 
 

@@ -101,3 +101,22 @@ def test_random_runs_merge_replaces_only_the_runs_rerun(tmp_path, monkeypatch):
     assert [c for (sw, s, c) in got if sw == "fig7_authors" and s < 4] == ["aaa"] * 3
     assert [c for (sw, s, c) in got if sw == "random"] == ["bbb"]
     assert data["sweeps"]["fig7_authors"]["runs"] == 5
+
+
+def test_instruction_counts_merge_by_commit_and_variant(tmp_path):
+    """A count of one tree replaces that tree's earlier row of the same variant and keeps
+    the others; rows counted over another number of steps are dropped."""
+    import json
+
+    from benchmarks import instructions
+
+    path = tmp_path / "i.json"
+    rows = [{"commit": "aaa", "variant": "base", "per_step": 1.0},
+            {"commit": "bbb", "variant": "base", "per_step": 2.0},
+            {"commit": "bbb", "variant": "nonoise", "per_step": 3.0}]
+    path.write_text(json.dumps({"steps": 1000, "rows": rows}))
+    new = [{"commit": "bbb", "variant": "base", "per_step": 4.0}]
+    got = instructions.merge(path, new, 1000)
+    assert sorted((r["commit"], r["variant"], r["per_step"]) for r in got["rows"]) == \
+        [("aaa", "base", 1.0), ("bbb", "base", 4.0), ("bbb", "nonoise", 3.0)]
+    assert instructions.merge(path, new, 500)["rows"] == new

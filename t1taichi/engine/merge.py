@@ -6,6 +6,8 @@ midpoint, or a pinched corner's far end): :func:`winds_once`, the device's copy 
 merge"; the same arithmetic, tested equal).  A collapse that fails it goes to the host's T1
 pass, which looks for another place (:func:`t1taichi.mesh.rules.merge_vertex`); such
 collapses are rare, and the test is small, so the step's kernels stay small to compile.
+The same count tells whether a vertex is folded (:func:`vertex_folded`, for the pinched
+corners of :func:`t1taichi.engine.physics.cell_geometry`).
 """
 
 import taichi as ti
@@ -64,3 +66,23 @@ def winds_once(s: ti.template(), e: ti.i32, keep: ti.i32) -> ti.i32:
             back += 1
         ok = ti.cast(back == 1, ti.i32)
     return ok
+
+
+@ti.func
+def vertex_folded(s: ti.template(), v: ti.i32) -> ti.i32:
+    """Whether vertex v's arms wind around it other than once, counted as in
+    :func:`winds_once` (the device's copy of :func:`t1taichi.mesh.rules.vertex_folded`)."""
+    deg = s.v_deg[v]
+    first = 0.0
+    last = 0.0
+    back = 0
+    for j in range(deg):
+        t = _angle(s.x[s.he_org[s.v_out[v, j] ^ 1]] - s.x[v])
+        if j == 0:
+            first = t
+        elif last >= t:
+            back += 1
+        last = t
+    if last >= first:
+        back += 1
+    return ti.cast(back != 1, ti.i32)

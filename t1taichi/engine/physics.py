@@ -80,7 +80,8 @@ def flag_error(s: ti.template(), kind: ti.i32, step: ti.i64, elem: ti.i32):
 def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
     """Area (shoelace about the first vertex), perimeter, m_act, the pressure term κ (A − A0)
     and the perimeter tension Γ (P − P0) of cell c, and its pinched corner: the narrowest
-    corner below ``min_corner`` (or turned inside out by less than ``rules.FOLD_WINDOW``),
+    corner below ``min_corner`` (or turned inside out by less than ``rules.FOLD_WINDOW``, or
+    further at a folded vertex),
     whose shorter side's half-edge goes to ``c_pinch[c]`` and that side's far end to
     ``c_pinch_far[c]`` (−1 if none; the device copy of
     :func:`t1taichi.mesh.rules.pinched_corners`, its home and documentation).  Each vertex
@@ -108,9 +109,14 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
             if dot > 0.0:  # narrower than 90° (the cross product only then: most are wider)
                 cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
-                # narrower than min_corner, or just turned inside out (cross < 0): narrowest
-                # first
-                if cross < best * dot and cross > -tan_fold * dot:
+                # narrower than min_corner, or just turned inside out (cross < 0), or
+                # further at a folded vertex: narrowest first
+                pinched = 0
+                if cross < best * dot:
+                    pinched = 1
+                    if cross <= -tan_fold * dot:  # (rare: a corner between 270° and 330°)
+                        pinched = merge.vertex_folded(s, s.he_org[h])
+                if pinched != 0:
                     best = cross / dot
                     if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
                             e_in[0] * e_in[0] + e_in[1] * e_in[1]:
@@ -606,11 +612,6 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     elif ti.static(noise):
         n0, n1 = rng.noise_pair(s, e, step, substeps, packed)
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
-    # read once for both sides (a store to myo between them makes the compiler read again)
-    pool = s.par[P_MPOOL]
-    decay_m = s.par[P_DECAY_M]
-    f_noise = s.par[P_NOISE]
-    m_lim = s.par[P_MYOLIM]
     for side in ti.static(range(2)):
         h = 2 * e + side
         c = s.he_face[h]
@@ -624,19 +625,19 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
                 # the frozen pool), λ = 1 + z F(T): exact OU step.
                 z = s.c_ns[c]
                 lam = 1.0 + z * F
-                a = pool - s.c_mact[c] + m
-                decay = decay_m * int_power(q, z)
+                a = s.par[P_MPOOL] - s.c_mact[c] + m
+                decay = s.par[P_DECAY_M] * int_power(q, z)
                 m_inf = a / lam
                 m = m_inf + (m - m_inf) * decay
                 if ti.static(noise):
-                    var = f_noise * (1.0 - decay * decay) / (2.0 * lam * tau_m)
+                    var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * tau_m)
                     m += ti.sqrt(var) * n
             else:
                 m = m + (dt / tau_m) * myosin_rate(s, h, F)
                 if ti.static(noise):
                     m += amp * n
             s.myo[h] = m
-            if not (ti.abs(m) < m_lim):  # also catches NaN
+            if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
                 flag_error(s, ERR_MYOSIN, step, e)
     if ti.static(visco):
         l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()

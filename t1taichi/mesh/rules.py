@@ -34,7 +34,12 @@ Pinched corners
     its two sides would swing past each other and turn the corner inside out while the cell's
     area stays positive (strong cables do this in random patches).  A corner that has just
     turned inside out — its angle within :data:`FOLD_WINDOW` below 360° — counts too (a short
-    side can swing past in one step).  The shorter of the two
+    side can swing past in one step), and so does a corner turned further (an angle between
+    270° and 360°) at a vertex that is folded, whose arms wind around it twice: a collapse
+    whose every merge place folds leaves such a vertex, and the forward split that follows
+    can too (traced in a random patch: a 318.6° corner that stayed folded for 75 t*).  The
+    window alone cannot tell such a corner from a cell's deep concave corner at a vertex that
+    is not folded, which is left alone.  The shorter of the two
     sides is then treated as a junction shorter than l_T1 — the same actions, in the same
     order — except that a collapse puts the merged vertex on that side's far end, which is
     where the longer side touches it when the corner closes (the vertex meets the other
@@ -73,7 +78,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["WAIT", "COLLAPSE", "RESOLVE", "ACTION_NAMES", "short_junction_action",
-           "short_junction_actions", "pinched_corners", "pinched_outline", "FOLD_WINDOW",
+           "short_junction_actions", "pinched_corners", "vertex_folded", "pinched_outline",
+           "FOLD_WINDOW",
            "MIDPOINT", "FOLDS", "merge_vertex", "merge_position", "winds_once"]
 
 WAIT, COLLAPSE, RESOLVE = 0, 1, 2
@@ -134,7 +140,9 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
     A corner of cell c at vertex v lies between its sides v→next (``e_out``) and v→prev
     (``−e_in``); with ``r = (e_in × e_out) / (−e_in · e_out)`` and ``−e_in · e_out > 0`` it is
     pinched when ``−tan(FOLD_WINDOW) < r < tan θ`` (narrower than θ, or turned inside out by
-    less than the window); the smallest r first (the device's arithmetic, in its order).
+    less than the window), or when ``r < tan θ`` at a vertex that is folded
+    (:func:`vertex_folded`: its corners wind twice, ones past the window included); the
+    smallest r first (the device's arithmetic, in its order).
 
     Parameters
     ----------
@@ -170,7 +178,8 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
             e_out = x[dest[h]] - x[org[h]]
             cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
-            if dot > 0.0 and cross < best * dot and cross > -tan_fold * dot:
+            if dot > 0.0 and cross < best * dot and \
+                    (cross > -tan_fold * dot or vertex_folded(tissue, int(org[h]))):
                 best = cross / dot
                 if e_out[0] * e_out[0] + e_out[1] * e_out[1] <= \
                         e_in[0] * e_in[0] + e_in[1] * e_in[1]:
@@ -180,6 +189,14 @@ def pinched_corners(tissue, min_corner: float) -> tuple[np.ndarray, np.ndarray]:
             e_in = e_out
             hp = h
     return pin, far
+
+
+def vertex_folded(tissue, v: int) -> bool:
+    """Whether vertex v's arms wind around it other than once (its cells' corners there add
+    up to 720°: the mesh is folded at v).  The device's copy is
+    :func:`t1taichi.engine.merge.vertex_folded`."""
+    row = tissue.vertex_outgoing_rows(np.array([v]))[0]
+    return not _winds_once(tissue, [int(k) for k in row if k >= 0], tissue.x[v])
 
 
 def pinched_outline(tissue, min_corner: float, l_T1: float) -> np.ndarray:

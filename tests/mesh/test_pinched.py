@@ -18,7 +18,7 @@ from t1taichi.engine import physics
 from t1taichi.engine.state import N_C, N_E
 from t1taichi.events import COLLAPSE
 from t1taichi.mesh import hexagonal_patch, random_patch
-from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners, pinched_outline
+from t1taichi.mesh.rules import FOLD_WINDOW, pinched_corners, pinched_outline, vertex_folded
 from tests.arch import ARCH
 
 #: The corner made by :func:`_pinched` (degrees) and the rule's threshold used here.
@@ -87,10 +87,51 @@ def test_a_corner_just_turned_inside_out_is_pinched_too():
     assert v_folded(t)
     pin, far = pinched_corners(t, THRESHOLD)
     assert (pin[cell], far[cell]) == (h, u)
-    # further past than the window: not a corner that has just folded
-    t2, cell2, _, _ = _pinched(-(FOLD_WINDOW + 5.0), check=False)
-    assert pinched_corners(t2, THRESHOLD)[0][cell2] < 0
     np.testing.assert_array_equal(_device(t, THRESHOLD)[0], pin)
+
+
+def test_a_corner_further_inside_out_is_pinched_where_its_vertex_is_folded():
+    """Past the fold window a corner counts only at a folded vertex (arms winding twice, as a
+    collapse whose every merge place folds leaves one): the swung arm 35° past its neighbour
+    folds the vertex and is pinched; a cell's deep concave corner (≈ 310°) at a vertex that
+    winds once is not.  Host and device alike."""
+    t, cell, h, u = _pinched(-(FOLD_WINDOW + 5.0), check=False)
+    v = int(t.he_origin[h])
+    assert vertex_folded(t, v) and v_folded(t)
+    pin, far = pinched_corners(t, THRESHOLD)
+    assert pin[cell] == h and far[cell] in (u, v)  # the swung arm (its far end's corner
+    dev = _device(t, THRESHOLD)                    # may be the narrower one)
+    np.testing.assert_array_equal(dev[0], pin)
+    np.testing.assert_array_equal(dev[1], far)
+    t2, cell2, corner = _concave()
+    assert 270.0 < corner < 360.0 - FOLD_WINDOW
+    pin2, _ = pinched_corners(t2, THRESHOLD)
+    assert pin2[cell2] < 0
+    np.testing.assert_array_equal(_device(t2, THRESHOLD)[0], pin2)
+
+
+def _concave():
+    """A 7 × 7 hexagonal patch with one interior vertex pushed through the centre of one of
+    its cells and beyond: that cell keeps a simple outline with a deep concave corner
+    (306°) at a vertex whose arms still wind once.  Returns the tissue, the cell and the
+    corner (°)."""
+    t = hexagonal_patch(7, 7)
+    bnd = t.vertex_boundary()
+    dest = t.he_dest()
+    rows = t.vertex_outgoing_rows(np.arange(t.n_vertices))
+    v = next(v for v in range(t.n_vertices) if not bnd[v]
+             and not bnd[dest[rows[v][rows[v] >= 0]]].any())
+    h = int(rows[v][0])
+    cell = int(t.he_face[h])
+    hs = t.cell_hedges_rows(np.array([cell]), int(t.cell_nsides().max()))[0]
+    ring = t.he_origin[hs[hs >= 0]]  # counter-clockwise
+    centre = t.x[ring].mean(axis=0)
+    t.x[v] = centre + 1.2 * (centre - t.x[v])
+    t.validate(unfolded=True)
+    i = list(ring).index(v)
+    d_prev, d_next = t.x[ring[i - 1]] - t.x[v], t.x[ring[(i + 1) % len(ring)]] - t.x[v]
+    corner = np.degrees(np.arctan2(d_prev[1], d_prev[0]) - np.arctan2(d_next[1], d_next[0]))
+    return t, cell, float(corner % 360.0)
 
 
 def v_folded(t):
