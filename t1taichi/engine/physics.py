@@ -107,7 +107,7 @@ def cell_geometry(s: ti.template(), c: ti.i32, step: ti.i64):
         mact += s.myo[h]
         if tan_fold > 0.0:  # the corner at h's origin, from e_out counter-clockwise to −e_in
             dot = -(e_in[0] * e_out[0] + e_in[1] * e_out[1])
-            if dot > 0.0:  # narrower than 90° (the cross product only then: most are wider)
+            if dot > 0.0:  # below 90° or above 270° (only then the cross product: most are not)
                 cross = e_in[0] * e_out[1] - e_in[1] * e_out[0]
                 # narrower than min_corner, or just turned inside out (cross < 0), or
                 # further at a folded vertex: narrowest first
@@ -201,7 +201,7 @@ def _outline_corner_next(s: ti.template(), g: ti.i32, a: ti.i32, b: ti.i32, d, d
     (its tangent, a) if narrower than ``best`` and e is its shorter side, else (best, far)."""
     e_out = s.x[s.he_org[g ^ 1]] - s.x[b]
     dot = -(d[0] * e_out[0] + d[1] * e_out[1])
-    if dot > 0.0:  # (the cross product only for corners narrower than 90°)
+    if dot > 0.0:  # (the cross product only for corners below 90° or above 270°)
         cross = d[0] * e_out[1] - d[1] * e_out[0]
         if cross < best * dot and cross >= 0.0 and \
                 dd < e_out[0] * e_out[0] + e_out[1] * e_out[1]:
