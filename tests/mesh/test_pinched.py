@@ -51,18 +51,24 @@ def _device(tissue, min_corner):
     return pin, far
 
 
-def _pinched(corner=CORNER, check=True):
-    """A 7 × 7 hexagonal patch in which one interior vertex's arm is swung (and shortened)
-    to within ``corner`` degrees of the next arm counter-clockwise: the cell between them has
-    a ``corner``° corner there (negative: the arm has swung past, the corner is inside out).
-    Returns the tissue, that cell, the swung arm's half-edge and its far end."""
+def _hexagons_inner_vertex():
+    """A 7 × 7 hexagonal patch, a vertex whose neighbours are all interior, its outgoing
+    half-edges (counter-clockwise, −1 padded) and the patch's half-edge destinations."""
     t = hexagonal_patch(7, 7)
     bnd = t.vertex_boundary()
     dest = t.he_dest()
     rows = t.vertex_outgoing_rows(np.arange(t.n_vertices))
     v = next(v for v in range(t.n_vertices) if not bnd[v]
              and not bnd[dest[rows[v][rows[v] >= 0]]].any())
-    arms = rows[v]
+    return t, v, rows[v], dest
+
+
+def _pinched(corner=CORNER, check=True):
+    """A 7 × 7 hexagonal patch in which one interior vertex's arm is swung (and shortened)
+    to within ``corner`` degrees of the next arm counter-clockwise: the cell between them has
+    a ``corner``° corner there (negative: the arm has swung past, the corner is inside out).
+    Returns the tissue, that cell, the swung arm's half-edge and its far end."""
+    t, v, arms, dest = _hexagons_inner_vertex()
     h, g = int(arms[0]), int(arms[1])  # consecutive CCW: the cell between them is face(h)
     u = dest[h]
     db = t.x[dest[g]] - t.x[v]
@@ -115,13 +121,8 @@ def _concave():
     its cells and beyond: that cell keeps a simple outline with a deep concave corner
     (306°) at a vertex whose arms still wind once.  Returns the tissue, the cell and the
     corner (°)."""
-    t = hexagonal_patch(7, 7)
-    bnd = t.vertex_boundary()
-    dest = t.he_dest()
-    rows = t.vertex_outgoing_rows(np.arange(t.n_vertices))
-    v = next(v for v in range(t.n_vertices) if not bnd[v]
-             and not bnd[dest[rows[v][rows[v] >= 0]]].any())
-    h = int(rows[v][0])
+    t, v, arms, _ = _hexagons_inner_vertex()
+    h = int(arms[0])
     cell = int(t.he_face[h])
     hs = t.cell_hedges_rows(np.array([cell]), int(t.cell_nsides().max()))[0]
     ring = t.he_origin[hs[hs >= 0]]  # counter-clockwise
