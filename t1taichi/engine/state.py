@@ -62,8 +62,8 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
  P_DECAY_M, P_DECAY_V, P_DT_LOCAL, P_TICK, P_DT_CAP, P_SAFETY, P_MOVE, P_LIM, P_FMAX,
  P_DTZ, N_PAR) = range(30)
 # P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.adaptive.StepGrid);
-# P_DTZ: dt/ζ, what every move and move guard reads, computed by the step kernels from P_DT
-# (physics.set_mobility) once per batch or step, and by an adaptive step once it chose dt;
+# P_DTZ: dt/ζ, what every move and move guard reads, computed from P_DT at each batch start
+# (physics.set_mobility), and by an adaptive step once it chose dt;
 # P_DT_LOCAL: the smallest local vertex limit ζ l/T below dt seen (inf: none), read by the host;
 # adaptive steps (engine.adaptive): P_TICK = dt_min, P_DT_CAP the host's cap, P_SAFETY, the
 # largest move P_MOVE, this step's smallest local limit P_LIM and largest force P_FMAX

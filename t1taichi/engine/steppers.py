@@ -94,9 +94,11 @@ def clear_flags_func(s: ti.template()):
 @ti.func
 def start_batch_func(s: ti.template()):
     """Clear the flags; the step before the batch counts as made just before it (what an
-    inverted cell found at the first step reports, as in any later step)."""
+    inverted cell found at the first step reports, as in any later step); dt/ζ of the
+    batch's dt (an adaptive step sets it again with each dt it chooses)."""
     clear_flags_func(s)
     s.ctrl64[PREV_STEP] = s.ctrl64[STEP] - 1
+    physics.set_mobility(s)
 
 
 @ti.func
@@ -123,8 +125,6 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     ``ctrl`` afterwards.)
     """
     start_batch_func(s)
-    if ti.static(not feat.adaptive):  # (an adaptive step sets it with its dt)
-        physics.set_mobility(s)
     ti.loop_config(serialize=True)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
@@ -244,8 +244,6 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
             over = 1
         else:
             adaptive.start_step(s)
-    if ti.static(not feat.adaptive):  # (an adaptive step sets it with its dt)
-        physics.set_mobility(s)
     gstep = s.ctrl64[PREV_STEP] + 1  # an inverted cell reports the last step made
     gate = s.ctrl[HALT] | over
     s.ctrl[PINCHED] = 0
