@@ -36,6 +36,8 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
 a ``to_numpy`` per field, ≈ 0.25 ms each): the host does it at every T1 pass.
 """
 
+import gc
+
 import numpy as np
 import taichi as ti
 
@@ -316,6 +318,9 @@ def _pack_events(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
 #: once per state object, and a few thousand rows cost nothing per step (the loops run over the
 #: live counts).  Side capacities are rounded up to a multiple of 8 for the same reason.
 MIN_CAPACITY = 1 << 11
+#: Smallest four-fold capacity of a pooled state, for the same reason (a state of
+#: :data:`MIN_CAPACITY` junctions asks for at most ``2048 // 16`` records).
+MIN_FF_CAPACITY = 1 << 7
 
 
 class StatePool:
@@ -327,28 +332,51 @@ class StatePool:
     rounded up to powers of two, so nearby sizes share one) and takes it back when its
     simulation is garbage-collected or closed.  Capacities start at :data:`MIN_CAPACITY`, so
     that all small meshes (the hexagonal scenes, test meshes) share one size class, and the
-    four-fold capacity is rounded up the same way.
+    four-fold capacity at :data:`MIN_FF_CAPACITY`.  Of the free states that fit it hands out
+    the smallest, then the oldest, so that one state collects the kernels of every feature
+    set a process runs; the others serve simulations that live at the same time.
     """
 
     def __init__(self):
         self._free: list[DeviceState] = []
+        self._made: list[DeviceState] = []   # every state of the pool, oldest first
+
+    def _rank(self, state: DeviceState) -> tuple[int, int]:
+        return state.vcap, self._made.index(state)
 
     @staticmethod
     def _round(n: int) -> int:
         return max(MIN_CAPACITY, 1 << int(n - 1).bit_length())
 
     def acquire(self, n_vertices, n_edges, n_cells, max_sides, ff_capacity) -> DeviceState:
-        """A free state with at least these capacities (a new one if none fits)."""
-        fits = [st for st in self._free
-                if st.vcap >= n_vertices and st.ecap >= n_edges and st.ccap >= n_cells
-                and st.maxs >= max_sides and st.ffcap >= ff_capacity
-                and st.vcap <= 4 * self._round(n_vertices)]
-        if fits:
-            st = min(fits, key=lambda s_: s_.vcap)
+        """A free state with at least these capacities (a new one if none fits).
+
+        Before making a new state it collects garbage once: a simulation that was dropped but
+        sits in a reference cycle still holds its state until the collector runs, and a
+        collection (milliseconds) costs far less than compiling every kernel for a new state.
+        """
+        def free_fit():
+            fits = [st for st in self._free
+                    if st.vcap >= n_vertices and st.ecap >= n_edges and st.ccap >= n_cells
+                    and st.maxs >= max_sides and st.ffcap >= ff_capacity
+                    and st.vcap <= 4 * self._round(n_vertices)]
+            # the smallest, then the oldest: kernels compiled for one simulation's features
+            # are there for the next one with the same (a state two simulations never shared
+            # is used only while both live)
+            return min(fits, key=self._rank) if fits else None
+
+        st = free_fit()
+        if st is None:
+            gc.collect()  # runs the finalizers of dropped simulations (DeviceTissue.allocate)
+            st = free_fit()
+        if st is not None:
             self._free.remove(st)
             return st
-        return DeviceState(self._round(n_vertices), self._round(n_edges), self._round(n_cells),
-                           -(-max_sides // 8) * 8, 1 << int(ff_capacity - 1).bit_length())
+        st = DeviceState(self._round(n_vertices), self._round(n_edges), self._round(n_cells),
+                         -(-max_sides // 8) * 8,
+                         max(MIN_FF_CAPACITY, 1 << int(ff_capacity - 1).bit_length()))
+        self._made.append(st)
+        return st
 
     def release(self, state: DeviceState) -> None:
         """Return a state to the pool."""
