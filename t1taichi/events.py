@@ -48,10 +48,23 @@ class EventLog:
                              f"{EVENT_DTYPE}")
         self._buf = np.array(records, dtype=EVENT_DTYPE)
         self._n = len(records)
+        self._read_only = False
+
+    def prefix(self, n: int) -> EventLog:
+        """The log as it was when it held ``n`` records: a read-only log sharing this one's
+        records (what an observer handed a past frame sees,
+        :class:`t1taichi.observers.FrameView`)."""
+        if not 0 <= n <= self._n:
+            raise ValueError(f"a prefix of {n} records of a log of {self._n}")
+        view = EventLog.__new__(EventLog)
+        view._buf, view._n, view._read_only = self._buf, int(n), True
+        return view
 
     def append(self, *, step, t, kind, vertex, cells, angle_junction_lost=np.nan,
                angle_junction_new=np.nan, angle_link_lost=np.nan, angle_link_new=np.nan):
         """Add one record."""
+        if self._read_only:
+            raise ValueError("this event log is a read-only prefix of another (EventLog.prefix)")
         if self._n == len(self._buf):
             grown = np.zeros(max(64, 2 * len(self._buf)), EVENT_DTYPE)
             grown[: self._n] = self._buf[: self._n]

@@ -6,6 +6,15 @@ frame collector and :class:`ProgressObserver` are observers.  A :class:`Schedule
 simulation's observers and fires each after every step whose number is a multiple of its
 ``every``, and once more at the end of a phase for those that have not seen its last state.
 
+An observer that reads nothing of the simulation but ``snapshot()``, ``step``, ``t``,
+``phase`` and ``events`` may say so with a true ``frames_only`` attribute (the recorder, the
+frame collector and the progress bar do).  The simulation may then hand it a
+:class:`FrameView` instead of itself: a frame the engine kept on the device while it went on
+stepping (the serial engine's frame ring, :func:`t1taichi.engine.steppers.ring_frame`), with
+the time, phase and event log of that step.  Such observers are called a batch of steps late,
+in the order of their steps, and the run no longer stops at their steps, which is most of what
+recording frames used to cost.
+
 Examples
 --------
 >>> class Count:
@@ -24,9 +33,10 @@ Examples
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Observer", "Schedule", "ProgressObserver"]
+__all__ = ["Observer", "Schedule", "FrameView", "ProgressObserver"]
 
 
 @runtime_checkable
@@ -69,9 +79,29 @@ class Schedule:
         """Detach ``obs`` (without closing it)."""
         self.observers = [o for o in self.observers if o is not obs]
 
-    def steps_to_next(self, step: int) -> int:
-        """Steps from ``step`` to the next one on which an observer fires (≥ 1)."""
-        return min((obs.every - step % obs.every for obs in self.observers), default=1 << 62)
+    def ring_every(self) -> int:
+        """Steps between the frames the frames-only observers need (the gcd of their
+        ``every``; 0: none has ``frames_only``)."""
+        return math.gcd(*(obs.every for obs in self.observers if _frames_only(obs)))
+
+    def steps_to_next(self, step: int, ring: bool = False) -> int:
+        """Steps from ``step`` to the next one on which an observer fires (≥ 1); ``ring``:
+        not counting the frames-only observers (the engine keeps their frames)."""
+        return min((obs.every - step % obs.every for obs in self.observers
+                    if not (ring and _frames_only(obs))), default=1 << 62)
+
+    def fire_frames(self, sim, frames) -> None:
+        """Hand the frames-only observers due at each frame's step its :class:`FrameView`
+        (``frames``: ``(step, frame, n_events)`` oldest first, from
+        :meth:`~t1taichi.engine.device.DeviceTissue.take_ring_frames`)."""
+        for step, frame, n_events in frames:
+            view = None
+            for obs in self.observers:
+                if (_frames_only(obs) and step % obs.every == 0
+                        and self._last_fired.get(id(obs)) != step):
+                    self._last_fired[id(obs)] = step
+                    view = view or FrameView(sim, frame, n_events)
+                    obs(view)
 
     def fire(self, sim, final: bool = False) -> None:
         """Call the observers due at ``sim.step`` (``final``: every one that has not seen it)."""
@@ -91,6 +121,47 @@ class Schedule:
             obs.close()
 
 
+def _frames_only(obs) -> bool:
+    return bool(getattr(obs, "frames_only", False))
+
+
+class FrameView:
+    """A past state of a simulation, as a frames-only observer sees it.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation the frame comes from (for ``dt``; the rest is the frame's).
+    frame : dict
+        The snapshot (:meth:`Simulation.snapshot` layout).  Every observer of this step gets
+        the same arrays: read them, do not modify them in place.
+    n_events : int
+        The length of the event log at the frame's step.
+
+    Attributes
+    ----------
+    step : int
+    t : float
+        Simulated time (t*).
+    phase : int
+    events : t1taichi.events.EventLog
+        The simulation's log as it was at ``step`` (its first ``n_events`` records, shared).
+    """
+
+    def __init__(self, sim, frame: dict, n_events: int):
+        self._frame = frame
+        self.step, self.t, self.phase = frame["step"], frame["t"], frame["phase"]
+        self.dt = sim.dt
+        self.events = sim.events.prefix(n_events)
+
+    def snapshot(self) -> dict:
+        """The frame."""
+        return self._frame
+
+    def __repr__(self) -> str:
+        return f"<FrameView step {self.step}, t = {self.t:g}>"
+
+
 class ProgressObserver:
     """A :class:`~t1taichi.progress.PhaseProgress` bar fed by a running simulation.
 
@@ -105,6 +176,8 @@ class ProgressObserver:
     every : int
         Steps between updates.
     """
+
+    frames_only = True   # reads only the step and the time
 
     def __init__(self, label: str, sim, steps: int, every: int):
         from t1taichi.progress import PhaseProgress

@@ -196,11 +196,15 @@ class Simulation:
                                    steps, every=every)
             self.add_observer(bar)
         target, start = self.step + steps, time.perf_counter()
+        # frames-only observers get their frames from the engine's frame ring, so batches
+        # need not end at their steps (t1taichi.observers)
+        ring = self.schedule.ring_every() if self.device.rings else 0
         try:
             while self.step < target:
                 n = min(target - self.step, self.options.batch_steps * tps,
-                        self.schedule.steps_to_next(self.step))
-                trip = self.device.advance(n)
+                        self.schedule.steps_to_next(self.step, ring=ring > 0))
+                trip = self.device.advance(n, ring)
+                self.schedule.fire_frames(self, self.device.take_ring_frames())
                 if trip is not None:
                     self._stop(trip)
                 self.schedule.fire(self)

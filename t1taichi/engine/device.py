@@ -107,6 +107,7 @@ class DeviceTissue:
         self._finalizer = None
         self._topology_cache = None   # see topology_arrays
         self._parked_at_start = None  # read_parked() at the start of the batch, if any
+        self._ring: list[tuple[int, dict, int]] = []  # see take_ring_frames
         self.allocate(max_sides=max(12, int(tissue.cell_nsides().max()) + 4),
                       ff_capacity=max(16, tissue.n_edges // 16))
 
@@ -248,11 +249,19 @@ class DeviceTissue:
             packed=self.packed)
 
     # --- stepping -------------------------------------------------------------------------
-    def advance(self, n: int) -> GuardTrip | None:
+    def advance(self, n: int, ring_every: int = 0) -> GuardTrip | None:
         """Advance up to ``n`` steps, handling topology halts; on a guard error, go back to
-        the last good state and return what fired (``None``: all ``n`` steps were made)."""
+        the last good state and return what fired (``None``: all ``n`` steps were made).
+
+        ``ring_every`` > 0: the serial engine keeps the frames of the steps that are multiples
+        of it in its frame ring as it goes (where it cannot, its batch ends after such a step);
+        :meth:`take_ring_frames` hands them out.  Ignored by the parallel engine and by
+        adaptive or packed runs, whose batches end at those steps instead (the caller's ``n``).
+        """
         clock = self.clock
         goal = clock.step + n
+        if not self.rings:
+            ring_every = 0
         while clock.step < goal:
             # a batch starts with cleared flags and a backup of x, l0 and myosin; its topology
             # is the host mirror's plus the junctions the device holds collapsed, which
@@ -261,21 +270,51 @@ class DeviceTissue:
             s = self.state  # a T1 pass may have moved the simulation to a larger state
             self._parked_at_start = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
             start, feat = clock.step, self.features
-            self._run_steps(feat, goal - clock.step)
+            self._run_steps(feat, goal - clock.step, ring_every)
             clock.step = int(s.ctrl64[st.STEP])
+            if ring_every:
+                self._take_ring(s)
             halt = int(s.ctrl[st.HALT])
             if halt & st.HALT_ERROR:
-                return self._back_to_good(start, feat)
+                trip = self._back_to_good(start, feat)
+                self._ring = [r for r in self._ring if r[0] <= clock.step]
+                return trip
             self.drain_events()  # HALT_REDO alone: nothing else to do, the step is redone
             if halt & (st.HALT_COLLAPSE | st.HALT_SPLIT):
                 self._topology_pass(halt)
+            elif not halt and ring_every and clock.step < goal:
+                return None  # a frame the ring could not take: the caller takes it now
         return None
 
-    def _run_steps(self, feat, n: int) -> None:
+    @property
+    def rings(self) -> bool:
+        """Whether :meth:`advance` can keep frames in the frame ring (serial engine, fixed
+        steps, one run)."""
+        return self.engine == "serial" and not self.grid.adaptive and not self.packed
+
+    def _take_ring(self, s) -> None:
+        """Read the frames the last batch wrote into the ring (all before any topology change
+        on the device or the host since the batch began: the host mirror's topology, the log's
+        events so far)."""
+        n = int(s.ctrl[st.RING_N])
+        if n:
+            t = self.tissue
+            n_events, same = len(self.events), self._frame_constants()
+            self._ring.extend((step, self._frame(dyn, step, same), n_events)
+                              for step, dyn in s.read_ring(n, t.n_vertices, t.n_edges))
+
+    def take_ring_frames(self) -> list[tuple[int, dict, int]]:
+        """The frames kept in the ring since the last call, oldest first, and forget them:
+        ``(step, frame, n_events)``, ``frame`` as :meth:`frame` gives it and ``n_events`` the
+        length of the event log at that step."""
+        ring, self._ring = self._ring, []
+        return ring
+
+    def _run_steps(self, feat, n: int, ring_every: int = 0) -> None:
         """One batch of up to ``n`` steps (it stops early on a halt)."""
         s = self.state
         if self.engine == "serial":
-            steppers.run_serial(s, feat, n)  # one launch, the batch start included
+            steppers.run_serial(s, feat, n, ring_every)  # one launch, the batch start included
             return
         # n ticks take at most n steps; an adaptive run reaches the goal in fewer (the steps
         # launched after it do nothing)
@@ -476,13 +515,21 @@ class DeviceTissue:
     def frame(self) -> dict:
         """The full state as numpy arrays (:meth:`~t1taichi.simulation.Simulation.snapshot`)."""
         dyn = self.refresh_and_sync()
-        t, clock = self.tissue, self.clock
+        t = self.tissue
+        return self._frame({"x": t.x.copy(), "l0": t.l0.copy(),
+                            "myosin": t.myosin.reshape(-1, 2).copy(),
+                            "tension": dyn["tension"].astype(np.float64)},
+                           self.clock.step, self._frame_constants())
+
+    def _frame_constants(self) -> dict:
+        """The arrays of a frame that only a topology change or the phase changes (new
+        arrays: the frames of one batch of the frame ring share them)."""
+        t = self.tissue
         offsets, verts, edge_vertices, edge_cells = self.topology_arrays()
         f_ext = np.zeros((t.n_vertices, 2))
         if self.features.pull:
             f_ext[:, 0] = t.vertex_pull * self.params.f_pull
-        frame = {
-            "x": t.x.copy(),
+        same = {
             "f_ext": f_ext,
             "vertex_pull": t.vertex_pull.astype(np.int8),
             "cell_offsets": offsets.copy(),
@@ -490,16 +537,23 @@ class DeviceTissue:
             "cell_type": t.cell_type.astype(np.int8),
             "edge_vertices": edge_vertices.copy(),
             "edge_cells": edge_cells.copy(),
-            "l0": t.l0.copy(),
-            "myosin": t.myosin.reshape(-1, 2).copy(),
-            "tension": dyn["tension"].astype(np.float64),
-            "t": float(clock.t),
-            "step": int(clock.step),
-            "phase": int(clock.phase),
         }
-        frame.update(self.t1pass.snapshot_records())
+        same.update(self.t1pass.snapshot_records())
         if self.packed:
-            frame["cell_copy"] = self.copies[0].copy()
+            same["cell_copy"] = self.copies[0].copy()
+        return same
+
+    def _frame(self, dyn: dict, step: int, same: dict) -> dict:
+        """The frame at ``step`` of the current phase: the dynamic state ``dyn`` (``x``,
+        ``l0``, ``myosin`` (E, 2), ``tension``: float64 arrays the frame keeps) and the arrays
+        of :meth:`_frame_constants` (kept too), in the order of docs/FORMAT.md."""
+        frame = {"x": dyn["x"], "f_ext": same["f_ext"], "vertex_pull": same["vertex_pull"],
+                 "cell_offsets": same["cell_offsets"], "cell_vertices": same["cell_vertices"],
+                 "cell_type": same["cell_type"], "edge_vertices": same["edge_vertices"],
+                 "edge_cells": same["edge_cells"], "l0": dyn["l0"], "myosin": dyn["myosin"],
+                 "tension": dyn["tension"], "t": float(self.clock.time_of(step)),
+                 "step": int(step), "phase": int(self.clock.phase)}
+        frame.update((k, v) for k, v in same.items() if k not in frame)
         return frame
 
     def topology_arrays(self) -> tuple[np.ndarray, ...]:

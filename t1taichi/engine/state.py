@@ -47,7 +47,8 @@ from t1taichi.engine import rng, runtime
 # events waiting for the host, this step's device topology work (DEV_* bits), whether a cell
 # has a pinched corner this step; this step's level (t1taichi.engine.adaptive)
 (N_V, N_E, N_C, N_FF, HALT, ERR_KIND, ERR_ELEM, N_PARK, N_EV, DEV, PINCHED, LEVEL,
- N_CTRL) = range(13)
+ RING_N, N_CTRL) = range(14)
+# RING_N: frames the last batch of the serial engine wrote into the frame ring (``ring``)
 DEV_PARK, DEV_UNPARK = 1, 2
 # ctrl64 indices: the step counter, the step of a guard error, the start of the last step made
 STEP, ERR_STEP, PREV_STEP, N_CTRL64 = range(4)
@@ -82,6 +83,16 @@ MAX_DEGREE = 4
 EVENT_CAPACITY = 4096
 #: Columns of the device event buffer's integer rows: kind, vertex, four cells.
 EV_INTS = 6
+#: Most frames the serial engine keeps in its frame ring during one batch, and most floats
+#: the ring holds (16 MB in f64: 30 frames of 10⁴ cells, 5 of 5·10⁴); a frame is x, l0, myosin
+#: and tension at the live counts (:func:`ring_stride`).
+RING_SLOTS = 64
+RING_MAX_FLOATS = 1 << 21
+
+
+def ring_stride(n_vertices: int, n_edges: int) -> int:
+    """Floats of one frame in the ring: x (V, 2), l0 (E,), myosin (2E,), tension (E,)."""
+    return 2 * int(n_vertices) + 4 * int(n_edges)
 
 
 @ti.data_oriented
@@ -178,6 +189,10 @@ class DeviceState:
         self.ev_int = ti.field(ti.i32, (EVENT_CAPACITY, EV_INTS))
         self.ev_step = ti.field(ti.i64, EVENT_CAPACITY)
         self.ev_angle = ti.field(real, (EVENT_CAPACITY, 2))
+        # frames a batch of the serial engine recorded (steppers.ring_frame), read by the host
+        # after it (read_ring): at most RING_SLOTS, and as many as RING_MAX_FLOATS hold
+        self.ring = ti.field(real, min(RING_MAX_FLOATS, RING_SLOTS * ring_stride(vc, ec)))
+        self.ring_step = ti.field(ti.i64, RING_SLOTS)
         # control and parameters
         self.ctrl = ti.field(ti.i32, N_CTRL)
         self.ctrl64 = ti.field(ti.i64, N_CTRL64)
@@ -234,6 +249,30 @@ class DeviceState:
                 "tension": real[e0 + 4 * ne: k0],
                 "ff_pair": out[k0: k0 + nk].astype(np.int32),
                 "ff_dir": real[k0 + nk:].reshape(nk, 2)}
+
+    def read_ring(self, n: int, n_vertices: int, n_edges: int) -> list[tuple[int, dict]]:
+        """The ``n`` frames of the last batch's frame ring, in one launch.
+
+        Returns
+        -------
+        list of (step, dict)
+            Each frame's step and its ``x`` (V, 2), ``l0`` (E,), ``myosin`` (E, 2) and
+            ``tension`` (E,), float64 (views of one array read from the device).
+        """
+        nv, ne, n = int(n_vertices), int(n_edges), int(n)
+        stride = ring_stride(nv, ne)
+        out = np.empty(RING_SLOTS + n * stride, np.float64)
+        if n:
+            _pack_ring(self, out, n, stride)
+        frames = []
+        for i in range(n):
+            a = out[RING_SLOTS + i * stride: RING_SLOTS + (i + 1) * stride]
+            e0 = 2 * nv
+            frames.append((int(out[i]), {
+                "x": a[:e0].reshape(nv, 2), "l0": a[e0: e0 + ne],
+                "myosin": a[e0 + ne: e0 + 3 * ne].reshape(ne, 2),
+                "tension": a[e0 + 3 * ne:]}))
+        return frames
 
     def read_events(self, n: int) -> dict:
         """The first n records of the device event buffer: ``step`` (n,), ``ints`` (n, 6)
@@ -300,6 +339,16 @@ def pack_dynamic_func(s: ti.template(), out: ti.template(), nv: ti.i32, ne: ti.i
         out[k0 + i] = ti.cast(s.ff_pair[i], ti.f64)
         for j in ti.static(range(2)):
             out[k0 + nk + 2 * i + j] = s.ff_dir[i][j]
+
+
+@ti.kernel
+def _pack_ring(s: ti.template(), out: ti.types.ndarray(), n: ti.i32, stride: ti.i32):
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(n):
+        out[i] = ti.cast(s.ring_step[i], ti.f64)
+    ti.loop_config(serialize=s.serial_copies)
+    for k in range(n * stride):
+        out[RING_SLOTS + k] = s.ring[k]
 
 
 @ti.kernel

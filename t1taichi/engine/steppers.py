@@ -41,11 +41,14 @@ from t1taichi.engine.state import (
     I_COPIES,
     N_C,
     N_E,
+    N_EV,
     N_FF,
     N_PARK,
     N_V,
     PINCHED,
     PREV_STEP,
+    RING_N,
+    RING_SLOTS,
     STEP,
     pack_dynamic_func,
 )
@@ -114,8 +117,13 @@ def backup_junction(s: ti.template(), e: ti.i32):
 
 
 @ti.kernel
-def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
+def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every: ti.i32):
     """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
+
+    ``ring_every`` > 0 (fixed steps only): after each step whose number is a multiple of it,
+    the frame is written into the frame ring (:func:`ring_frame`); where it cannot be (the ring
+    is full, or a device collapse changed the topology since the batch began) the batch ends
+    after that step instead, so that the host takes the frame itself.
 
     Starting a batch clears the flags, backs up x, l0 and myosin (what :func:`restore` puts
     back) and, with T1s on, finds the outline's sides next to each boundary junction, as
@@ -125,6 +133,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
     ``ctrl`` afterwards.)
     """
     start_batch_func(s)
+    s.ctrl[RING_N] = 0
     ti.loop_config(serialize=True)
     for v in range(s.ctrl[N_V]):
         backup_vertex(s, v)
@@ -224,7 +233,59 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32):
         s.ctrl64[PREV_STEP] = step
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
             break
+        if ring_every > 0:
+            if (step0 + done) % ring_every == 0:
+                if ring_frame(s, feat, step0 + done) == 0:
+                    break
     s.ctrl64[STEP] = step0 + done
+
+
+@ti.func
+def ring_frame(s: ti.template(), feat: ti.template(), step: ti.i64) -> ti.i32:
+    """Write the frame of ``step`` (x, l0, myosin and the tensions at this state, the
+    layout of :meth:`~t1taichi.engine.state.DeviceState.read_ring`) into the next slot of the
+    frame ring; 0 when it cannot: the ring is full, or the device holds topology changes the
+    host has not seen (parked junctions or events), which the host must settle first.
+
+    The geometry and tensions are evaluated as :func:`refresh_func` does (flags put back); the
+    next step evaluates them again, so the run is the same bit for bit.
+    """
+    n = s.ctrl[RING_N]
+    nv = s.ctrl[N_V]
+    ne = s.ctrl[N_E]
+    stride = 2 * nv + 4 * ne
+    ok = 0
+    if n < RING_SLOTS and (n + 1) * stride <= s.ring.shape[0] and s.ctrl[N_EV] == 0 \
+            and s.ctrl[N_PARK] == 0:
+        ok = 1
+        halt = s.ctrl[HALT]
+        dev = s.ctrl[DEV]
+        err_kind = s.ctrl[ERR_KIND]
+        err_elem = s.ctrl[ERR_ELEM]
+        err_step = s.ctrl64[ERR_STEP]
+        pinched = s.ctrl[PINCHED]
+        for c in range(s.ctrl[N_C]):
+            physics.cell_geometry(s, c, step)
+        base = n * stride
+        for e in range(ne):
+            physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                     keep=False, device=False, check_dt=False)
+            s.ring[base + 2 * nv + e] = s.l0[e]
+            s.ring[base + 2 * nv + ne + 2 * e] = s.myo[2 * e]
+            s.ring[base + 2 * nv + ne + 2 * e + 1] = s.myo[2 * e + 1]
+            s.ring[base + 2 * nv + 3 * ne + e] = s.tension[e]
+        for v in range(nv):
+            for j in ti.static(range(2)):
+                s.ring[base + 2 * v + j] = s.x[v][j]
+        s.ring_step[n] = step
+        s.ctrl[RING_N] = n + 1
+        s.ctrl[HALT] = halt
+        s.ctrl[DEV] = dev
+        s.ctrl[ERR_KIND] = err_kind
+        s.ctrl[ERR_ELEM] = err_elem
+        s.ctrl64[ERR_STEP] = err_step
+        s.ctrl[PINCHED] = pinched
+    return ok
 
 
 @ti.kernel

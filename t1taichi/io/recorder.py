@@ -89,6 +89,8 @@ class Recorder:
     ----------
     path : pathlib.Path
     every : int
+    frames_only : bool
+        True: it reads only the frame and the event log (:mod:`t1taichi.observers`).
     n_frames : int
         Frames committed so far.
     n_recorded : int
@@ -110,6 +112,8 @@ class Recorder:
     ...     sim = Simulation(tissue, params, observers=[rec])
     ...     sim.run(100_000)
     """
+
+    frames_only = True
 
     def __init__(self, path: str | os.PathLike, every: int = 100, mode: str = "w",
                  compression: str | None = "auto", attrs: Mapping[str, Any] | None = None,
@@ -437,8 +441,11 @@ class Recorder:
         index, writes = {}, {}
         for key, value in arrays.items():
             previous = self._previous.get(key)
-            if previous is not None and np.array_equal(previous[0], value):
+            if previous is not None and (previous[0] is value
+                                         or np.array_equal(previous[0], value)):
                 index[key] = previous[1]
+                # frames that share an array (the frame ring's) compare it once
+                self._previous[key] = (value, previous[1])
                 continue
             start = self._rows[key]
             index[key] = (start, len(value))

@@ -131,6 +131,8 @@ class FrameCollector:
     """Observer keeping snapshots in memory (the initial state, then every ``every`` steps),
     for the analysis of points that write no trajectory."""
 
+    frames_only = True   # reads only snapshots (t1taichi.observers)
+
     def __init__(self, every: int):
         self.every = int(every)
         self.frames: list[dict] = []

@@ -141,7 +141,7 @@ def test_repark_puts_back_the_parked_topology():
 
     sim, _ = _setup(central_myosin=[0.7, 0.9])  # the short central junction
     s = sim.state
-    steppers.run_serial(s, sim.features, 1)  # collapses it on the device
+    steppers.run_serial(s, sim.features, 1, 0)  # collapses it on the device
     parked = s.read_parked()
     assert len(parked) == 1
     names = ("v_out", "v_deg", "he_org", "he_face", "c_ns", "e_park", "park_row")
