@@ -118,7 +118,8 @@ def main(argv=None):
                   f"frames): stepping {job['no_frames_s']:.2f} s without frames, "
                   f"{job['frames_s']:.2f} s with them (best of {len(job['wall_s']['frames'])} "
                   f"alternating runs each): recording adds "
-                  f"{100 * job['recording_overhead']:.0f} %.", ""]
+                  f"{100 * job['recording_overhead']:.0f} % (its frames go through the "
+                  "serial engine's frame ring, see below).", ""]
     topo = load("topology")
     if topo:
         where = topo.pop("machine", {})
