@@ -1,10 +1,11 @@
-"""Progress of a simulation phase: a live bar on a terminal, a few lines in a log.
+"""Progress: a live bar on a terminal, a few lines in a log.
 
 On a terminal (the stream is a TTY) :class:`PhaseProgress` draws a tqdm bar in simulated time;
 anywhere else (a log file, a pipe, CI) it writes one line per tenth of the phase, so a log of a
 long run holds about ten lines per phase instead of thousands of bar updates.  The rate it shows
 (steps per second of wall time) is counted from the end of the phase's first batch of steps, so
-it excludes the compilation of the kernels, which happens in that batch.
+it excludes the compilation of the kernels, which happens in that batch.  :class:`CountProgress`
+does the same for a count of things (movie frames, analysed frames, sweep points).
 
 Examples
 --------
@@ -20,11 +21,12 @@ Examples
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import TextIO
 
-__all__ = ["PhaseProgress"]
+__all__ = ["PhaseProgress", "CountProgress"]
 
 #: Outside a terminal, a line each time the phase passes another tenth.
 LOG_FRACTION = 0.1
@@ -94,3 +96,94 @@ class PhaseProgress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+class CountProgress:
+    """Progress over ``total`` things: a tqdm bar on a terminal, a line per tenth elsewhere.
+
+    The rate a line shows counts from the first thing done (what precedes it, such as
+    compiling kernels or starting workers, is left out).
+
+    Parameters
+    ----------
+    label : str
+        What is counted, shown first ("render (raster)", "analyze", a sweep's name).
+    total : int
+        Things to do.
+    unit : str
+        Their name ("frame", "pt").
+    initial : int
+        Things already done (a resumed sweep).
+    stream : file-like, optional
+        Default ``sys.stderr``.
+
+    Examples
+    --------
+    >>> import io
+    >>> log = io.StringIO()
+    >>> with CountProgress("render", total=50, unit="frame", stream=log) as bar:
+    ...     for _ in range(50):
+    ...         bar.update()
+    >>> len(log.getvalue().splitlines())
+    10
+    """
+
+    def __init__(self, label: str, total: int, unit: str, initial: int = 0,
+                 stream: TextIO | None = None):
+        self.label, self.total, self.unit = label, int(total), unit
+        self.n = int(initial)
+        self.stream = stream if stream is not None else sys.stderr
+        self._t0 = time.perf_counter()
+        self._rate_from: tuple[int, float] | None = None
+        self._postfix = ""
+        self._next_line = (math.floor(self._fraction() / LOG_FRACTION + 1e-9) + 1) * LOG_FRACTION
+        self._bar = None
+        isatty = getattr(self.stream, "isatty", None)
+        if isatty is not None and isatty():
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=self.total, initial=self.n, unit=unit, desc=label,
+                             dynamic_ncols=True, file=self.stream)
+
+    def _fraction(self) -> float:
+        return self.n / self.total if self.total > 0 else 1.0
+
+    def set_postfix_str(self, text: str, refresh: bool = False) -> None:
+        """Text shown after the count (on the bar, or on the next line)."""
+        self._postfix = text
+        if self._bar is not None:
+            self._bar.set_postfix_str(text, refresh=refresh)
+
+    def update(self, n: int = 1) -> None:
+        """``n`` more things done."""
+        self.n += int(n)
+        if self._rate_from is None:
+            self._rate_from = (self.n, time.perf_counter())
+        if self._bar is not None:
+            self._bar.update(n)
+            return
+        done = self._fraction()
+        if done + 1e-9 < self._next_line:
+            return
+        while self._next_line <= done + 1e-9:
+            self._next_line += LOG_FRACTION
+        now = time.perf_counter()
+        n0, t0 = self._rate_from
+        rate = (self.n - n0) / (now - t0) if now > t0 and self.n > n0 else None
+        rate_text = f", {rate:,.1f} {self.unit}/s" if rate is not None else ""
+        post = f", {self._postfix}" if self._postfix else ""
+        self.stream.write(f"{self.label}: {100 * min(done, 1.0):3.0f}% {self.n}/{self.total} "
+                          f"{self.unit} {now - self._t0:.1f} s{rate_text}{post}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """Finish the bar (a no-op for lines)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> CountProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

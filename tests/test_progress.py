@@ -1,11 +1,12 @@
-"""Progress outside a terminal: about ten lines per phase, a rate without the compilation."""
+"""Progress outside a terminal: about ten lines per phase (or count of things), a rate without
+the compilation."""
 
 import io
 import subprocess
 import sys
 import time
 
-from t1taichi.progress import PhaseProgress
+from t1taichi.progress import CountProgress, PhaseProgress
 
 
 def test_a_log_gets_one_line_per_tenth_of_the_phase():
@@ -34,12 +35,27 @@ def test_the_rate_excludes_the_first_batch():
     assert 1000 / (elapsed + 0.05) < rate <= 1000 / 0.05
 
 
+def test_a_count_in_a_log_gets_one_line_per_tenth_and_starts_where_it_was():
+    log = io.StringIO()
+    with CountProgress("sweep", total=200, unit="pt", initial=45, stream=log) as bar:
+        bar.set_postfix_str("ok=45 failed=0")
+        for _ in range(155):
+            bar.update()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 8                   # 30 %, 40 %, ..., 100 %: the first 45 were done
+    assert lines[0].startswith("sweep:  30% 60/200 pt")
+    assert lines[-1].startswith("sweep: 100% 200/200 pt") and lines[-1].endswith("failed=0")
+
+
 def test_the_cli_writes_a_few_lines_to_a_log(tmp_path):
     res = subprocess.run([sys.executable, "-m", "t1taichi", "run", "hex", "--set",
                           "mesh.n_columns=7", "--set", "mesh.n_rows=7", "--t-pull", "2",
-                          "--t-active", "2", "--every", "10", "-o", str(tmp_path / "log.h5")],
+                          "--t-active", "2", "--every", "10", "-o", str(tmp_path / "log.h5"),
+                          "--movie", str(tmp_path / "log.mp4")],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith(("pull:", "active:"))]
     assert [ln.split(":")[0] for ln in lines] == ["pull"] * 10 + ["active"] * 10
+    movie = [ln for ln in res.stderr.splitlines() if ln.startswith("render (")]
+    assert len(movie) == 10 and movie[-1].split(": ")[1].startswith("100% 41/41 frame")
     assert "\r" not in res.stderr

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 from t1taichi.analysis.regions import REGIONS
@@ -118,10 +117,9 @@ def run(args) -> int:
         frames = _Frames(traj, args.every)
         bar = None
         if not args.quiet:
-            from tqdm.auto import tqdm
+            from t1taichi.progress import CountProgress
 
-            bar = tqdm(total=len(frames), unit="frame", desc="analyze", file=sys.stderr,
-                       dynamic_ncols=True, leave=False)
+            bar = CountProgress("analyze", total=len(frames), unit="frame")
         try:
             analysis = run_analysis(frames, region=args.region, t_pull=args.t_pull,
                                     flicker_window=args.flicker_window,

@@ -319,7 +319,8 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
         Fixed view for the whole movie, units of a; ``None`` covers every frame's vertices
         and arrow tips.
     progress : bool
-        Show a tqdm progress bar with the simulated time.
+        Show the progress on stderr with the simulated time: a tqdm bar on a terminal,
+        a line per tenth of the frames elsewhere.
 
     Returns
     -------
@@ -347,8 +348,6 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
         bounds = union_bounds(frames)
     total = len(frames) if hasattr(frames, "__len__") else None
 
-    from tqdm.auto import tqdm
-
     renderer = FrameRenderer((w, h), color=color, fill=fill, bounds=bounds, backend=backend)
     writer = None
     try:
@@ -357,8 +356,7 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
             writer = Mp4Writer(out, (w, h), fps)
         else:
             out.mkdir(parents=True, exist_ok=True)
-        with tqdm(total=total, unit="frame", desc=f"render ({renderer.backend})",
-                  disable=not progress) as bar:
+        with _progress(progress, total, f"render ({renderer.backend})") as bar:
             for i, frame in enumerate(frames):
                 if movie:
                     writer.write(renderer.render_yuv(frame))
@@ -371,3 +369,15 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
             writer.close()
         renderer.close()
     return out
+
+
+def _progress(show, total, label):
+    """The movie's progress: :class:`~t1taichi.progress.CountProgress` (a line per tenth
+    outside a terminal), a bare tqdm bar when the number of frames is not known."""
+    from tqdm.auto import tqdm
+
+    from t1taichi.progress import CountProgress
+
+    if show and total is not None:
+        return CountProgress(label, total=total, unit="frame")
+    return tqdm(total=total, unit="frame", desc=label, disable=not show)

@@ -183,9 +183,9 @@ def _tally(store: ResultStore, ids: list[str]) -> str:
 def _bar(progress, spec, total, initial, store, ids):
     if not progress:
         return None
-    from tqdm.auto import tqdm
+    from t1taichi.progress import CountProgress
 
-    bar = tqdm(total=total, initial=initial, unit="pt", desc=spec.name, dynamic_ncols=True)
+    bar = CountProgress(spec.name, total=total, unit="pt", initial=initial)
     bar.set_postfix_str(_tally(store, ids), refresh=True)
     return bar
 
