@@ -45,6 +45,7 @@ VARIANTS = {
     "notopo": {"run.topology": False},
     "nocorner": {"model.min_corner": 0.0},
     "euler": {"run.integrator": "euler"},
+    "euler_nonoise": {"run.integrator": "euler", "model.noise": 0.0},
 }
 FIRST = 10  # active steps of the short run, after the 300 of the warm-up
 

@@ -2,6 +2,7 @@
 
     python -m benchmarks.pairs                           # 9f10662 against the working tree
     python -m benchmarks.pairs --rev 9f10662 --rev . --rounds 12 --variant nonoise
+    python -m benchmarks.pairs --rev . --rev . --variant base --variant euler   # exp vs Euler
 
 Wall time on the shared 2-core machine drifts 3–4× from one session to the next and by
 tens of per cent within minutes, so two trees timed one after the other cannot be compared.
@@ -14,11 +15,14 @@ integrator, noise and T1s, the overrides of ``--variant`` as in :mod:`benchmarks
 200 pulling and 100 active steps, then ``--chunks`` timed runs of ``--steps`` active steps;
 its µs/step is the median of its chunks (no T1 happens in these steps).  The ratio of a round
 is second tree ÷ first tree; the result is the median of the rounds' ratios with their range.
+A second ``--variant`` gives the second tree other overrides (the same tree twice then compares
+two variants of one tree, e.g. the ``exp`` integrator against Euler).
 Each tree gets an offline kernel cache of its own, warmed by one run first.  Needs 2 cores
 that nothing else uses much: another busy process takes a core from one tree only.
 
-Writes ``benchmarks/results/pairs.json`` (per round: each tree's µs/step and the core it ran
-on; the median ratio, the load average before and after) and prints the table.
+Writes ``benchmarks/results/pairs.json``: one entry per comparison (commits and variants),
+replacing an earlier entry of the same comparison (per round: each tree's µs/step and the core
+it ran on; the median ratio, the load average before and after), and prints the table.
 """
 
 from __future__ import annotations
@@ -82,8 +86,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rev", action="append", default=None,
                     help="the two trees, first the reference ('.': the working tree; default: "
                          "9f10662 and .)")
-    ap.add_argument("--variant", default="base",
-                    help="scene overrides, as benchmarks.instructions' variants")
+    ap.add_argument("--variant", action="append", default=None,
+                    help="scene overrides, as benchmarks.instructions' variants (default "
+                         "base); a second one is the second tree's")
     ap.add_argument("--rounds", type=int, default=10, help="even: each tree as often per core")
     ap.add_argument("--steps", type=int, default=4000, help="active steps per timed chunk")
     ap.add_argument("--chunks", type=int, default=3)
@@ -96,9 +101,15 @@ def main(argv=None) -> int:
     from benchmarks.instructions import VARIANTS
     from benchmarks.machine import checkout, machine
 
-    if args.variant not in VARIANTS:
-        ap.error(f"--variant {args.variant!r}: choose from {', '.join(VARIANTS)}")
-    overrides = VARIANTS[args.variant]
+    variants = args.variant or ["base"]
+    if len(variants) == 1:
+        variants = variants * 2
+    if len(variants) != 2:
+        ap.error(f"--variant: give one or two, got {len(variants)}")
+    for v in variants:
+        if v not in VARIANTS:
+            ap.error(f"--variant {v!r}: choose from {', '.join(VARIANTS)}")
+    overrides = [VARIANTS[v] for v in variants]
     revs = args.rev or ["9f10662", "."]
     if len(revs) != 2:
         ap.error(f"--rev: give exactly two trees, got {len(revs)}")
@@ -114,12 +125,13 @@ def main(argv=None) -> int:
             trees = [checkout(ROOT, rev, tmp) for rev in revs]
             caches = [tmp / f"cache_{i}" for i in range(2)]
             # compile into each tree's cache
-            for (tree, _), cache in zip(trees, caches, strict=True):
-                _result(_spawn(tree, cache, None, overrides, 10, 1))
+            for (tree, _), cache, over in zip(trees, caches, overrides, strict=True):
+                _result(_spawn(tree, cache, None, over, 10, 1))
             for r in range(args.rounds):
                 pin = cores[:2] if r % 2 == 0 else cores[1::-1]
-                procs = [_spawn(tree, cache, core, overrides, args.steps, args.chunks)
-                         for (tree, _), cache, core in zip(trees, caches, pin, strict=True)]
+                procs = [_spawn(tree, cache, core, over, args.steps, args.chunks)
+                         for (tree, _), cache, core, over
+                         in zip(trees, caches, pin, overrides, strict=True)]
                 us = [_result(p) for p in procs]
                 rounds.append({"us_per_step": us, "cores": pin, "ratio": us[1] / us[0]})
                 print(f"round {r + 1}: {us[0]:.1f} / {us[1]:.1f} µs/step (cores {pin}), "
@@ -128,20 +140,40 @@ def main(argv=None) -> int:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "prune"], capture_output=True)
     ratios = [r["ratio"] for r in rounds]
     result = {"machine": machine(), "load_before": load0, "load_after": os.getloadavg()[0],
-              "variant": args.variant, "steps": args.steps, "chunks": args.chunks,
-              "trees": [{"rev": rev, "commit": c} for rev, (_, c) in zip(revs, trees, strict=True)],
+              "steps": args.steps, "chunks": args.chunks,
+              "trees": [{"rev": rev, "commit": c, "variant": v}
+                        for rev, (_, c), v in zip(revs, trees, variants, strict=True)],
               "rounds": rounds, "ratio_median": statistics.median(ratios),
               "ratio_range": [min(ratios), max(ratios)],
               "us_median": [statistics.median(r["us_per_step"][i] for r in rounds)
                             for i in range(2)]}
-    RESULT.parent.mkdir(parents=True, exist_ok=True)
-    RESULT.write_text(json.dumps(result, indent=1))
-    a, b = (t["commit"] for t in result["trees"])
+    _store(result)
+    a, b = (f"{t['commit']} {t['variant']}" for t in result["trees"])
     print(f"| {a} µs/step | {b} µs/step | ratio, median [range] of {len(rounds)} rounds |")
     print("|---|---|---|")
     print(f"| {result['us_median'][0]:.1f} | {result['us_median'][1]:.1f} | "
           f"{result['ratio_median']:.3f} [{min(ratios):.3f}, {max(ratios):.3f}] |")
     return 0
+
+
+def _key(result: dict) -> list:
+    return [[t["commit"], t["variant"]] for t in result["trees"]]
+
+
+def _store(result: dict) -> None:
+    """Add ``result`` to ``pairs.json`` (a list of comparisons), replacing the same
+    comparison; a file of the older one-result layout becomes the list's first entry."""
+    entries = []
+    if RESULT.exists():
+        old = json.loads(RESULT.read_text())
+        entries = old if isinstance(old, list) else [old]
+        for e in entries:
+            for t in e["trees"]:
+                t.setdefault("variant", e.get("variant", "base"))
+            e.pop("variant", None)
+    entries = [e for e in entries if _key(e) != _key(result)] + [result]
+    RESULT.parent.mkdir(parents=True, exist_ok=True)
+    RESULT.write_text(json.dumps(entries, indent=1))
 
 
 if __name__ == "__main__":
