@@ -1,10 +1,16 @@
-"""Large random patches: generate, run and record 10³ … 10⁵ cells (issue #7, item 4).
+"""Large patches: generate, run and record 10³ … 10⁶ cells.
 
 Run from the repository root::
 
-    python -m benchmarks.large                    # 10^3, 10^4, 10^5 cells
+    python -m benchmarks.large                    # random patches of 10^3, 10^4, 10^5 cells
     python -m benchmarks.large --cells 1000 10000 # a subset
     python -m benchmarks.large --tol 5e-5 5e-5 1e-3   # a looser CVT for 10^5
+    python -m benchmarks.large --mesh hex --cells 10000 100000 1000000
+
+``--mesh hex`` takes hexagonal patches (:func:`t1taichi.mesh.hexagonal_patch`, about 1.2 times
+as wide as high) instead of centroidal Voronoi patches: they build in seconds at 10⁶ cells and
+make no T1 (a regular lattice), so their rows measure the step alone at every size; the random
+patches' rows include the T1s those make.
 
 Each size runs in its own fresh process (so its peak memory is its own) and measures:
 
@@ -21,14 +27,15 @@ Each size runs in its own fresh process (so its peak memory is its own) and meas
   (the process's peak resident memory over cells, Python and Taichi included) and
   ``tissue_bytes_per_cell`` (the host half-edge mesh).
 
-Writes ``benchmarks/results/large.json``; :mod:`benchmarks.report` puts it into
-``docs/PERFORMANCE.md``.
+Writes ``benchmarks/results/large.json`` (``large_hex.json`` with ``--mesh hex``);
+:mod:`benchmarks.report` puts them into ``docs/PERFORMANCE.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import multiprocessing as mp
 import os
 import resource
@@ -46,16 +53,27 @@ def _tissue_bytes(t) -> int:
     return sum(v.nbytes for v in vars(t).values() if hasattr(v, "nbytes"))
 
 
-def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float) -> dict:
+def hex_dims(n_cells: int) -> tuple[int, int]:
+    """Columns (odd) and rows of a hexagonal patch of about ``n_cells`` cells."""
+    rows = max(3, round(math.sqrt(n_cells / 1.22)))
+    rows += rows % 2 == 0
+    columns = max(3, round(n_cells / rows))
+    return columns + (columns % 2 == 0), rows
+
+
+def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
+            mesh: str = "random") -> dict:
     """One size, in the calling process (call it in a fresh one)."""
     from t1taichi import ModelParams, Protocol, RunOptions, Simulation
     from t1taichi.io import Recorder
-    from t1taichi.mesh import random_patch
+    from t1taichi.mesh import hexagonal_patch, random_patch
 
-    row = {"cells": n_cells, "tol": tol}
+    row = {"tol": tol, "mesh": mesh}
     t0 = time.perf_counter()
-    tissue = random_patch(n_cells, seed=0, tol=tol)
+    tissue = (hexagonal_patch(*hex_dims(n_cells)) if mesh == "hex"
+              else random_patch(n_cells, seed=0, tol=tol))
     row["generate_s"] = time.perf_counter() - t0
+    n_cells = row["cells"] = tissue.n_cells
     row["vertices"], row["junctions"] = tissue.n_vertices, tissue.n_edges
     row["tissue_bytes_per_cell"] = _tissue_bytes(tissue) / n_cells
     params = ModelParams(beta=0.6, f_pull=0.1)
@@ -88,6 +106,7 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float) -> 
         sim.run(steps=steps)
         row["us_per_step"] = (time.perf_counter() - t0) / steps * 1e6
         row["t1_events"] = len(sim.events.array)
+        row["host_entries"] = sim.t1pass.host_entries
         rec.close()
         sim.close()
     row["record_overhead"] = row["us_per_step_recorded"] / row["us_per_step"]
@@ -109,8 +128,12 @@ def main(argv=None):
     ap.add_argument("--pull", type=float, default=5.0, help="t* of pulling first")
     ap.add_argument("--tol", type=float, nargs="+", default=[5e-5],
                     help="CVT tolerance (a), one for all sizes or one per size")
-    ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--mesh", choices=("random", "hex"), default="random")
+    ap.add_argument("--out", default=None, help="default benchmarks/results/large.json "
+                                                  "(large_hex.json for --mesh hex)")
     args = ap.parse_args(argv)
+    out = Path(args.out) if args.out else OUT.with_name("large_hex.json" if args.mesh == "hex"
+                                                       else "large.json")
     load0 = os.getloadavg()
     rows = []
     ctx = mp.get_context("spawn")
@@ -121,13 +144,13 @@ def main(argv=None):
         steps = max(200, min(5000, int(2e7 / n)))  # ~ the same cell-steps per size
         steps -= steps % args.every
         with ctx.Pool(1) as pool:
-            row = pool.apply(_child, ((n, steps, args.every, args.pull, tol),))
+            row = pool.apply(_child, ((n, steps, args.every, args.pull, tol, args.mesh),))
         row["steps"] = steps
         rows.append(row)
         print(json.dumps(row), flush=True)
     res = {"machine": machine(), "load_before": load0, "load_after": os.getloadavg(),
-           "every": args.every, "rows": rows}
-    Path(args.out).write_text(json.dumps(res, indent=1))
+           "every": args.every, "mesh": args.mesh, "rows": rows}
+    out.write_text(json.dumps(res, indent=1))
 
 
 if __name__ == "__main__":

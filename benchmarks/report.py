@@ -201,6 +201,28 @@ def main(argv=None):
                          f"{r['frame_bytes_per_cell']:.0f} | {r['device_bytes_per_cell']:.0f} | "
                          f"{r['peak_rss_bytes_per_cell']:.0f} |")
         lines.append("")
+    hexes = load("large_hex")
+    if hexes:
+        rows = hexes["rows"]
+        lines += ["## Large hexagonal patches: the step from 10⁴ to 10⁶ cells", "",
+                  "`python -m benchmarks.large --mesh hex`: as the random patches above "
+                  "(activity, viscoelasticity, noise, pulling and T1s on, `exp`, the `auto` "
+                  "engine, after 5 t* of pulling; a gzip frame every "
+                  f"{hexes['every']} steps in the recorded column), on hexagonal patches, "
+                  "which make no T1: the cost of the step alone at every size. "
+                  f"{hexes['machine']['cpu']}, {hexes['machine']['cores']} cores; load "
+                  f"average {_load(hexes)}.", "",
+                  "| cells | build s | setup s | engine | ms/step | µs/cell-step | "
+                  "vs smallest | T1 events | device B/cell | peak RSS B/cell |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        base = rows[0]["us_per_cell_step"]
+        for r in rows:
+            lines.append(f"| {r['cells']} | {r['generate_s']:.1f} | {r['setup_s']:.1f} | "
+                         f"{r['engine']} | {r['us_per_step'] / 1e3:.2f} | "
+                         f"{r['us_per_cell_step']:.3f} | {r['us_per_cell_step'] / base:.2f} | "
+                         f"{r['t1_events']} | {r['device_bytes_per_cell']:.0f} | "
+                         f"{r['peak_rss_bytes_per_cell']:.0f} |")
+        lines.append("")
     if (step or large) and scaling_plot(step, large, ROOT / "docs" / "figures" /
                                         "perf_scaling.png"):
         lines += ["![µs per step against cells](figures/perf_scaling.png)", ""]

@@ -7,13 +7,15 @@ simulation's observers and fires each after every step whose number is a multipl
 ``every``, and once more at the end of a phase for those that have not seen its last state.
 
 An observer that reads nothing of the simulation but ``snapshot()``, ``step``, ``t``,
-``phase`` and ``events`` may say so with a true ``frames_only`` attribute (the recorder, the
-frame collector and the progress bar do).  The simulation may then hand it a
+``phase`` and ``events`` may say so with a true ``frames_only`` attribute (the recorder and the
+sweep's frame collector do).  The simulation may then hand it a
 :class:`FrameView` instead of itself: a frame the engine kept on the device while it went on
 stepping (the serial engine's frame ring, :func:`t1taichi.engine.steppers.ring_frame`), with
 the time, phase and event log of that step.  Such observers are called a batch of steps late,
 in the order of their steps, and the run no longer stops at their steps, which is most of what
-recording frames used to cost.
+recording frames used to cost.  The ring serves them when every frames-only observer's
+``every`` is a multiple of the smallest one (the ring then holds no frame nobody asked for);
+otherwise they are called as the others are.
 
 Examples
 --------
@@ -33,7 +35,6 @@ Examples
 
 from __future__ import annotations
 
-import math
 from typing import Protocol, runtime_checkable
 
 __all__ = ["Observer", "Schedule", "FrameView", "ProgressObserver"]
@@ -80,9 +81,13 @@ class Schedule:
         self.observers = [o for o in self.observers if o is not obs]
 
     def ring_every(self) -> int:
-        """Steps between the frames the frames-only observers need (the gcd of their
-        ``every``; 0: none has ``frames_only``)."""
-        return math.gcd(*(obs.every for obs in self.observers if _frames_only(obs)))
+        """Steps between the frames the frames-only observers need: the smallest ``every``
+        of theirs when the others are multiples of it, else 0 (as when none has
+        ``frames_only``)."""
+        every = [obs.every for obs in self.observers if _frames_only(obs)]
+        if not every or any(e % min(every) for e in every):
+            return 0
+        return min(every)
 
     def steps_to_next(self, step: int, ring: bool = False) -> int:
         """Steps from ``step`` to the next one on which an observer fires (≥ 1); ``ring``:
@@ -176,8 +181,6 @@ class ProgressObserver:
     every : int
         Steps between updates.
     """
-
-    frames_only = True   # reads only the step and the time
 
     def __init__(self, label: str, sim, steps: int, every: int):
         from t1taichi.progress import PhaseProgress

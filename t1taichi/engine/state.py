@@ -84,10 +84,11 @@ EVENT_CAPACITY = 4096
 #: Columns of the device event buffer's integer rows: kind, vertex, four cells.
 EV_INTS = 6
 #: Most frames the serial engine keeps in its frame ring during one batch, and most floats
-#: the ring holds (16 MB in f64: 30 frames of 10⁴ cells, 5 of 5·10⁴); a frame is x, l0, myosin
-#: and tension at the live counts (:func:`ring_stride`).
+#: the ring holds (8 MB in f64: 64 frames up to ≈ 10³ cells, 6 of 10⁴, 3 of 2·10⁴ cells, the
+#: serial engine's largest); a frame is x, l0, myosin and tension at the live counts
+#: (:func:`ring_stride`).
 RING_SLOTS = 64
-RING_MAX_FLOATS = 1 << 21
+RING_MAX_FLOATS = 1 << 20
 
 
 def ring_stride(n_vertices: int, n_edges: int) -> int:

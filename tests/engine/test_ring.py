@@ -12,7 +12,7 @@ import pytest
 
 from t1taichi.errors import SimulationError
 from t1taichi.events import EventLog
-from t1taichi.observers import FrameView
+from t1taichi.observers import FrameView, Schedule
 from t1taichi.scenes import load_scene
 from tests.test_t1pass import _setup
 
@@ -100,3 +100,14 @@ def test_an_event_log_prefix_is_read_only_and_shares_the_records():
         head.append(step=9, t=0.9, kind=0, vertex=0, cells=(0, 1, 2, 3))
     with pytest.raises(ValueError, match="prefix of 4"):
         log.prefix(4)
+
+
+def test_the_ring_serves_frames_only_observers_whose_steps_are_multiples_of_the_smallest():
+    sched = Schedule()
+    assert sched.ring_every() == 0
+    sched.observers = [Frames(5, True), Frames(15, True), Frames(7, False)]
+    assert sched.ring_every() == 5               # the plain observer ends batches itself
+    assert sched.steps_to_next(10, ring=True) == 4 and sched.steps_to_next(10) == 4
+    assert sched.steps_to_next(14, ring=True) == 7 and sched.steps_to_next(14) == 1
+    sched.observers = [Frames(4, True), Frames(6, True)]
+    assert sched.ring_every() == 0               # a ring every 2 steps would hold unasked frames
