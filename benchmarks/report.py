@@ -207,9 +207,10 @@ def main(argv=None):
         lines += ["## Large hexagonal patches: the step from 10⁴ to 10⁶ cells", "",
                   "`python -m benchmarks.large --mesh hex`: as the random patches above "
                   "(activity, viscoelasticity, noise, pulling and T1s on, `exp`, the `auto` "
-                  "engine, after 5 t* of pulling; a gzip frame every "
-                  f"{hexes['every']} steps in the recorded column), on hexagonal patches, "
-                  "which make no T1: the cost of the step alone at every size. "
+                  "engine, after 5 t* of pulling), on hexagonal patches, which make no T1: "
+                  "the cost of the step alone at every size (setup includes compiling the "
+                  "kernels for the size's device state where the offline cache did not hold "
+                  "them). "
                   f"{hexes['machine']['cpu']}, {hexes['machine']['cores']} cores; load "
                   f"average {_load(hexes)}.", "",
                   "| cells | build s | setup s | engine | ms/step | µs/cell-step | "
