@@ -258,12 +258,7 @@ def ring_frame(s: ti.template(), feat: ti.template(), step: ti.i64) -> ti.i32:
     if n < RING_SLOTS and (n + 1) * stride <= s.ring.shape[0] and s.ctrl[N_EV] == 0 \
             and s.ctrl[N_PARK] == 0:
         ok = 1
-        halt = s.ctrl[HALT]
-        dev = s.ctrl[DEV]
-        err_kind = s.ctrl[ERR_KIND]
-        err_elem = s.ctrl[ERR_ELEM]
-        err_step = s.ctrl64[ERR_STEP]
-        pinched = s.ctrl[PINCHED]
+        flags, err_step = saved_flags(s)
         for c in range(s.ctrl[N_C]):
             physics.cell_geometry(s, c, step)
         base = n * stride
@@ -279,13 +274,26 @@ def ring_frame(s: ti.template(), feat: ti.template(), step: ti.i64) -> ti.i32:
                 s.ring[base + 2 * v + j] = s.x[v][j]
         s.ring_step[n] = step
         s.ctrl[RING_N] = n + 1
-        s.ctrl[HALT] = halt
-        s.ctrl[DEV] = dev
-        s.ctrl[ERR_KIND] = err_kind
-        s.ctrl[ERR_ELEM] = err_elem
-        s.ctrl64[ERR_STEP] = err_step
-        s.ctrl[PINCHED] = pinched
+        restore_flags(s, flags, err_step)
     return ok
+
+
+@ti.func
+def saved_flags(s: ti.template()):
+    """The halt, error and pinched-corner flags and the error step, which a reader's
+    evaluation of the state puts back afterwards (:func:`restore_flags`)."""
+    return ti.Vector([s.ctrl[HALT], s.ctrl[DEV], s.ctrl[ERR_KIND], s.ctrl[ERR_ELEM],
+                      s.ctrl[PINCHED]]), s.ctrl64[ERR_STEP]
+
+
+@ti.func
+def restore_flags(s: ti.template(), flags, err_step):
+    s.ctrl[HALT] = flags[0]
+    s.ctrl[DEV] = flags[1]
+    s.ctrl[ERR_KIND] = flags[2]
+    s.ctrl[ERR_ELEM] = flags[3]
+    s.ctrl[PINCHED] = flags[4]
+    s.ctrl64[ERR_STEP] = err_step
 
 
 @ti.kernel
@@ -426,11 +434,7 @@ def refresh_and_pack(s: ti.template(), feat: ti.template(), out: ti.types.ndarra
 def refresh_func(s: ti.template(), feat: ti.template()):
     """A reader's evaluation: the flags its guards and tests set are put back after it."""
     step = s.ctrl64[STEP]
-    halt = s.ctrl[HALT]
-    dev = s.ctrl[DEV]
-    err_kind = s.ctrl[ERR_KIND]
-    err_elem = s.ctrl[ERR_ELEM]
-    pinched = s.ctrl[PINCHED]
+    flags, err_step = saved_flags(s)
     ti.loop_config(serialize=s.serial_copies)
     for c in range(s.ctrl[N_C]):
         physics.cell_geometry(s, c, step + 1)
@@ -441,11 +445,7 @@ def refresh_func(s: ti.template(), feat: ti.template()):
     ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):
         s.force[v] = physics.vertex_force(s, v, feat.pull)
-    s.ctrl[HALT] = halt
-    s.ctrl[DEV] = dev
-    s.ctrl[ERR_KIND] = err_kind
-    s.ctrl[ERR_ELEM] = err_elem
-    s.ctrl[PINCHED] = pinched
+    restore_flags(s, flags, err_step)
 
 
 @ti.kernel

@@ -155,8 +155,8 @@ def orchestrate(spec: SweepSpec, backend, out_dir=None, resume: bool = True,
                     store.append(row)
                 counts["run"] += len(rows)
                 if bar is not None:
+                    bar.set_postfix_str(_tally(store, ids))
                     bar.update(len(rows))
-                    bar.set_postfix_str(_tally(store, ids), refresh=True)
 
             try:
                 if todo:
