@@ -54,7 +54,7 @@ def parse_args(argv=None):
                     help="pulling phase (t*) (default: the scene's 1000)")
     ap.add_argument("--paper", action="store_true",
                     help="the paper's size: 32 seeds, β 0-1.4 by 0.2, f_pull 0-0.3 by 0.05, "
-                    "800 t* of activity (hours on a few cores)")
+                    "800 t* of activity (1792 runs: ≈ 45 min on 2 cores, docs/PERFORMANCE.md)")
     add_sweep_arguments(ap, Path("out/demos/fig4"))
     return ap.parse_args(argv)
 
