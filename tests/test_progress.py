@@ -50,12 +50,9 @@ def test_a_count_in_a_log_gets_one_line_per_tenth_and_starts_where_it_was():
 def test_the_cli_writes_a_few_lines_to_a_log(tmp_path):
     res = subprocess.run([sys.executable, "-m", "t1taichi", "run", "hex", "--set",
                           "mesh.n_columns=7", "--set", "mesh.n_rows=7", "--t-pull", "2",
-                          "--t-active", "2", "--every", "10", "-o", str(tmp_path / "log.h5"),
-                          "--movie", str(tmp_path / "log.mp4")],
+                          "--t-active", "2", "--every", "10", "-o", str(tmp_path / "log.h5")],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith(("pull:", "active:"))]
     assert [ln.split(":")[0] for ln in lines] == ["pull"] * 10 + ["active"] * 10
-    movie = [ln for ln in res.stderr.splitlines() if ln.startswith("render (")]
-    assert len(movie) == 10 and movie[-1].split(": ")[1].startswith("100% 41/41 frame")
     assert "\r" not in res.stderr

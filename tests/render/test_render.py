@@ -360,6 +360,12 @@ def test_movie_has_one_frame_per_input(tmp_path):
     assert sum(1 for _ in reader) == 7
 
 
+def test_movie_progress_in_a_log_is_a_line_per_tenth(tmp_path, capsys):
+    render_frames(moving_frames(20), tmp_path / "m.mp4", size=(96, 64))
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("render (")]
+    assert len(lines) == 10 and lines[-1].split(": ")[1].startswith("100% 20/20 frame")
+
+
 def test_junction_width_scales_with_the_frame():
     frame, _ = honeycomb(7, 6)
     widths = [Layout(s, union_bounds([frame])).line_width for s in ((256, 256), (1024, 1024))]
