@@ -32,7 +32,46 @@ __all__ = ["PhaseProgress", "CountProgress"]
 LOG_FRACTION = 0.1
 
 
-class PhaseProgress:
+class _Lines:
+    """What both kinds of progress share: the stream, the tqdm bar on a TTY (``_bar``), and
+    outside one the tenths already written (:meth:`_tenth_passed`)."""
+
+    def __init__(self, stream: TextIO | None, done: float = 0.0):
+        self.stream = stream if stream is not None else sys.stderr
+        self._t0 = time.perf_counter()
+        self._next_line = (math.floor(done / LOG_FRACTION + 1e-9) + 1) * LOG_FRACTION
+        self._bar = None
+
+    def _tty(self) -> bool:
+        isatty = getattr(self.stream, "isatty", None)
+        return isatty is not None and bool(isatty())
+
+    def _tenth_passed(self, done: float) -> bool:
+        """Whether the fraction ``done`` passed another tenth since the last line."""
+        if done + 1e-9 < self._next_line:
+            return False
+        while self._next_line <= done + 1e-9:
+            self._next_line += LOG_FRACTION
+        return True
+
+    def _write(self, line: str) -> None:
+        self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """Finish the bar (a no-op for lines)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class PhaseProgress(_Lines):
     """Progress of one phase of ``total_t`` simulated time.
 
     Parameters
@@ -46,15 +85,11 @@ class PhaseProgress:
     """
 
     def __init__(self, label: str, total_t: float, stream: TextIO | None = None):
+        super().__init__(stream)
         self.label = label
         self.total_t = float(total_t)
-        self.stream = stream if stream is not None else sys.stderr
-        self._t0 = time.perf_counter()
         self._rate_from: tuple[int, float] | None = None   # (step, time) after the first batch
-        self._next_line = LOG_FRACTION
-        self._bar = None
-        isatty = getattr(self.stream, "isatty", None)
-        if isatty is not None and isatty():
+        if self._tty():
             from tqdm.auto import tqdm
 
             self._bar = tqdm(total=round(self.total_t, 6), unit="t*", desc=label,
@@ -82,23 +117,13 @@ class PhaseProgress:
             self._bar.refresh()
             return
         done = t / self.total_t if self.total_t > 0 else 1.0
-        if done + 1e-9 < self._next_line:
-            return
-        while self._next_line <= done + 1e-9:
-            self._next_line += LOG_FRACTION
-        elapsed = time.perf_counter() - self._t0
-        self.stream.write(f"{self.label}: {100 * min(done, 1.0):3.0f}% t={t:.1f}/"
-                          f"{self.total_t:.1f} t* {elapsed:.1f} s{rate_text}\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        """Finish the bar (a no-op for lines)."""
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
+        if self._tenth_passed(done):
+            elapsed = time.perf_counter() - self._t0
+            self._write(f"{self.label}: {100 * min(done, 1.0):3.0f}% t={t:.1f}/"
+                        f"{self.total_t:.1f} t* {elapsed:.1f} s{rate_text}")
 
 
-class CountProgress:
+class CountProgress(_Lines):
     """Progress over ``total`` things: a tqdm bar on a terminal, a line per tenth elsewhere.
 
     The rate a line shows counts from the first thing done (what precedes it, such as
@@ -132,14 +157,10 @@ class CountProgress:
                  stream: TextIO | None = None):
         self.label, self.total, self.unit = label, int(total), unit
         self.n = int(initial)
-        self.stream = stream if stream is not None else sys.stderr
-        self._t0 = time.perf_counter()
+        super().__init__(stream, done=self._fraction())
         self._rate_from: tuple[int, float] | None = None
         self._postfix = ""
-        self._next_line = (math.floor(self._fraction() / LOG_FRACTION + 1e-9) + 1) * LOG_FRACTION
-        self._bar = None
-        isatty = getattr(self.stream, "isatty", None)
-        if isatty is not None and isatty():
+        if self._tty():
             from tqdm.auto import tqdm
 
             self._bar = tqdm(total=self.total, initial=self.n, unit=unit, desc=label,
@@ -163,27 +184,11 @@ class CountProgress:
             self._bar.update(n)
             return
         done = self._fraction()
-        if done + 1e-9 < self._next_line:
-            return
-        while self._next_line <= done + 1e-9:
-            self._next_line += LOG_FRACTION
-        now = time.perf_counter()
-        n0, t0 = self._rate_from
-        rate = (self.n - n0) / (now - t0) if now > t0 and self.n > n0 else None
-        rate_text = f", {rate:,.1f} {self.unit}/s" if rate is not None else ""
-        post = f", {self._postfix}" if self._postfix else ""
-        self.stream.write(f"{self.label}: {100 * min(done, 1.0):3.0f}% {self.n}/{self.total} "
-                          f"{self.unit} {now - self._t0:.1f} s{rate_text}{post}\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        """Finish the bar (a no-op for lines)."""
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-
-    def __enter__(self) -> CountProgress:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        if self._tenth_passed(done):
+            now = time.perf_counter()
+            n0, t0 = self._rate_from
+            rate = (self.n - n0) / (now - t0) if now > t0 and self.n > n0 else None
+            rate_text = f", {rate:,.1f} {self.unit}/s" if rate is not None else ""
+            post = f", {self._postfix}" if self._postfix else ""
+            self._write(f"{self.label}: {100 * min(done, 1.0):3.0f}% {self.n}/{self.total} "
+                        f"{self.unit} {now - self._t0:.1f} s{rate_text}{post}")
