@@ -75,10 +75,13 @@ class Patch:
     events: list                  # keyword dicts of :meth:`t1taichi.events.EventLog.append`
     max_sides: int                # the most sides a cell now has
     n_records: int                # four-fold records now
+    counts: tuple[int, int, int]  # vertices, junctions and cells now
 
     def fits(self, state) -> bool:
         """Whether the device state has the capacity for the mesh after this pass."""
-        return self.max_sides <= state.maxs and self.n_records <= state.ffcap
+        nv, ne, nc = self.counts
+        return (self.max_sides <= state.maxs and self.n_records <= state.ffcap
+                and nv <= state.vcap and ne <= state.ecap and nc <= state.ccap)
 
 
 class T1Pass:
@@ -270,7 +273,8 @@ class T1Pass:
                 np.array(sorted(tissue.dirty_cells), np.int64))
         tissue.clear_dirty()
         return Patch(*rows, events=events, max_sides=int(tissue.cell_nsides().max()),
-                     n_records=len(self.records))
+                     n_records=len(self.records),
+                     counts=(tissue.n_vertices, tissue.n_edges, tissue.n_cells))
 
     def apply(self, tissue, dyn: dict, halt: int, step: int, t: float) -> Patch:
         """Perform on ``tissue`` the topology changes the device flagged at ``step``.

@@ -150,7 +150,11 @@ class DeviceTissue:
 
         self.take_level_counts()  # the old state's
         t, old = self.tissue, self.state
-        self.state = POOL.acquire(t.n_vertices, t.n_edges, t.n_cells, max_sides, ff_capacity)
+        # never below the old state's capacities: collapses shrink the mesh for a while, and
+        # the splits that follow grow it back
+        keep = (old.vcap, old.ecap, old.ccap) if old is not None else (0, 0, 0)
+        self.state = POOL.acquire(max(t.n_vertices, keep[0]), max(t.n_edges, keep[1]),
+                                  max(t.n_cells, keep[2]), max_sides, ff_capacity)
         if old is not None:
             POOL.release(old)
         if self._finalizer is not None:
@@ -431,12 +435,18 @@ class DeviceTissue:
         if patch.fits(self.state):
             upload_patch(self.state, self.tissue, self.t1pass.records, self.clock.step, patch)
         else:
+            changed = [patch]
             if pending is None and int(self.state.ctrl[st.N_PARK]):
                 pending = self.state.read_parked()
             if pending is not None and len(pending):
                 patch = self.t1pass.materialize(self.tissue, pending, self._merged_x(pending))
+                changed.append(patch)
             self.allocate(max_sides=max(self.state.maxs, patch.max_sides + 4),
                           ff_capacity=max(self.state.ffcap, 2 * patch.n_records))
+            # the new state is the host mirror; its vertices that this step changed are marked
+            # as the patches mark them (a vertex changes once per step)
+            for p in changed:
+                upload_patch(self.state, self.tissue, self.t1pass.records, self.clock.step, p)
 
     def _topology_pass(self, halt: int) -> None:
         """One host entry: the device state back, the T1 pass on the host mirror, its patch
