@@ -80,6 +80,8 @@ def init(arch: str = "auto", precision: str = "f64", threads: int | None = None,
         kwargs["cpu_max_num_threads"] = int(threads)
     if fast_compile():
         kwargs["advanced_optimization"] = False
+    if debug():
+        kwargs.update(debug=True, check_out_of_bound=True)
     has_cuda = _supported("cuda")
     if arch == "gpu" and not has_cuda:
         raise RuntimeError("arch='gpu' was asked for but Taichi finds no CUDA GPU here; use "
@@ -104,6 +106,15 @@ def fast_compile() -> bool:
     test suite sets it; long runs and sweeps are better without it.
     """
     return os.environ.get("T1TAICHI_FAST_COMPILE", "0") not in ("", "0")
+
+
+def debug() -> bool:
+    """Whether ``T1TAICHI_DEBUG`` asks for Taichi's debug mode (set, to anything but ``0``):
+    every field access in the kernels is checked against the field's bounds and a kernel
+    stops with the field and index at the first one outside, several times slower.  Taichi
+    does not check bounds otherwise, so a write past a field's end can go unnoticed; run the
+    tests with it after changing how the device state is sized or indexed."""
+    return os.environ.get("T1TAICHI_DEBUG", "0") not in ("", "0")
 
 
 def current() -> RuntimeInfo | None:
