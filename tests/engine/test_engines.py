@@ -215,3 +215,13 @@ def test_guard_myosin():
     assert e.kind == "myosin"
     assert np.all(np.isfinite(sim.snapshot()["myosin"]))
     assert e.suggested_dt < sim.dt
+
+
+def test_debug_mode_is_asked_for_by_the_environment(monkeypatch):
+    from t1taichi.engine import runtime
+
+    for value, on in (("1", True), ("yes", True), ("0", False), ("", False)):
+        monkeypatch.setenv("T1TAICHI_DEBUG", value)
+        assert runtime.debug() is on
+    monkeypatch.delenv("T1TAICHI_DEBUG")
+    assert runtime.debug() is False
