@@ -136,7 +136,7 @@ class FrameView:
     Parameters
     ----------
     sim : Simulation
-        The simulation the frame comes from (for ``dt``; the rest is the frame's).
+        The simulation the frame comes from (for its event log; the rest is the frame's).
     frame : dict
         The snapshot (:meth:`Simulation.snapshot` layout).  Every observer of this step gets
         the same arrays: read them, do not modify them in place.
@@ -156,7 +156,6 @@ class FrameView:
     def __init__(self, sim, frame: dict, n_events: int):
         self._frame = frame
         self.step, self.t, self.phase = frame["step"], frame["t"], frame["phase"]
-        self.dt = sim.dt
         self.events = sim.events.prefix(n_events)
 
     def snapshot(self) -> dict:

@@ -41,6 +41,21 @@ class _Lines:
         self._t0 = time.perf_counter()
         self._next_line = (math.floor(done / LOG_FRACTION + 1e-9) + 1) * LOG_FRACTION
         self._bar = None
+        self._rate_from: tuple[int, float] | None = None   # (count, time) at the first update
+
+    def _mark(self, count: int) -> None:
+        """Start the rate at the first update (what came before it is left out)."""
+        if self._rate_from is None:
+            self._rate_from = (count, time.perf_counter())
+
+    def rate(self, count: int) -> float | None:
+        """Counted per second since the first update (``None`` before a second): steps per
+        second for a phase, from the end of its first batch, where compiling happens."""
+        if self._rate_from is None:
+            return None
+        count0, t0 = self._rate_from
+        elapsed = time.perf_counter() - t0
+        return (count - count0) / elapsed if elapsed > 0 and count > count0 else None
 
     def _tty(self) -> bool:
         isatty = getattr(self.stream, "isatty", None)
@@ -88,7 +103,6 @@ class PhaseProgress(_Lines):
         super().__init__(stream)
         self.label = label
         self.total_t = float(total_t)
-        self._rate_from: tuple[int, float] | None = None   # (step, time) after the first batch
         if self._tty():
             from tqdm.auto import tqdm
 
@@ -97,18 +111,9 @@ class PhaseProgress(_Lines):
                              bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.1f}"
                                         " t* [{elapsed}<{remaining}, {postfix}]")
 
-    def rate(self, step: int) -> float | None:
-        """Steps per second since the end of the first batch (``None`` before a second)."""
-        if self._rate_from is None:
-            return None
-        step0, t0 = self._rate_from
-        elapsed = time.perf_counter() - t0
-        return (step - step0) / elapsed if elapsed > 0 and step > step0 else None
-
     def update(self, t: float, step: int) -> None:
         """Report that the phase has run ``t`` (t*, from its start) and is at ``step``."""
-        if self._rate_from is None:
-            self._rate_from = (step, time.perf_counter())
+        self._mark(step)
         rate = self.rate(step)
         rate_text = f", {rate:,.0f} steps/s" if rate is not None else ""
         if self._bar is not None:
@@ -158,7 +163,6 @@ class CountProgress(_Lines):
         self.label, self.total, self.unit = label, int(total), unit
         self.n = int(initial)
         super().__init__(stream, done=self._fraction())
-        self._rate_from: tuple[int, float] | None = None
         self._postfix = ""
         if self._tty():
             from tqdm.auto import tqdm
@@ -178,17 +182,14 @@ class CountProgress(_Lines):
     def update(self, n: int = 1) -> None:
         """``n`` more things done."""
         self.n += int(n)
-        if self._rate_from is None:
-            self._rate_from = (self.n, time.perf_counter())
+        self._mark(self.n)
         if self._bar is not None:
             self._bar.update(n)
             return
         done = self._fraction()
         if self._tenth_passed(done):
-            now = time.perf_counter()
-            n0, t0 = self._rate_from
-            rate = (self.n - n0) / (now - t0) if now > t0 and self.n > n0 else None
+            rate = self.rate(self.n)
             rate_text = f", {rate:,.1f} {self.unit}/s" if rate is not None else ""
             post = f", {self._postfix}" if self._postfix else ""
             self._write(f"{self.label}: {100 * min(done, 1.0):3.0f}% {self.n}/{self.total} "
-                        f"{self.unit} {now - self._t0:.1f} s{rate_text}{post}")
+                        f"{self.unit} {time.perf_counter() - self._t0:.1f} s{rate_text}{post}")
