@@ -8,6 +8,7 @@ order (a second-order method measured as first order gives ≈ 1, a first-order 
 order ≈ 0).
 """
 
+import numpy as np
 import pytest
 
 from benchmarks.accuracy import junction
@@ -23,14 +24,17 @@ def test_fit_order_recovers_power_laws_and_skips_bad_points():
     assert pairwise_orders([0.2, 0.1], [4e-2, 1e-2]) == [pytest.approx(2.0)]
 
 
-def test_junction_integrators_are_first_order():
-    """Fig. 1C junction: myosin uses the step-start tension and l0 the new length (the
-    reference code's order), a first-order splitting, so every integrator is first order."""
+def test_junction_splitting_is_first_order_and_heun_second():
+    """Fig. 1C junction: Euler and ``exp`` update myosin with the step-start tension and l0
+    with the new length (the reference code's order), a first-order splitting; ``heun``
+    corrects every variable with the trapezoid rule and is second order in all of them."""
     r = junction.study(B_values=(0.0, 0.2), dts=(0.005, 0.0025, 0.00125), t_h=40.0,
                        t_end=40.0)
-    for integ in ("euler", "exp", "heun"):
+    for integ in ("euler", "exp"):
         order = r["orders"][integ]["state"]
         assert 0.7 <= order <= 1.3, (integ, order)
+    for var in ("l", "l0", "m"):
+        assert r["orders"]["heun"][var] >= 1.7, (var, r["orders"]["heun"])
     # the errors are real numbers well above the reference's accuracy
     assert all(row["err_state"] > 100 * junction.FLOOR for row in r["rows"])
 
@@ -66,3 +70,27 @@ def test_hex_pull_phase_vertex_orders():
             errs[integ].append(float(abs(run["x"] - ref["x"]).max()))
     assert 0.7 <= fit_order(dts, errs["euler"]) <= 1.3, errs
     assert fit_order(dts, errs["heun"]) >= 1.7, errs
+
+
+@pytest.mark.slow
+def test_hex_active_phase_heun_is_second_order():
+    """The active phase (activity, viscoelasticity) of a small pulled hexagonal patch: the
+    splitting keeps Euler and ``exp`` first order in every variable, ``heun``'s corrector
+    makes vertices, rest lengths and myosin second order."""
+    from benchmarks.accuracy.hex_deterministic import sample_run
+    from t1taichi.config import ModelParams
+    from t1taichi.mesh import hexagonal_patch
+
+    params = ModelParams(beta=0.8, f_pull=0.15, noise=0.0)
+    pulled = sample_run(hexagonal_patch(n_columns=5, n_rows=5), params, "euler", 0.05, 1,
+                        20.0, sample_dt=20.0, warm=False)
+    tissue = hexagonal_patch(n_columns=5, n_rows=5)
+    tissue.x[:] = pulled["x"][-1]
+    dts = (0.04, 0.02, 0.01)
+    ref = sample_run(tissue, params, "heun", 0.01 / 8, 2, 10.0, warm=False)
+    for integ, lo, hi in (("exp", 0.7, 1.3), ("heun", 1.7, 2.5)):
+        runs = [sample_run(tissue, params, integ, dt, 2, 10.0, warm=False) for dt in dts]
+        assert all(r["error"] is None and r["n_events"] == 0 for r in runs)
+        for key in ("x", "l0", "myosin"):
+            errs = [float(np.abs(r[key] - ref[key]).max()) for r in runs]
+            assert lo <= fit_order(dts, errs) <= hi, (integ, key, errs)

@@ -4,14 +4,15 @@ The junction ODE has no Taichi engine, so the three integrators are transcribed 
 exactly as :func:`t1taichi.engine.physics.update_junction` and the step engines apply them to
 a junction of the vertex model, in the reference code's order (SPEC §7): tension at the start
 of the step; length ("the vertices") advanced with it; myosin with the step-start tension;
-rest length with the new length.
+rest length with the new length (``heun`` then corrects all three).
 
 * ``euler``: l += dt (T_ext − T)/ζ; m += dt/τ_m (1 − m F(T)); l0 += dt/τ_v (l_new − l0).
 * ``exp``: l as Euler; m = m_∞ + (m − m_∞) e^{−F dt/τ_m} with m_∞ = 1/F(T) (exact for frozen
   T); l0 = l_new + (l0 − l_new) e^{−dt/τ_v} (exact for frozen l).
-* ``heun``: l by the predictor–corrector (tension at the predicted length with l0 and m of
-  the step start), m and l0 as ``exp`` (myosin with the step-start tension, like the engine's
-  ``tension0``).
+* ``heun``: the ``exp`` step as predictor (l*, m*, l0*), then the corrector: l by the
+  trapezoid rule, l += dt/2 (v(l, l0, m) + v(l*, l0*, m*)); m and l0 by their exact steps again
+  from the step start with F the mean of F(T) and F(T*), and l0 relaxing to the mean of the
+  old and new lengths (the engine's ``physics.correct_junction``): second order in all three.
 
 Reference: :func:`t1taichi.junction.simulate` (LSODA, rtol 1e-10, atol 1e-12, analytic
 Jacobian, collapse as a root-found event).  Errors: the largest deviation of l, l0 and m from
@@ -86,16 +87,24 @@ def integrate(params, B_values, integrator: str, dt: float, t_end: float,
             F = c["alpha"] + np.exp(np.minimum(-c["k0"] * (T - c["T_star"]), _EXP_CLIP))
             v = (T_ext - T) / zeta
             l_new = l + dt * v
-            if integrator == "heun":
-                T_p = k * (l_new - l0) + B * (l_new - a) + beta * (m - m0)
-                l_new = l + 0.5 * dt * (v + (T_ext - T_p) / zeta)
             if integrator == "euler":
-                m = m + (dt / c["tau_m"]) * (1.0 - m * F)
-                l0 = l0 + (dt / c["tau_v"]) * (l_new - l0)
+                m_new = m + (dt / c["tau_m"]) * (1.0 - m * F)
+                l0_new = l0 + (dt / c["tau_v"]) * (l_new - l0)
             else:
                 m_inf = 1.0 / F
-                m = m_inf + (m - m_inf) * np.exp(-F * dt / c["tau_m"])
-                l0 = l_new + (l0 - l_new) * decay_v
+                m_new = m_inf + (m - m_inf) * np.exp(-F * dt / c["tau_m"])
+                l0_new = l_new + (l0 - l_new) * decay_v
+            if integrator == "heun":  # corrector: trapezoid rule in every rate
+                T_p = k * (l_new - l0_new) + B * (l_new - a) + beta * (m_new - m0)
+                F_p = c["alpha"] + np.exp(np.minimum(-c["k0"] * (T_p - c["T_star"]),
+                                                     _EXP_CLIP))
+                l_new = l + 0.5 * dt * (v + (T_ext - T_p) / zeta)
+                F_bar = 0.5 * (F + F_p)
+                m_inf = 1.0 / F_bar
+                m_new = m_inf + (m - m_inf) * np.exp(-F_bar * dt / c["tau_m"])
+                l_bar = 0.5 * (l + l_new)
+                l0_new = l_bar + (l0 - l_bar) * decay_v
+            m, l0 = m_new, l0_new
             crossed = np.isnan(t_c) & (l > 0.0) & (l_new <= 0.0)
             if crossed.any():
                 t_c[crossed] = (step + l[crossed] / (l[crossed] - l_new[crossed])) * dt

@@ -350,8 +350,7 @@ def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
 
 @ti.func
 def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template(),
-                     topology: ti.template(), keep: ti.template(), device: ti.template(),
-                     check_dt: ti.template()):
+                     topology: ti.template(), device: ti.template(), check_dt: ti.template()):
     """Length and tension of junction e; flags a due collapse, or marks a four-fold end that
     must split first (SPEC §2, §3.1, :mod:`t1taichi.mesh.rules`).
 
@@ -373,8 +372,6 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
         T += active_tension(s, c0, c1, s.myo[h], s.myo[h + 1])
     s.length[e] = l
     s.tension[e] = T
-    if ti.static(keep):  # the predictor–corrector's myosin update uses the step-start tension
-        s.tension0[e] = T
     if ti.static(check_dt == 1):
         if T > 0.0 and l >= s.par[P_LT1] and s.par[P_DT] * T > s.par[P_ZETA] * l:
             ti.atomic_min(s.par[P_DT_LOCAL], s.par[P_ZETA] * l / T)
@@ -581,8 +578,9 @@ def update_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.template
     at the new positions) of junction e (``feat``: :class:`~t1taichi.engine.steppers.Features`).
 
     ``feat.exact`` selects the exponential integrator: myosin as an exact Ornstein–Uhlenbeck
-    step with frozen tension and pool, l0 as an exact relaxation towards the new length.  An
-    adaptive step draws its noise from the dyadic tree (:func:`t1taichi.engine.rng.tree_pair`).
+    step with frozen tension and pool, l0 as an exact relaxation towards the new length.  With
+    ``feat.heun`` this is the predictor, which also keeps what :func:`correct_junction` needs.
+    An adaptive step draws its noise from the dyadic tree (:func:`t1taichi.engine.rng.tree_pair`).
     A junction parked by a device collapse keeps its values (what the four-fold vertex stores).
     """
     if s.e_park[e] < 0:
@@ -596,10 +594,7 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
                      heun: ti.template(), adaptive: ti.template(), packed: ti.template()):
     dt = s.par[P_DT]
     tau_m = s.par[P_TAU_M]
-    T = s.tension[e]
-    if ti.static(heun):
-        T = s.tension0[e]
-    F = unbinding(s, T)  # one exp per junction, shared by both sides
+    F = unbinding(s, s.tension[e])  # one exp per junction, shared by both sides
     # exact step: each side decays by exp(−(1 + z F) dt/τ_m) = exp(−dt/τ_m) q^z, with
     # q = exp(−F dt/τ_m) shared by both sides and z the side's cell's number of sides
     q = 1.0
@@ -611,6 +606,9 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
         n0, n1 = rng.tree_pair(s, e, step, s.ipar[I_LEVELS], s.ctrl[LEVEL], packed)
     elif ti.static(noise):
         n0, n1 = rng.noise_pair(s, e, step, substeps, packed)
+    if ti.static(heun):
+        s.unb0[e] = F
+        s.l0_old[e] = s.l0[e]
     amp = ti.sqrt(s.par[P_NOISE] * dt) / tau_m
     for side in ti.static(range(2)):
         h = 2 * e + side
@@ -623,15 +621,12 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
             if ti.static(exact):
                 # τ_m dm = (a − λ m) dt + √f dW, a = M − m_act + m (own term excluded from
                 # the frozen pool), λ = 1 + z F(T): exact OU step.
-                z = s.c_ns[c]
-                lam = 1.0 + z * F
                 a = s.par[P_MPOOL] - s.c_mact[c] + m
-                decay = s.par[P_DECAY_M] * int_power(q, z)
-                m_inf = a / lam
-                m = m_inf + (m - m_inf) * decay
-                if ti.static(noise):
-                    var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * tau_m)
-                    m += ti.sqrt(var) * n
+                if ti.static(heun):
+                    s.myo_old[h] = m
+                    s.pool0[h] = a
+                    s.xi[h] = n
+                m = ou_step(s, m, a, s.c_ns[c], F, q, n, noise)
             else:
                 m = m + (dt / tau_m) * myosin_rate(s, h, F)
                 if ti.static(noise):
@@ -645,6 +640,48 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
             s.l0[e] = l + (s.l0[e] - l) * s.par[P_DECAY_V]
         else:
             s.l0[e] += (dt / s.par[P_TAU_V]) * (l - s.l0[e])
+
+
+@ti.func
+def ou_step(s: ti.template(), m, a, z: ti.i32, F, q, n, noise: ti.template()):
+    """Exact Ornstein–Uhlenbeck step of one side's myosin m over dt with the pool a and the
+    unbinding F frozen, q = exp(−F dt/τ_m): τ_m dm = (a − λ m) dt + √f dW, λ = 1 + z F,
+    with the standard normal n."""
+    lam = 1.0 + z * F
+    decay = s.par[P_DECAY_M] * int_power(q, z)
+    m_inf = a / lam
+    m = m_inf + (m - m_inf) * decay
+    if ti.static(noise):
+        var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * s.par[P_TAU_M])
+        m += ti.sqrt(var) * n
+    return m
+
+
+@ti.func
+def correct_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.template()):
+    """Predictor–corrector, second half, for the myosin and rest length of junction e: the
+    exact steps of :func:`update_junction` again from the step start, with each frozen
+    coefficient replaced by the mean of its values at the step start and at the predicted
+    state (the trapezoid rule: F(T), each side's pool a, the length l0 relaxes to), and the
+    same noise variates.  Second order where the rates are smooth, and as stable as the
+    exact step where the myosin relaxation is stiff."""
+    if s.e_park[e] < 0:
+        F = 0.5 * (s.unb0[e] + unbinding(s, s.tension[e]))
+        q = ti.exp(-F * s.par[P_DT] / s.par[P_TAU_M])
+        for side in ti.static(range(2)):
+            h = 2 * e + side
+            c = s.he_face[h]
+            if c >= 0:
+                a = 0.5 * (s.pool0[h] + s.par[P_MPOOL] - s.c_mact[c] + s.myo[h])
+                m = ou_step(s, s.myo_old[h], a, s.c_ns[c], F, q, s.xi[h], feat.noise)
+                s.myo[h] = m
+                if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
+                    flag_error(s, ERR_MYOSIN, step, e)
+        if ti.static(feat.visco):
+            a = s.he_org[2 * e]
+            b = s.he_org[2 * e + 1]
+            l = 0.5 * ((s.x[b] - s.x[a]).norm() + (s.x_old[b] - s.x_old[a]).norm())
+            s.l0[e] = l + (s.l0_old[e] - l) * s.par[P_DECAY_V]
 
 
 # --- four-fold vertices (SPEC §3.2) ----------------------------------------------------------

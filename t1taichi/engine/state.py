@@ -140,7 +140,13 @@ class DeviceState:
         self.myo_bak = ti.field(real, 2 * ec)
         self.length = ti.field(real, ec)
         self.tension = ti.field(real, ec)
-        self.tension0 = ti.field(real, ec)  # predictor–corrector: tension at step start
+        # predictor–corrector (physics.correct_junction): l0, myosin, each side's frozen pool
+        # a_n, F(T_n) and the noise variates of the step start
+        self.l0_old = ti.field(real, ec)
+        self.myo_old = ti.field(real, 2 * ec)
+        self.pool0 = ti.field(real, 2 * ec)
+        self.unb0 = ti.field(real, ec)
+        self.xi = ti.field(real, 2 * ec)
         # junction topology
         self.he_org = ti.field(ti.i32, 2 * ec)
         self.he_face = ti.field(ti.i32, 2 * ec)

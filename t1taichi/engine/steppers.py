@@ -9,9 +9,13 @@ One step, in the reference code's order:
 4. vertex forces and the guards on them (NaN, move longer than ``max_move · l_T1``, a
    junction whose ends would cross); an adaptive step (``feat.adaptive``) chooses its dt
    between the force loop and the guards that use it (:mod:`t1taichi.engine.adaptive`);
-5. positions x += dt F / ζ (with ``integrator="heun"``: predictor x* = x + dt F/ζ, forces
-   at x*, corrector x = x_n + dt/2 (F(x_n) + F(x*))/ζ);
+5. positions x += dt F / ζ;
 6. myosin (tensions and pools of 1–2) and rest lengths (lengths at the new positions).
+
+With ``integrator="heun"``, 5–6 are the predictor (x*, m*, l0*), followed by the corrector:
+geometry, tensions and forces at the predicted state, then x = x_n + dt/2 (F(x_n) + F(x*))/ζ
+and myosin and l0 by their exact steps with the step-start and predicted coefficients
+averaged (:func:`t1taichi.engine.physics.correct_junction`): second order in every variable.
 
 :func:`run_serial` starts a batch (clears the flags, backs up the state) and advances up to
 n steps in one kernel whose loops are serialised (no host round trip, no kernel launch per
@@ -160,7 +164,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
             break
         for e in range(s.ctrl[N_E]):
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
-                                     keep=feat.heun, device=feat.device_t1,
+                                     device=feat.device_t1,
                                      check_dt=feat.dt_check)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
@@ -174,7 +178,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 keep=feat.heun, device=False, check_dt=False)
+                                                 device=False, check_dt=False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -195,7 +199,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
                 for e in range(s.ctrl[N_E]):
                     if physics.by_touched_cell(s, e, step):
                         physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 keep=feat.heun, device=False, check_dt=False)
+                                                 device=False, check_dt=False)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
@@ -213,15 +217,6 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
         if ti.static(feat.heun):
             for v in range(s.ctrl[N_V]):
                 physics.predict_vertex(s, v)
-            for c in range(s.ctrl[N_C]):
-                physics.cell_geometry(s, c, step + 1)
-            for e in range(s.ctrl[N_E]):
-                physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
-                                         device=False, check_dt=False)
-            for v in range(s.ctrl[N_V]):
-                s.force2[v] = physics.vertex_force(s, v, feat.pull)
-            for v in range(s.ctrl[N_V]):
-                physics.correct_vertex(s, v)
         else:
             for v in range(s.ctrl[N_V]):
                 physics.move_vertex(s, v)
@@ -229,6 +224,18 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
             rng.start_step(s, step, s.ipar[I_COPIES])
         for e in range(s.ctrl[N_E]):
             physics.update_junction(s, e, step, feat)
+        if ti.static(feat.heun):
+            for c in range(s.ctrl[N_C]):
+                physics.cell_geometry(s, c, step + 1)
+            for e in range(s.ctrl[N_E]):
+                physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                         device=False, check_dt=False)
+            for v in range(s.ctrl[N_V]):
+                s.force2[v] = physics.vertex_force(s, v, feat.pull)
+            for v in range(s.ctrl[N_V]):
+                physics.correct_vertex(s, v)
+            for e in range(s.ctrl[N_E]):
+                physics.correct_junction(s, e, step, feat)
         done += inc
         s.ctrl64[PREV_STEP] = step
         if s.ctrl[HALT] != 0:  # a post-commit guard (myosin) fired during this step
@@ -264,7 +271,7 @@ def ring_frame(s: ti.template(), feat: ti.template(), step: ti.i64) -> ti.i32:
         base = n * stride
         for e in range(ne):
             physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                     keep=False, device=False, check_dt=False)
+                                     device=False, check_dt=False)
             s.ring[base + 2 * nv + e] = s.l0[e]
             s.ring[base + 2 * nv + ne + 2 * e] = s.myo[2 * e]
             s.ring[base + 2 * nv + ne + 2 * e + 1] = s.myo[2 * e + 1]
@@ -323,7 +330,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
     for e in range(s.ctrl[N_E]):
         if gate == 0:
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
-                                     keep=feat.heun, device=feat.device_t1,
+                                     device=feat.device_t1,
                                      check_dt=feat.dt_check)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
         park_gate = 0
@@ -340,7 +347,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for e in range(s.ctrl[N_E]):
             if park_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         keep=feat.heun, device=False, check_dt=False)
+                                         device=False, check_dt=False)
     if ti.static(feat.topology):
         for i in range(s.ctrl[N_FF]):
             if gate == 0:
@@ -365,7 +372,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for e in range(s.ctrl[N_E]):
             if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
                 physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         keep=feat.heun, device=False, check_dt=False)
+                                         device=False, check_dt=False)
         gate = s.ctrl[HALT] | over
     for v in range(s.ctrl[N_V]):
         if gate == 0:
@@ -387,19 +394,6 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for v in range(s.ctrl[N_V]):
             if gate == 0:
                 physics.predict_vertex(s, v)
-        for c in range(s.ctrl[N_C]):
-            if gate == 0:
-                physics.cell_geometry(s, c, step + 1)
-        for e in range(s.ctrl[N_E]):
-            if gate == 0:
-                physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
-                                         device=False, check_dt=False)
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                s.force2[v] = physics.vertex_force(s, v, feat.pull)
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                physics.correct_vertex(s, v)
     else:
         for v in range(s.ctrl[N_V]):
             if gate == 0:
@@ -409,6 +403,23 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
     for e in range(s.ctrl[N_E]):
         if gate == 0:
             physics.update_junction(s, e, step, feat)
+    if ti.static(feat.heun):
+        for c in range(s.ctrl[N_C]):
+            if gate == 0:
+                physics.cell_geometry(s, c, step + 1)
+        for e in range(s.ctrl[N_E]):
+            if gate == 0:
+                physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                         device=False, check_dt=False)
+        for v in range(s.ctrl[N_V]):
+            if gate == 0:
+                s.force2[v] = physics.vertex_force(s, v, feat.pull)
+        for v in range(s.ctrl[N_V]):
+            if gate == 0:
+                physics.correct_vertex(s, v)
+        for e in range(s.ctrl[N_E]):
+            if gate == 0:
+                physics.correct_junction(s, e, step, feat)
     if gate == 0:  # the step was committed (a post-commit guard may have fired during it)
         s.ctrl64[STEP] = step + inc
         s.ctrl64[PREV_STEP] = step
@@ -440,7 +451,7 @@ def refresh_func(s: ti.template(), feat: ti.template()):
         physics.cell_geometry(s, c, step + 1)
     ti.loop_config(serialize=s.serial_copies)
     for e in range(s.ctrl[N_E]):
-        physics.junction_tension(s, e, step, active=feat.active, topology=False, keep=False,
+        physics.junction_tension(s, e, step, active=feat.active, topology=False,
                                  device=False, check_dt=False)
     ti.loop_config(serialize=s.serial_copies)
     for v in range(s.ctrl[N_V]):

@@ -33,9 +33,11 @@ def _run(engine, steps=300, **opts):
 
 
 @pytest.mark.cpu_only
-def test_serial_and_parallel_engines_are_bit_identical():
-    a = _run("serial", batch_steps=37)
-    b = _run("parallel", batch_steps=50)
+@pytest.mark.parametrize("integrator", ["exp", "heun"])
+def test_serial_and_parallel_engines_are_bit_identical(integrator):
+    a = _run("serial", batch_steps=37, integrator=integrator)
+    b = _run("parallel", batch_steps=50, integrator=integrator)
+    assert len(a.events) == len(b.events)
     fa, fb = a.snapshot(), b.snapshot()
     for key in ("x", "l0", "myosin", "tension"):
         assert np.array_equal(fa[key], fb[key]), key
