@@ -513,11 +513,13 @@ class RunOptions(Config):
         "exp" (default): exact exponential updates of l0 and myosin (Ornstein–Uhlenbeck with
         frozen tension) with Euler vertices; "euler": the paper's and the reference code's
         forward Euler / Euler–Maruyama (the ``*_authors`` and ``*_paper`` scenes pin it);
-        "heun": "exp" plus a second-order predictor–corrector for the vertices.  Why "exp" is
-        the default (measured): docs/ACCURACY.md — it is 1.3–2.2× more efficient than "euler"
-        for the mechanics and its myosin and rest-length updates cannot blow up (slack
-        junctions, τ_m or τ_v of a few dt: docs/STABILITY.md); "heun" gains nothing once
-        activity is on, because the myosin/l0 splitting is first order.
+        "heun": the "exp" step as predictor, then a corrector in every variable (vertices by
+        the trapezoid rule, myosin and l0 by their exact steps with the coefficients of the
+        step start and of the prediction averaged): second order, ≈ 2× the cost of a step
+        of "euler".  Why "exp" is the default and when "heun" pays (measured):
+        docs/ACCURACY.md — "exp" is 1.3–2.2× more efficient than "euler" for the mechanics
+        and its myosin and rest-length updates (and "heun"'s) cannot blow up (slack
+        junctions, τ_m or τ_v of a few dt: docs/STABILITY.md).
     noise_substeps : int
         Brownian increments per step (the path is defined on a grid ``dt / noise_substeps``:
         halving dt while doubling this refines the same noise path).

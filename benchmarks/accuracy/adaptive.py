@@ -5,14 +5,16 @@ The active phase of the authors' Fig. 2 scene from the state after their pull (a
 * **deterministic** (noise off), 0–120 t* before the T1: errors of the vertex positions, the
   central junction's length, l0 and myosin against the reference of case (b) (``heun`` at
   dt = 0.0003125), each the largest over the output times (every 2 t*); then on to 200 t* for
-  the first T1 (its time against a fixed ``exp`` run at dt = 0.0025, and which cells);
+  the first T1 (its time against a fixed ``heun`` run at dt = 0.0025, and which cells);
 * **noise** (f = 1), seeds 1–6, 0–200 t*: the first T1 of every path, against a reference on
-  the same Brownian path — the adaptive run held at its finest level (dt_max = dt_min), which
+  the same Brownian path — the ``heun`` run held at its finest level (dt_max = dt_min), which
   is a fixed step of dt_min on the path of the dyadic tree.  (A fixed-step run has its own
   path, so fixed Euler at dt = 0.01 is compared with its own reference in case (d).)
 
 Adaptive runs: dt = 0.08 with dt_min = dt/32 = 0.0025 and dt_max = 0.01 … 0.08, and dt = 0.1
-with dt_min = 0.1/32; fixed runs: Euler and ``exp`` at 0.01, 0.02, 0.04, 0.08.  Every wall time
+with dt_min = 0.1/32, all with ``dt_safety = 0.5``, and dt = 0.1 with ``dt_safety = 0.75``
+(the bulk takes 0.1 instead of 0.05); fixed runs at 0.01, 0.02, 0.04, 0.08; each for Euler,
+``exp`` and ``heun``.  Every wall time
 is of the stepping after warm-up, all runs of a table in one process, one thread.  Also the
 distribution of the chosen dt over each run (``Simulation.step_sizes``).
 """
@@ -29,8 +31,10 @@ from benchmarks.accuracy.common import finite_or_none
 SAMPLE_DT = 2.0
 #: Deterministic horizon before the T1 (t*), and the end of the search for it.
 T_ERR, T_T1 = 120.0, 200.0
-#: Adaptive rungs: (dt, dt_min, dt_max).
-ADAPTIVE = tuple((0.08, 0.0025, m) for m in (0.01, 0.02, 0.04, 0.08)) + ((0.1, 0.003125, 0.1),)
+#: Adaptive rungs: (dt, dt_min, dt_max, dt_safety).
+ADAPTIVE = tuple((0.08, 0.0025, m, 0.5) for m in (0.01, 0.02, 0.04, 0.08)) + \
+    ((0.1, 0.003125, 0.1, 0.5), (0.1, 0.003125, 0.1, 0.75))
+INTEGRATORS = ("euler", "exp", "heun")
 FIXED = (0.08, 0.04, 0.02, 0.01)
 SEEDS = tuple(range(1, 7))
 
@@ -40,14 +44,15 @@ def _protocol(rung):
 
     if rung[0] == "fixed":
         return Protocol(dt=rung[1], t_pull=0.0)
-    dt, dt_min, dt_max = rung[1:]
-    return Protocol(dt=dt, dt_min=dt_min, dt_max=dt_max, t_pull=0.0)
+    dt, dt_min, dt_max, safety = rung[1:]
+    return Protocol(dt=dt, dt_min=dt_min, dt_max=dt_max, dt_safety=safety, t_pull=0.0)
 
 
-def _label(rung) -> str:
+def _label(rung, integrator: str) -> str:
     if rung[0] == "fixed":
-        return f"{rung[2]} fixed {rung[1]:g}"
-    return f"{rung[4]} adaptive dt_max {rung[3]:g} (dt {rung[1]:g})"
+        return f"{integrator} fixed {rung[1]:g}"
+    safety = f", safety {rung[4]:g}" if rung[4] != 0.5 else ""
+    return f"{integrator} adaptive dt_max {rung[3]:g} (dt {rung[1]:g}{safety})"
 
 
 def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
@@ -151,13 +156,13 @@ def study(quick: bool = False, log=print) -> dict:
     ref_dt = 0.005 / (4 if quick else 16)
     log(f"case (e): reference heun at dt = {ref_dt:g}")
     ref = sample_run(pulled, params, "heun", ref_dt, 2, t_err, warm=False)
-    ref_t1 = _run(pulled, params, ("fixed", 0.0025), "exp", 0, None, t_t1)["first_t1"]
+    ref_t1 = _run(pulled, params, ("fixed", 0.0025), "heun", 0, None, t_t1)["first_t1"]
     from t1taichi.mesh import hex_special_junctions
 
     ev = pulled.edge_vertices()[hex_special_junctions(pulled)[0]]
     rungs = [("fixed", dt) for dt in FIXED] + [("adaptive", *a) for a in ADAPTIVE]
     det = []
-    for integrator in ("euler", "exp"):
+    for integrator in INTEGRATORS:
         for rung in rungs:
             r = _run(pulled, params, rung, integrator, 0, t_err, t_t1)
             row = {"rung": list(rung), "integrator": integrator, **_det_errors(r, ref, ev),
@@ -165,7 +170,7 @@ def study(quick: bool = False, log=print) -> dict:
                    "wall_total": r["wall_total"],
                    "first_t1": r["first_t1"], "error": r["error"], "sizes": r["sizes"]}
             det.append(row)
-            log(f"  {_label(list(rung) + [integrator])}: x {row['x']}, T1 {r['first_t1']}, "
+            log(f"  {_label(rung, integrator)}: x {row['x']}, T1 {r['first_t1']}, "
                 f"{r['wall_err']:.2f} s")
     noisy = []
     nparams = params.replace(noise=1.0)
@@ -173,9 +178,9 @@ def study(quick: bool = False, log=print) -> dict:
     for seed in seeds:
         refs = {}
         for dt, dt_min in {(a[0], a[1]) for a in ADAPTIVE}:
-            refs[dt] = _run(pulled, nparams, ("adaptive", dt, dt_min, dt_min), "exp", seed,
+            refs[dt] = _run(pulled, nparams, ("adaptive", dt, dt_min, dt_min, 0.5), "heun", seed,
                             None, t_t1, warm=False)["first_t1"]
-        for integrator in ("euler", "exp"):
+        for integrator in INTEGRATORS:
             for a in ADAPTIVE:
                 r = _run(pulled, nparams, ("adaptive", *a), integrator, seed, None, t_t1)
                 noisy.append({"seed": seed, "rung": ["adaptive", *a], "integrator": integrator,
@@ -192,7 +197,7 @@ def study(quick: bool = False, log=print) -> dict:
     cost = overhead(pulled, params, rounds=2 if quick else 8)
     log(f"  cost per step: {cost}")
     return {"case": "e", "title": "adaptive time steps", "t_err": t_err, "t_t1": t_t1,
-            "cost": cost, "bulk_limit": bulk, "safety": 0.5,
+            "cost": cost, "bulk_limit": bulk,
             "ref_dt": ref_dt, "ref_t1": ref_t1, "deterministic": det, "noise": noisy,
             "sample_dt": SAMPLE_DT}
 
@@ -216,7 +221,7 @@ def _fmt(x, digits=3):
 
 def figure(res: dict, path) -> None:
     """Work–precision of the deterministic runs: max |Δx| and max |Δl_c| against the wall
-    time of 0–t_err, fixed and adaptive, Euler and ``exp``."""
+    time of 0–t_err, fixed and adaptive, for each integrator."""
     import matplotlib
     import matplotlib.ticker
 
@@ -225,7 +230,8 @@ def figure(res: dict, path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), constrained_layout=True)
     styles = {("fixed", "euler"): ("o-", "C0"), ("fixed", "exp"): ("s-", "C1"),
-              ("adaptive", "euler"): ("o--", "C2"), ("adaptive", "exp"): ("s--", "C3")}
+              ("fixed", "heun"): ("^-", "C4"), ("adaptive", "euler"): ("o--", "C2"),
+              ("adaptive", "exp"): ("s--", "C3"), ("adaptive", "heun"): ("^--", "C5")}
     for ax, key, name in zip(axes, ("x", "l_central"), ("max |Δx| (a)", "max |Δl_c| (a)"),
                              strict=True):
         for (kind, integrator), (marker, color) in styles.items():
@@ -280,7 +286,7 @@ def report(res: dict, per_step: dict | None = None) -> str:
     ref_t1 = res["ref_t1"]
     lines.append(
         f"**Deterministic** (0–{res['t_err']:g} t*, errors against `heun` at dt = "
-        f"{res['ref_dt']:g}; first T1 against fixed `exp` at dt = 0.0025, which makes it at "
+        f"{res['ref_dt']:g}; first T1 against fixed `heun` at dt = 0.0025, which makes it at "
         f"{_fmt(ref_t1['t'] if ref_t1 else None, 6)} t*). Cost of 0–{res['t_err']:g} t* "
         "relative to Euler at dt = 0.01: measured (the wall time of the stepping in this run) "
         "and modelled (its steps × the integrator's µs/step of the cost table (t) × the cost of "
@@ -298,7 +304,7 @@ def report(res: dict, per_step: dict | None = None) -> str:
         if r["error"]:
             t1s += " (stopped)"
         sizes = ", ".join(f"{k}: {v}" for k, v in r["sizes"].items()) or "—"
-        lines.append(f"| {_label(r['rung'] + [r['integrator']])} | {_fmt(r['x'])} | "
+        lines.append(f"| {_label(r['rung'], r['integrator'])} | {_fmt(r['x'])} | "
                      f"{_fmt(r['l_central'])} | {t1s} | {same} | {r['wall_err']:.3g} | "
                      f"{r['wall_err'] / base['wall_err']:.2f} | "
                      f"{_fmt(modelled_ratio(r, base, per_step, overhead))} | {sizes} |")
@@ -307,7 +313,7 @@ def report(res: dict, per_step: dict | None = None) -> str:
     lines.append(
         f"**With noise** (f = 1, seeds {seeds}, "
         f"0–{res['t_t1']:g} t*): the first T1 of each path against the same path's reference "
-        "(the adaptive run held at dt_min: `exp`, a fixed step of dt_min on the tree's path).")
+        "(the adaptive run held at dt_min: `heun`, a fixed step of dt_min on the tree's path).")
     lines.append("")
     lines.append("| run | paths with the reference's T1 | median \\|Δt_T1\\| (t*) | "
                  "max \\|Δt_T1\\| (t*) | mean wall per path (s) | chosen dt, all paths |")
@@ -328,7 +334,7 @@ def report(res: dict, per_step: dict | None = None) -> str:
                 total[k] = total.get(k, 0) + v
         n_all = sum(total.values()) or 1
         sizes = ", ".join(f"{k}: {100 * v / n_all:.0f} %" for k, v in total.items())
-        lines.append(f"| {_label(list(rung) + [integrator])} | {len(ok)}/{len(rows)} | "
+        lines.append(f"| {_label(rung, integrator)} | {len(ok)}/{len(rows)} | "
                      f"{_fmt(float(np.median(ok)) if ok else None)} | "
                      f"{_fmt(max(ok) if ok else None)} | "
                      f"{np.mean([r['wall_total'] for r in rows]):.3g} | {sizes} |")

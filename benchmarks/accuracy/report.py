@@ -329,16 +329,17 @@ def markdown(data: dict, fig_rel: str) -> str:
         e = cases["e"]
         bulk = e.get("bulk_limit")
         cap = "" if bulk is None else (
-            f"; the host's cap is {e['safety']:g} × the vertex limit 2ζ/λ_max of the initial "
-            f"(pulled) tissue, {bulk:.3g} t*, so no step here exceeds "
-            f"{e['safety'] * bulk:.3g} t*: dt_max = 0.08 takes 0.04 in the bulk, dt = 0.1 "
-            "takes 0.05")
+            f"; the host's cap is `dt_safety` × the vertex limit 2ζ/λ_max of the initial "
+            f"(pulled) tissue, {bulk:.3g} t*, so with `dt_safety = 0.5` no step here exceeds "
+            f"{0.5 * bulk:.3g} t* (dt_max = 0.08 takes 0.04 in the bulk, dt = 0.1 takes 0.05) "
+            f"and with 0.75 none exceeds {0.75 * bulk:.3g} t* (dt = 0.1 takes 0.1)")
         lines += ["## (e) Adaptive time steps", "",
                   "`benchmarks/accuracy/adaptive.py` (`Protocol.dt_min`, "
                   "`t1taichi/engine/adaptive.py`): the active phase of the scene of (b) from "
-                  "the same pulled state, `dt_safety = 0.5`. Adaptive rungs: dt = 0.08 with "
+                  "the same pulled state. Adaptive rungs: dt = 0.08 with "
                   "dt_min = 0.0025 and dt_max = 0.01 … 0.08, and dt = 0.1 with dt_min = "
-                  f"0.003125{cap}. The wall times are single runs of 0.05–0.5 s on the shared "
+                  "0.003125, at `dt_safety = 0.5`, and dt = 0.1 at `dt_safety = 0.75`"
+                  f"{cap}. The wall times are single runs of 0.05–0.5 s on the shared "
                   "2-core machine (±20 %); the cost table is the ratio to trust.", "",
                   f"![adaptive]({fig_rel}/accuracy_adaptive.png)", "",
                   adaptive.report(cases["e"], cases.get("t", {}).get("noise_off")), ""]

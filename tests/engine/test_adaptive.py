@@ -53,11 +53,12 @@ def test_config_accepts_powers_of_two_and_names_what_is_wrong():
                    RunOptions(arch=ARCH), copies=(np.zeros(tissue.n_cells, int), [1]))
 
 
-def test_unbound_adaptive_run_is_the_fixed_run_bit_for_bit():
+@pytest.mark.parametrize("integrator", ["exp", "heun"])
+def test_unbound_adaptive_run_is_the_fixed_run_bit_for_bit(integrator):
     """dt = 0.04 is below every limit of this scene (bulk ≈ 0.14, dt_safety 0.5): the
     adaptive run takes the top level at every step, with the fixed run's noise."""
-    fixed = _both_phases(_sim(Protocol(dt=0.04)), 8.0, 8.0)
-    sim = _sim(Protocol(dt=0.04, dt_min=0.005))
+    fixed = _both_phases(_sim(Protocol(dt=0.04), integrator=integrator), 8.0, 8.0)
+    sim = _sim(Protocol(dt=0.04, dt_min=0.005), integrator=integrator)
     ad = _both_phases(sim, 8.0, 8.0)
     assert sim.step_sizes(1) == {0.04: 200} and sim.step_sizes(2) == {0.04: 200}
     assert ad["step"] == 8 * fixed["step"] and ad["t"] == fixed["t"]
