@@ -9,6 +9,9 @@ current state alone:
   which its two ends move across it (docs/STABILITY.md) — reduced in the tension loop;
 * with ``integrator = "euler"``, the myosin limit 2 τ_m / (z (1 + F(T))) of each side, a bound
   of the per-cell limit 2 τ_m / λ_max(𝟙𝟙ᵀ + z diag F) (:mod:`t1taichi.engine.stability`);
+* with T1s on, the time the soonest shrinking junction takes to reach l_T1 at its current
+  rate (:func:`aim_at_collapse`): the steps shrink towards a collapse, which then lands on
+  a step of dt_min instead of one of the bulk step;
 * the largest move: dt |F|_max / ζ ≤ ``dt_move`` (by default ``dt_safety · max_move · l_T1``,
   so the jump guard never fires);
 * the host's cap (:class:`StepGrid`): dt_max, and ``dt_safety`` times the bulk vertex limit
@@ -51,6 +54,7 @@ from t1taichi.engine.state import (
     P_DT_CAP,
     P_DT_LOCAL,
     P_FMAX,
+    P_HIT,
     P_LIM,
     P_LT1,
     P_MAXMOVE,
@@ -60,7 +64,8 @@ from t1taichi.engine.state import (
     P_ZETA,
 )
 
-__all__ = ["StepGrid", "grid_for", "choose_step", "start_step", "move_too_long"]
+__all__ = ["StepGrid", "grid_for", "choose_step", "start_step", "aim_at_collapse",
+           "move_too_long"]
 
 
 @dataclass(frozen=True)
@@ -135,16 +140,33 @@ def grid_for(protocol, params, options, phase: int, bulk_limit: float = math.inf
 
 @ti.func
 def start_step(s: ti.template()):
-    """Clear the step's reductions (smallest local limit, largest force)."""
+    """Clear the step's reductions (smallest local limit, largest force, soonest collapse)."""
     s.par[P_LIM] = ti.math.inf
     s.par[P_FMAX] = 0.0
+    s.par[P_HIT] = ti.math.inf
+
+
+@ti.func
+def aim_at_collapse(s: ti.template(), e: ti.i32):
+    """Reduce into ``par[P_HIT]`` the time junction e (not parked, not shorter than l_T1)
+    takes to shrink to l_T1 at its current rate dl/dt = l̂ · (F_b − F_a)/ζ (after the force
+    loop), so that the step ends before the collapse it would pass: the steps shrink towards
+    the crossing, and the T1 lands within a step of dt_min of it rather than of the bulk
+    step."""
+    l = s.length[e]
+    if s.e_park[e] < 0 and l >= s.par[P_LT1]:
+        a = s.he_org[2 * e]
+        b = s.he_org[2 * e + 1]
+        rate = (s.x[b] - s.x[a]).dot(s.force[b] - s.force[a]) / (l * s.par[P_ZETA])
+        if rate < 0.0:
+            ti.atomic_min(s.par[P_HIT], (l - s.par[P_LT1]) / -rate)
 
 
 @ti.func
 def choose_step(s: ti.template(), step: ti.i64, goal: ti.i64) -> ti.i64:
     """Choose this step's level from the reductions of the tension and force loops; set dt and
     the decays of ``par`` and ``ctrl[LEVEL]``; return the step's length in ticks."""
-    cap = ti.min(s.par[P_DT_CAP], s.par[P_SAFETY] * s.par[P_LIM])
+    cap = ti.min(s.par[P_DT_CAP], s.par[P_SAFETY] * s.par[P_LIM], s.par[P_HIT])
     fmax = s.par[P_FMAX]
     if fmax > 0.0:
         cap = ti.min(cap, s.par[P_MOVE] * s.par[P_ZETA] / fmax)

@@ -206,6 +206,9 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
             physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
         inc = ti.i64(1)
         if ti.static(feat.adaptive):
+            if ti.static(feat.topology):
+                for e in range(s.ctrl[N_E]):
+                    adaptive.aim_at_collapse(s, e)
             inc = adaptive.choose_step(s, step, goal)
             if adaptive.move_too_long(s):
                 for v in range(s.ctrl[N_V]):
@@ -379,6 +382,10 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
             physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
     inc = ti.i64(1)
     if ti.static(feat.adaptive):
+        if ti.static(feat.topology):
+            for e in range(s.ctrl[N_E]):  # reads the forces of the loop above
+                if gate == 0:
+                    adaptive.aim_at_collapse(s, e)
         jump = 0
         if gate == 0:
             inc = adaptive.choose_step(s, step, goal)
