@@ -184,3 +184,35 @@ def test_replay_resume_and_engines_choose_the_same_steps():
         out = run(engine, split)
         for key in ("x", "l0", "myosin"):
             np.testing.assert_array_equal(out[key], ref[key], err_msg=f"{engine} {split}")
+
+
+@pytest.mark.slow  # the authors' pull, then two active phases to the T1
+def test_a_collapse_lands_within_a_step_of_dt_min():
+    """Deterministic Fig. 2 scene from the authors' pulled state: the adaptive step shrinks
+    towards the central junction's collapse (``adaptive.aim_at_collapse``), so the T1 lands on
+    a step of dt_min although the bulk takes steps 32× longer.  Tolerance: heun's error of the
+    central length at dt = 0.1 (≈ 9e-5 a, case (e) of docs/ACCURACY.md) at its shrinking rate
+    ≈ 0.007 a/t* moves the crossing by ≈ 0.013 t*, plus a step of dt_min in each run; 0.05 t* is
+    2.5× that, and the bulk step's own quantisation (an unaimed run) misses it (0.07 t*)."""
+    from benchmarks.accuracy import common
+
+    scene = common.hex_scene(noise=0.0)
+    pulled = common.pulled_tissue(scene, scene.protocol.t_pull, scene.protocol.pull_dt)
+
+    def first_t1(protocol):
+        sim = Simulation(pulled, scene.params, protocol,
+                         RunOptions(arch=ARCH, integrator="heun"))
+        sim.set_phase(2)
+        while not len(sim.events) and sim.t < 200.0:
+            sim.run(t=1.0)
+        assert len(sim.events), "no T1 within 200 t*"
+        t, sizes = float(sim.events.array["t"][0]), sim.step_sizes(2)
+        sim.close()
+        return t, sizes
+
+    dt_min = 0.1 / 32
+    t_ref, _ = first_t1(Protocol(dt=dt_min, t_pull=0.0))
+    t_ad, sizes = first_t1(Protocol(dt=0.1, dt_min=dt_min, dt_safety=0.75, t_pull=0.0))
+    assert sizes.get(0.1, 0) > 0.7 * sum(sizes.values())  # the bulk takes the top level
+    assert sizes.get(dt_min, 0) >= 1
+    assert abs(t_ad - t_ref) <= 0.05, (t_ad, t_ref, sizes)
