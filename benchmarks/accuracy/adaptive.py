@@ -56,10 +56,16 @@ def _label(rung, integrator: str) -> str:
 
 
 def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
-         t_t1: float, warm: bool = True) -> dict:
+         t_t1: float, warm: bool = True, whole: bool = False) -> dict:
     """One active-phase run: states every SAMPLE_DT up to ``t_err`` (timed), then on to the
-    first topology change or ``t_t1`` (timed separately)."""
+    first topology change or ``t_t1`` (timed separately).  ``whole``: run on to ``t_t1``
+    past the T1 instead, with frames every SAMPLE_DT, and return ``eps`` (ε_xx − ε_yy of
+    the central cells over the run, :class:`~t1taichi.analysis.texture.TextureAccumulator`)
+    and the cell ``centroids`` (C, 2) at the end."""
     from t1taichi import Simulation
+    from t1taichi.analysis.links import cell_centroids, links_of_frame
+    from t1taichi.analysis.regions import resolve_region
+    from t1taichi.analysis.texture import TextureAccumulator
     from t1taichi.errors import SimulationError
 
     pr = _protocol(rung)
@@ -75,6 +81,18 @@ def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
     sim = make()
     xs = [tissue.x.copy()]
     error = None
+    acc, cent = None, None
+    if whole:
+        central = resolve_region("central", tissue.cell_type).mask
+        acc = TextureAccumulator()
+
+        def record():
+            frame = sim.snapshot()
+            c = cell_centroids(frame["x"], frame["cell_offsets"], frame["cell_vertices"])
+            acc.add(links_of_frame(frame, central, centroids=c))
+            return c
+
+        cent = record()
     try:
         if t_err is not None:
             for _ in range(common.steps_for(t_err, SAMPLE_DT)):
@@ -83,6 +101,10 @@ def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
                 xs.append(sim.tissue.x.copy())
         wall_err = sim.wall_time
         steps_err = sum(sim.step_sizes(2).values()) if pr.dt_min is not None else sim.step
+        if whole:
+            for _ in range(common.steps_for(t_t1 - sim.t, SAMPLE_DT)):
+                sim.run(t=SAMPLE_DT)
+                cent = record()
         while sim.t < t_t1 - 1e-9 and not len(sim.events):
             sim.run(t=1.0)
     except SimulationError as err:
@@ -99,8 +121,22 @@ def _run(tissue, params, rung, integrator: str, seed: int, t_err: float | None,
            "wall_total": sim.wall_time,
            "error": error, "first_t1": first, "steps": sim.step, "t_end": sim.t,
            "sizes": sizes}
+    if whole and error is None:
+        e = acc.result(t_from=0.0).eps_tot[-1]
+        out["eps"] = float(e[0, 0] - e[1, 1])
+        out["centroids"] = cent
     sim.close()
     return out
+
+
+def _after_t1(run, ref) -> dict:
+    """|Δ(ε_xx − ε_yy)| of the central cells and the largest centroid deviation at the end of
+    the run (None where either run stopped)."""
+    if "eps" not in run or "eps" not in ref:
+        return {"eps": None, "centroid": None}
+    return {"eps": abs(run["eps"] - ref["eps"]),
+            "centroid": float(np.linalg.norm(run["centroids"] - ref["centroids"],
+                                             axis=-1).max())}
 
 
 def overhead(tissue, params, rounds: int = 8, steps: int = 300) -> dict:
@@ -179,15 +215,18 @@ def study(quick: bool = False, log=print) -> dict:
         refs = {}
         for dt, dt_min in {(a[0], a[1]) for a in ADAPTIVE}:
             refs[dt] = _run(pulled, nparams, ("adaptive", dt, dt_min, dt_min, 0.5), "heun", seed,
-                            None, t_t1, warm=False)["first_t1"]
+                            None, t_t1, warm=False, whole=True)
         for integrator in INTEGRATORS:
             for a in ADAPTIVE:
-                r = _run(pulled, nparams, ("adaptive", *a), integrator, seed, None, t_t1)
+                r = _run(pulled, nparams, ("adaptive", *a), integrator, seed, None, t_t1,
+                         whole=True)
                 noisy.append({"seed": seed, "rung": ["adaptive", *a], "integrator": integrator,
-                              "ref": refs[a[0]], "first_t1": r["first_t1"],
+                              "ref": refs[a[0]]["first_t1"], "first_t1": r["first_t1"],
+                              **_after_t1(r, refs[a[0]]),
                               "wall_total": r["wall_total"], "error": r["error"],
                               "sizes": r["sizes"]})
-        log(f"  noise seed {seed}: reference T1 {refs}")
+        log(f"  noise seed {seed}: reference T1 "
+            f"{ {dt: ref['first_t1'] for dt, ref in refs.items()} }")
     from t1taichi import Simulation
 
     probe = Simulation(pulled, params, _protocol(("adaptive", *ADAPTIVE[-1])),
@@ -312,17 +351,32 @@ def report(res: dict, per_step: dict | None = None) -> str:
     seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in res["noise"]}))
     lines.append(
         f"**With noise** (f = 1, seeds {seeds}, "
-        f"0–{res['t_t1']:g} t*): the first T1 of each path against the same path's reference "
-        "(the adaptive run held at dt_min: `heun`, a fixed step of dt_min on the tree's path).")
+        f"0–{res['t_t1']:g} t*): the first T1 of each path, and ε_xx − ε_yy of the 14 central "
+        f"cells and every cell's centroid at {res['t_t1']:g} t*, after the T1, against the same "
+        "path's reference (the adaptive run held at dt_min: `heun`, a fixed step of dt_min on "
+        "the tree's path). Wall ratio: to Euler at dt_max = 0.01 (fixed steps of 0.01 but at "
+        "a collapse) on the same paths.")
     lines.append("")
     lines.append("| run | paths with the reference's T1 | median \\|Δt_T1\\| (t*) | "
-                 "max \\|Δt_T1\\| (t*) | mean wall per path (s) | chosen dt, all paths |")
-    lines.append("|---|---|---|---|---|---|")
+                 "max \\|Δt_T1\\| (t*) | median \\|Δ(ε_xx − ε_yy)\\| | "
+                 "median max \\|Δ centroid\\| (a) | mean wall per path (s) | "
+                 "wall ratio | chosen dt, all paths |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
     keys = []
     for r in res["noise"]:
         k = (tuple(r["rung"]), r["integrator"])
         if k not in keys:
             keys.append(k)
+
+    def median(values):
+        values = [v for v in values if v is not None]
+        return float(np.median(values)) if values else None
+
+    def wall(rung, integrator):
+        return np.mean([r["wall_total"] for r in res["noise"]
+                        if (tuple(r["rung"]), r["integrator"]) == (rung, integrator)])
+
+    base = next(((rung, i) for rung, i in keys if i == "euler" and rung[3] == 0.01), None)
     for rung, integrator in keys:
         rows = [r for r in res["noise"]
                 if (tuple(r["rung"]), r["integrator"]) == (rung, integrator)]
@@ -333,9 +387,13 @@ def report(res: dict, per_step: dict | None = None) -> str:
             for k, v in r["sizes"].items():
                 total[k] = total.get(k, 0) + v
         n_all = sum(total.values()) or 1
-        sizes = ", ".join(f"{k}: {100 * v / n_all:.0f} %" for k, v in total.items())
+        sizes = ", ".join(f"{k}: {100 * total[k] / n_all:.0f} %" if 100 * total[k] >= n_all
+                          else f"{k}: {total[k]} steps"
+                          for k in sorted(total, key=float) if total[k])
+        ratio = wall(rung, integrator) / wall(*base) if base else None
         lines.append(f"| {_label(rung, integrator)} | {len(ok)}/{len(rows)} | "
-                     f"{_fmt(float(np.median(ok)) if ok else None)} | "
-                     f"{_fmt(max(ok) if ok else None)} | "
-                     f"{np.mean([r['wall_total'] for r in rows]):.3g} | {sizes} |")
+                     f"{_fmt(median(ok))} | {_fmt(max(ok) if ok else None)} | "
+                     f"{_fmt(median(r.get('eps') for r in rows))} | "
+                     f"{_fmt(median(r.get('centroid') for r in rows))} | "
+                     f"{wall(rung, integrator):.3g} | {_fmt(ratio)} | {sizes} |")
     return "\n".join(lines)
