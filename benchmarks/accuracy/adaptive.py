@@ -216,6 +216,11 @@ def study(quick: bool = False, log=print) -> dict:
         for dt, dt_min in {(a[0], a[1]) for a in ADAPTIVE}:
             refs[dt] = _run(pulled, nparams, ("adaptive", dt, dt_min, dt_min, 0.5), "heun", seed,
                             None, t_t1, warm=False, whole=True)
+        # the baseline's wall time: fixed Euler at 0.01 (its own noise path, so no errors)
+        r = _run(pulled, nparams, ("fixed", 0.01), "euler", seed, None, t_t1, whole=True)
+        noisy.append({"seed": seed, "rung": ["fixed", 0.01], "integrator": "euler",
+                      "ref": None, "first_t1": r["first_t1"], "eps": None, "centroid": None,
+                      "wall_total": r["wall_total"], "error": r["error"], "sizes": r["sizes"]})
         for integrator in INTEGRATORS:
             for a in ADAPTIVE:
                 r = _run(pulled, nparams, ("adaptive", *a), integrator, seed, None, t_t1,
@@ -354,8 +359,8 @@ def report(res: dict, per_step: dict | None = None) -> str:
         f"0–{res['t_t1']:g} t*): the first T1 of each path, and ε_xx − ε_yy of the 14 central "
         f"cells and every cell's centroid at {res['t_t1']:g} t*, after the T1, against the same "
         "path's reference (the adaptive run held at dt_min: `heun`, a fixed step of dt_min on "
-        "the tree's path). Wall ratio: to Euler at dt_max = 0.01 (fixed steps of 0.01 but at "
-        "a collapse) on the same paths.")
+        "the tree's path). Wall ratio: to fixed Euler at dt = 0.01 with the same seeds (whose "
+        "paths are its own: no errors shown), the paper's integrator and step.")
     lines.append("")
     lines.append("| run | paths with the reference's T1 | median \\|Δt_T1\\| (t*) | "
                  "max \\|Δt_T1\\| (t*) | median \\|Δ(ε_xx − ε_yy)\\| | "
@@ -376,7 +381,8 @@ def report(res: dict, per_step: dict | None = None) -> str:
         return np.mean([r["wall_total"] for r in res["noise"]
                         if (tuple(r["rung"]), r["integrator"]) == (rung, integrator)])
 
-    base = next(((rung, i) for rung, i in keys if i == "euler" and rung[3] == 0.01), None)
+    base = next(((rung, i) for rung, i in keys if i == "euler" and rung == ("fixed", 0.01)),
+                None)
     for rung, integrator in keys:
         rows = [r for r in res["noise"]
                 if (tuple(r["rung"]), r["integrator"]) == (rung, integrator)]
@@ -391,9 +397,10 @@ def report(res: dict, per_step: dict | None = None) -> str:
                           else f"{k}: {total[k]} steps"
                           for k in sorted(total, key=float) if total[k])
         ratio = wall(rung, integrator) / wall(*base) if base else None
-        lines.append(f"| {_label(rung, integrator)} | {len(ok)}/{len(rows)} | "
+        paths = "— (own paths)" if rung[0] == "fixed" else f"{len(ok)}/{len(rows)}"
+        lines.append(f"| {_label(rung, integrator)} | {paths} | "
                      f"{_fmt(median(ok))} | {_fmt(max(ok) if ok else None)} | "
                      f"{_fmt(median(r.get('eps') for r in rows))} | "
                      f"{_fmt(median(r.get('centroid') for r in rows))} | "
-                     f"{wall(rung, integrator):.3g} | {_fmt(ratio)} | {sizes} |")
+                     f"{wall(rung, integrator):.3g} | {_fmt(ratio)} | {sizes or '—'} |")
     return "\n".join(lines)
