@@ -599,6 +599,7 @@ def pack_params(p: ModelParams, options: RunOptions, grid: StepGrid, myosin_max:
     par[st.P_M0] = p.m0
     par[st.P_MPOOL] = p.M
     par[st.P_TAU_M] = p.tau_m
+    par[st.P_RTAU_M] = 1.0 / p.tau_m
     par[st.P_TAU_V] = p.tau_v
     par[st.P_TSTAR] = p.T_star
     par[st.P_K0] = p.k0

@@ -56,6 +56,7 @@ from t1taichi.engine.state import (
     P_MPOOL,
     P_MYOLIM,
     P_NOISE,
+    P_RTAU_M,
     P_TANCORNER,
     P_TANFOLD,
     P_TAU_M,
@@ -599,7 +600,7 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
     # q = exp(−F dt/τ_m) shared by both sides and z the side's cell's number of sides
     q = 1.0
     if ti.static(exact):
-        q = ti.exp(-F * dt / tau_m)
+        q = exp_neg(F * dt * s.par[P_RTAU_M])
     n0 = 0.0
     n1 = 0.0
     if ti.static(noise and adaptive):
@@ -647,14 +648,32 @@ def ou_step(s: ti.template(), m, a, z: ti.i32, F, q, n, noise: ti.template()):
     """Exact Ornstein–Uhlenbeck step of one side's myosin m over dt with the pool a and the
     unbinding F frozen, q = exp(−F dt/τ_m): τ_m dm = (a − λ m) dt + √f dW, λ = 1 + z F,
     with the standard normal n."""
-    lam = 1.0 + z * F
+    r = 1.0 / (1.0 + z * F)  # 1/λ, shared by m_∞ and the variance
     decay = s.par[P_DECAY_M] * int_power(q, z)
-    m_inf = a / lam
+    m_inf = a * r
     m = m_inf + (m - m_inf) * decay
     if ti.static(noise):
-        var = s.par[P_NOISE] * (1.0 - decay * decay) / (2.0 * lam * s.par[P_TAU_M])
+        var = (0.5 * s.par[P_NOISE] * s.par[P_RTAU_M]) * (1.0 - decay * decay) * r
         m += ti.sqrt(var) * n
     return m
+
+
+#: Below this argument :func:`exp_neg` sums its Taylor series instead of calling ``exp``.
+EXP_SERIES_MAX = 1.0 / 64.0
+
+
+@ti.func
+def exp_neg(x):
+    """exp(−x) for x ≥ 0.  Below ``EXP_SERIES_MAX`` (F dt/τ_m of every junction but a slack
+    one) the Taylor series to x⁶, whose remainder x⁷/7! < 1e-16 is below f64 rounding:
+    cheaper than the library's exp, which the rest calls."""
+    r = 0.0
+    if x < EXP_SERIES_MAX:
+        r = 1.0 - x * (1.0 - x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x * (
+            1.0 / 120.0 - x * (1.0 / 720.0))))))
+    else:
+        r = ti.exp(-x)
+    return r
 
 
 @ti.func
@@ -667,7 +686,7 @@ def correct_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.templat
     exact step where the myosin relaxation is stiff."""
     if s.e_park[e] < 0:
         F = 0.5 * (s.unb0[e] + unbinding(s, s.tension[e]))
-        q = ti.exp(-F * s.par[P_DT] / s.par[P_TAU_M])
+        q = exp_neg(F * s.par[P_DT] * s.par[P_RTAU_M])
         for side in ti.static(range(2)):
             h = 2 * e + side
             c = s.he_face[h]

@@ -63,14 +63,14 @@ ERR_NAMES = {ERR_NAN: "nan", ERR_INVERTED: "inverted", ERR_JUMP: "jump",
 (P_DT, P_ZETA, P_KE, P_M0, P_MPOOL, P_TAU_M, P_TAU_V, P_TSTAR, P_K0, P_ALPHA, P_NOISE,
  P_FPULL, P_LT1, P_MAXMOVE, P_ACT_HALF, P_LSPLIT, P_MYOLIM, P_TANCORNER, P_TANFOLD,
  P_DECAY_M, P_DECAY_V, P_DT_LOCAL, P_TICK, P_DT_CAP, P_SAFETY, P_MOVE, P_LIM, P_FMAX,
- P_DTZ, P_HIT, N_PAR) = range(31)
+ P_DTZ, P_HIT, P_RTAU_M, N_PAR) = range(32)
 # P_DECAY_M, P_DECAY_V: exp(−dt/τ_m), exp(−dt/τ_v), set with P_DT (engine.adaptive.StepGrid);
 # P_DTZ: dt/ζ, what every move and move guard reads, computed from P_DT at each batch start
 # (physics.set_mobility), and by an adaptive step once it chose dt;
 # P_DT_LOCAL: the smallest local vertex limit ζ l/T below dt seen (inf: none), read by the host;
 # adaptive steps (engine.adaptive): P_TICK = dt_min, P_DT_CAP the host's cap, P_SAFETY, the
 # largest move P_MOVE, this step's smallest local limit P_LIM and largest force P_FMAX, and
-# the soonest a shrinking junction reaches l_T1 at the current rates, P_HIT
+# the soonest a shrinking junction reaches l_T1 at the current rates, P_HIT; P_RTAU_M = 1/τ_m
 # ipar indices (integer parameters): I_LEVELS = K (dt = dt_min · 2**K), the level of dt_max
 # I_LOCAL_HALT: a step above a local limit is an error (RunOptions.local_dt = "error");
 # I_COPIES: the number of ensemble copies (1 for a lone run)
