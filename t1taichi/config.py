@@ -515,9 +515,9 @@ class RunOptions(Config):
         forward Euler / Euler–Maruyama (the ``*_authors`` and ``*_paper`` scenes pin it);
         "heun": the "exp" step as predictor, then a corrector in every variable (vertices by
         the trapezoid rule, myosin and l0 by their exact steps with the coefficients of the
-        step start and of the prediction averaged): second order, ≈ 2× the cost of a step
-        of "euler".  Why "exp" is the default and when "heun" pays (measured):
-        docs/ACCURACY.md — "exp" is 1.3–2.2× more efficient than "euler" for the mechanics
+        step start and of the prediction averaged): second order, ≈ 2.2× the cost of a step
+        of "euler" ("exp": 1.2×).  Why "exp" is the default and when "heun" pays (measured):
+        docs/ACCURACY.md — "exp" is 1.6–2.6× more efficient than "euler" for the mechanics
         and its myosin and rest-length updates (and "heun"'s) cannot blow up (slack
         junctions, τ_m or τ_v of a few dt: docs/STABILITY.md).
     noise_substeps : int
