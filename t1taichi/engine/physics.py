@@ -633,14 +633,20 @@ def _update_junction(s: ti.template(), e: ti.i32, step: ti.i64, noise: ti.templa
                 if ti.static(noise):
                     m += amp * n
             s.myo[h] = m
-            if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
-                flag_error(s, ERR_MYOSIN, step, e)
+            myosin_guard(s, m, step, e)
     if ti.static(visco):
         l = (s.x[s.he_org[2 * e + 1]] - s.x[s.he_org[2 * e]]).norm()
         if ti.static(exact):
             s.l0[e] = l + (s.l0[e] - l) * s.par[P_DECAY_V]
         else:
             s.l0[e] += (dt / s.par[P_TAU_V]) * (l - s.l0[e])
+
+
+@ti.func
+def myosin_guard(s: ti.template(), m, step: ti.i64, e: ti.i32):
+    """Flag junction e if a new myosin value m is beyond the myosin guard (or NaN)."""
+    if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
+        flag_error(s, ERR_MYOSIN, step, e)
 
 
 @ti.func
@@ -694,8 +700,7 @@ def correct_junction(s: ti.template(), e: ti.i32, step: ti.i64, feat: ti.templat
                 a = 0.5 * (s.pool0[h] + s.par[P_MPOOL] - s.c_mact[c] + s.myo[h])
                 m = ou_step(s, s.myo_old[h], a, s.c_ns[c], F, q, s.xi[h], feat.noise)
                 s.myo[h] = m
-                if not (ti.abs(m) < s.par[P_MYOLIM]):  # also catches NaN
-                    flag_error(s, ERR_MYOSIN, step, e)
+                myosin_guard(s, m, step, e)
         if ti.static(feat.visco):
             a = s.he_org[2 * e]
             b = s.he_org[2 * e + 1]
