@@ -505,6 +505,15 @@ class RunOptions(Config):
     engine : {"auto", "serial", "parallel"}
         Step engine: one kernel advancing many steps serially (small tissues on a CPU) or one
         fused parallel kernel per step (large tissues, GPU); "auto" chooses by size and arch.
+    layout : {"auto", "input", "spatial"}
+        Element numbering on the device: "input" keeps the mesh's; "spatial" renumbers cells
+        along a Hilbert curve and vertices and junctions by first use
+        (:func:`t1taichi.mesh.layout.spatial_order`), so that neighbours in space are
+        neighbours in memory; "auto" (default) is "spatial" for meshes of more than 20 000
+        cells (not packed ensembles), where a random numbering costs the parallel engine
+        ≈ 2.6× per step (docs/PERFORMANCE.md), and "input" otherwise.  The simulation, its
+        snapshots and files then use the new numbering;
+        :attr:`~t1taichi.simulation.Simulation.renumbering` maps it back.
     seed : int
         Seed of the counter-based noise generator.
     batch_steps : int
@@ -554,6 +563,7 @@ class RunOptions(Config):
     arch: str = field(default="auto", metadata=choice("auto", "cpu", "gpu"))
     precision: str = field(default="f64", metadata=choice("f64", "f32"))
     engine: str = field(default="auto", metadata=choice("auto", "serial", "parallel"))
+    layout: str = field(default="auto", metadata=choice("auto", "input", "spatial"))
     seed: int = field(default=0, metadata=numeric(0, 2**31 - 1, integer=True))
     batch_steps: int = field(default=2000, metadata=numeric(1, integer=True))
     integrator: str = field(default="exp", metadata=choice("euler", "exp", "heun"))

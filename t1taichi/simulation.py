@@ -57,6 +57,13 @@ class Simulation:
         evolves exactly as it would alone with its seed. Default: one copy, seed
         ``options.seed``.
 
+    Attributes
+    ----------
+    renumbering : Renumbering or None
+        Where ``options.layout`` renumbered the mesh (:mod:`t1taichi.mesh.layout`; large
+        meshes by default): the input index of each cell, vertex and junction of
+        ``sim.tissue``, its snapshots and files; None where the input numbering is kept.
+
     Notes
     -----
     The order of operations within one step: :mod:`t1taichi.engine.device`.
@@ -79,6 +86,7 @@ class Simulation:
         self.scene = dict(scene or {})
         tissue = tissue.copy()
         tissue.validate()
+        tissue, self.renumbering, cell_params = self._layout(tissue, cell_params, copies)
         if self.protocol.dt_min is not None:
             from t1taichi.errors import ConfigError
 
@@ -102,6 +110,29 @@ class Simulation:
         self.schedule = Schedule()
         for obs in observers:
             self.add_observer(obs)
+
+    def _layout(self, tissue, cell_params, copies):
+        """The mesh in the numbering ``options.layout`` asks for (with its renumbering or
+        None, and the per-cell overrides in that numbering)."""
+        from t1taichi.engine.device import SERIAL_MAX_CELLS
+        from t1taichi.mesh.layout import spatial_order
+
+        layout = self.options.layout
+        if layout == "auto":
+            layout = ("spatial" if copies is None and tissue.n_cells > SERIAL_MAX_CELLS
+                      else "input")
+        if layout == "input":
+            return tissue, None, cell_params
+        if copies is not None:
+            from t1taichi.errors import ConfigError
+
+            raise ConfigError('layout = "spatial" cannot renumber a packed ensemble (its '
+                              'copies hold consecutive cell ranges); use layout = "input"')
+        tissue, order = spatial_order(tissue)
+        cell_params = {name: (values[order.cells] if np.shape(values) == (tissue.n_cells,)
+                              else values)  # a bad shape is the device's error to report
+                       for name, values in (cell_params or {}).items()}
+        return tissue, order, cell_params
 
     # --- state ----------------------------------------------------------------------------
     tissue = property(lambda self: self.device.tissue, doc="The host mirror of the mesh.")
