@@ -121,12 +121,14 @@ def _better(trial, cells, predicted):
     return trial.energy - cells.energy <= noise and trial.shift < cells.shift
 
 
-def tiled_start(pts, side, tol, bar):
+def tiled_start(pts, side, tol, bar, workers: int = 1):
     """Points of a large patch relaxed tile by tile: the box is cut into k × k square tiles
     of about ``TILE_CELLS`` points, and each tile's points are made a CVT of their tile
     (its sides as walls) to ``tol``.  Solving many small problems is much cheaper than the
     cascade of rearrangements a random start goes through in one large one; what is left
-    for the whole box is mostly the seams.  Returns the points, or ``pts`` when k < 2.
+    for the whole box is mostly the seams.  The tiles are independent: ``workers`` > 1
+    solves them in that many processes (the same points).  Returns the points, or ``pts``
+    when k < 2.
     """
     k = math.isqrt(len(pts) // TILE_CELLS)
     if k < 2:
@@ -134,15 +136,32 @@ def tiled_start(pts, side, tol, bar):
     w = side / k
     ij = np.minimum((pts // w).astype(np.int64), k - 1)
     tile = ij[:, 0] * k + ij[:, 1]
+    sels = [np.flatnonzero(tile == t) for t in range(k * k)]
+    origins = [w * np.array([t // k, t % k], np.float64) for t in range(k * k)]
+    jobs = [(np.clip(pts[sel] - o, 1e-6 * w, (1.0 - 1e-6) * w), w, tol)
+            for sel, o in zip(sels, origins, strict=True)]
     out = pts.copy()
-    for t in range(k * k):
-        bar.set_postfix(tile=f"{t + 1}/{k * k}")
-        sel = np.flatnonzero(tile == t)
-        origin = w * np.array([t // k, t % k], np.float64)
-        local = np.clip(pts[sel] - origin, 1e-6 * w, (1.0 - 1e-6) * w)
-        cells, _, _ = newton(local, w, tol, DEFAULT_MAX_ITER["newton"], _NO_BAR)
-        out[sel] = cells.pts + origin
+    if workers > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            solved = pool.map(_tile, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
+            for t, local in enumerate(solved):
+                bar.set_postfix(tile=f"{t + 1}/{k * k}")
+                out[sels[t]] = local + origins[t]
+    else:
+        for t, job in enumerate(jobs):
+            bar.set_postfix(tile=f"{t + 1}/{k * k}")
+            out[sels[t]] = _tile(job) + origins[t]
     return out
+
+
+def _tile(job):
+    """One tile of :func:`tiled_start`: its points (tile coordinates) made a CVT of it."""
+    local, w, tol = job
+    cells, _, _ = newton(local, w, tol, DEFAULT_MAX_ITER["newton"], _NO_BAR)
+    return cells.pts
 
 
 class _NoBar:

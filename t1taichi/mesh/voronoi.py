@@ -20,12 +20,14 @@ from tqdm import tqdm
 
 from t1taichi.config import CellType
 from t1taichi.mesh.clipped_voronoi import ClippedVoronoi
+from t1taichi.mesh import cvt
 from t1taichi.mesh.cvt import A0_HEX, DEFAULT_MAX_ITER, lloyd, newton, tiled_start
 from t1taichi.mesh.tissue import Tissue
 
 __all__ = ["random_patch", "poisson_points"]
 
-_METHODS = ("newton", "lloyd")
+_METHODS = ("newton", "lloyd", "tiles")
+_TILES_LLOYD = 10  # Lloyd steps over the whole box after the tiles (method="tiles")
 _JAMMING = 0.6  # dart throwing stalls beyond about this many points per a² (RSA: 0.69)
 _TILE_TOL = 1e-3  # tolerance of the tile solves (units of a)
 
@@ -119,7 +121,7 @@ def _check_args(n_cells, a, box, tol, max_iter, method):
 
 def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float | None = None,
                  tol: float = 5e-5, max_iter: int | None = None, m_init: float = 0.5,
-                 progress: bool = False, method: str = "newton") -> Tissue:
+                 progress: bool = False, method: str = "newton", workers: int = 1) -> Tissue:
     """A centroidal Voronoi patch of ``n_cells`` cells in a square box (SPEC §4).
 
     ``n_cells`` points are placed at random, no two closer than ``a``, in the box [0, L]²,
@@ -146,7 +148,8 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     max_iter : int, optional
         Most iterations over the whole box: Lloyd steps, or for ``method="newton"`` the
         Lloyd warm-up steps plus the Newton steps (kept or refused; the solves of the tiles
-        of a large patch come on top).  Default 5 000 for Newton, 20 000 for Lloyd.
+        of a large patch come on top).  Default 5 000 for Newton, 20 000 for Lloyd, 10 for
+        "tiles".
     m_init : float
         Initial myosin on every half-edge of a cell.
     progress : bool
@@ -159,6 +162,15 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
         "lloyd": plain Lloyd iterations, as in the paper (about 2500 steps for 600 cells).
         Both stop at the same criterion; from the same start they generally end in different
         tessellations (the energy has many local minima).
+        "tiles": for very large patches, minutes instead of hours, a looser tessellation:
+        each tile made a CVT to ``tol``, then ``max_iter`` Lloyd steps over the whole box to
+        relax the seams, and no global criterion (``lloyd_shift`` says how far it is; at
+        10⁵ cells with tol 1e-2: largest shift ≈ 0.04 a, 99 % of the cells within 0.013 a,
+        83 % hexagons against 87 % for "newton", docs/MESH.md).  Below 3200 cells, the same
+        as "newton".
+    workers : int
+        Processes solving the tiles of a large patch ("newton" and "tiles"); the result does
+        not depend on it.
 
     Returns
     -------
@@ -186,24 +198,33 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
     (60, 2.598076, True)
     """
     _check_args(n_cells, a, box, tol, max_iter, method)
+    if not (isinstance(workers, (int, np.integer)) and not isinstance(workers, bool)
+            and workers >= 1):
+        raise ValueError(f"workers = {workers!r}: expected a positive integer")
     n = int(n_cells)
     side = float(box) if box is not None else math.sqrt(n * A0_HEX) * a
     if n / side ** 2 > _JAMMING / a ** 2:
         raise ValueError(f"box = {side:.4g}: too small for {n} points at least a = {a:g} "
                          f"apart (need a side of at least {math.sqrt(n / _JAMMING) * a:.4g})")
-    limit = DEFAULT_MAX_ITER[method] if max_iter is None else int(max_iter)
+    if method == "tiles" and n < 4 * cvt.TILE_CELLS:
+        method = "newton"  # one tile: the whole box
+    limit = ((_TILES_LLOYD if method == "tiles" else DEFAULT_MAX_ITER[method])
+             if max_iter is None else int(max_iter))
     pts = poisson_points(n, side, a, np.random.default_rng(seed))
     with tqdm(desc=f"random_patch ({method})", unit="step", file=sys.stderr,
               disable=not progress) as bar:
         if method == "newton":
-            start = tiled_start(pts, side, max(tol, _TILE_TOL) * a, bar)
+            start = tiled_start(pts, side, max(tol, _TILE_TOL) * a, bar, workers)
             cells, iterations, _ = newton(start, side, tol * a, limit, bar)
+        elif method == "tiles":
+            start = tiled_start(pts, side, tol * a, bar, workers)
+            cells, iterations, _ = lloyd(start, side, 0.0, limit, bar)
         else:
             cells, iterations, _ = lloyd(pts, side, tol * a, limit, bar)
     cells = ClippedVoronoi(cells.pts, side)  # the final cells from a fresh triangulation
     shift = cells.shift
     converged = shift <= tol * a
-    if not converged:
+    if not converged and method != "tiles":
         warnings.warn(f"random_patch: {method} stopped after {iterations} iterations with a "
                       f"largest point-centroid distance of {shift / a:.2g} a > tol = {tol:g} a "
                       "(raise max_iter or tol)", RuntimeWarning, stacklevel=2)

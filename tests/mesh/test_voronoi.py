@@ -1,6 +1,7 @@
 """The random CVT patch: convergence checked independently, determinism, errors."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -69,6 +70,26 @@ def test_tiled_start_for_large_patches(monkeypatch):
     _check_cvt(t, 5e-5, math.sqrt(400 * A0))
 
 
+def test_tiles_method_relaxes_the_seams_whatever_the_workers(monkeypatch):
+    # 2 x 2 tiles of 100 cells, each a CVT to 1e-2 a, then 10 Lloyd steps over the box
+    monkeypatch.setattr(cvt, "TILE_CELLS", 100)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no global criterion: nothing to warn about
+        one = random_patch(400, seed=5, method="tiles", tol=1e-2)
+        two = random_patch(400, seed=5, method="tiles", tol=1e-2, workers=2)
+    assert np.array_equal(one.x, two.x) and np.array_equal(one.he_origin, two.he_origin)
+    one.validate()
+    assert one.lloyd_iterations == 10
+    # the tiles leave the seams 0.047 a off (measured); 10 Lloyd steps take them to 0.021 a
+    assert one.lloyd_shift < 0.03
+    assert np.hypot(*(one.cell_centroids() - one.cvt_points).T).max() < 0.03
+
+
+def test_tiles_method_on_one_tile_is_newton():
+    a, b = random_patch(60, seed=1, method="tiles"), random_patch(60, seed=1)
+    assert np.array_equal(a.x, b.x)
+
+
 def test_deterministic():
     a, b = random_patch(120, seed=7), random_patch(120, seed=7)
     assert np.array_equal(a.x, b.x) and np.array_equal(a.he_origin, b.he_origin)
@@ -102,6 +123,7 @@ def test_progress_goes_to_stderr(capsys):
     ({"max_iter": -1}, "max_iter = -1"),
     ({"max_iter": 2.5}, "max_iter = 2.5"),
     ({"method": "bfgs"}, "method = 'bfgs'"),
+    ({"workers": 0}, "workers = 0"),
 ])
 def test_bad_arguments(kwargs, match):
     args = {"n_cells": 60, **kwargs}
