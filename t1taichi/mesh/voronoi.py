@@ -19,8 +19,8 @@ from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from t1taichi.config import CellType
-from t1taichi.mesh.clipped_voronoi import ClippedVoronoi
 from t1taichi.mesh import cvt
+from t1taichi.mesh.clipped_voronoi import ClippedVoronoi
 from t1taichi.mesh.cvt import A0_HEX, DEFAULT_MAX_ITER, lloyd, newton, tiled_start
 from t1taichi.mesh.tissue import Tissue
 
