@@ -5,6 +5,8 @@ Run from the repository root::
     python -m benchmarks.large                    # random patches of 10^3, 10^4, 10^5 cells
     python -m benchmarks.large --cells 1000 10000 # a subset
     python -m benchmarks.large --tol 5e-5 5e-5 1e-3   # a looser CVT for 10^5
+    python -m benchmarks.large --cells 10000 100000 1000000 --method newton newton tiles \
+        --tol 5e-5 1e-3 1e-2 --workers 2              # 10^6 by random_patch(method="tiles")
     python -m benchmarks.large --mesh hex --cells 10000 100000 1000000
 
 ``--mesh hex`` takes hexagonal patches (:func:`t1taichi.mesh.hexagonal_patch`, about 1.2 times
@@ -15,13 +17,17 @@ patches' rows include the T1s those make.
 Each size runs in its own fresh process (so its peak memory is its own) and measures:
 
 - ``generate_s``: building the centroidal Voronoi patch (:func:`t1taichi.mesh.random_patch`
-  to ``--tol``, default 5e-5 a as SPEC §4 asks);
+  by ``--method`` to ``--tol``, default Newton to 5e-5 a as SPEC §4 asks, its tiles solved
+  by ``--workers`` processes), with ``shift`` its largest point–centroid distance (a);
 - ``setup_s``: ``Simulation(...)`` and its first step (device allocation, upload, and the
   kernels' compilation for this size's device state, with Taichi's offline cache as it is);
 - ``us_per_step`` without recording and ``us_per_step_recorded`` with a
   :class:`~t1taichi.io.Recorder` writing a gzip frame every ``--every`` steps, both in the
   active phase (activity, viscoelasticity, noise, pulling and T1s on; the patch was pulled
   for ``--pull`` t* first so it starts near mechanical equilibrium);
+- ``us_per_step_input_layout``: where the default numbering renumbered the mesh
+  (``layout``: "spatial", above 20 000 cells, :mod:`t1taichi.mesh.layout`), the unrecorded
+  step of the same run in the generator's numbering, measured after the others;
 - ``frame_bytes_per_cell``: HDF5 file growth per frame divided by the number of cells;
 - ``device_bytes_per_cell`` (:meth:`DeviceState.nbytes`), ``peak_rss_bytes_per_cell``
   (the process's peak resident memory over cells, Python and Taichi included) and
@@ -41,6 +47,7 @@ import os
 import resource
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from benchmarks.machine import machine
@@ -62,7 +69,7 @@ def hex_dims(n_cells: int) -> tuple[int, int]:
 
 
 def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
-            mesh: str = "random") -> dict:
+            mesh: str = "random", method: str = "newton", workers: int = 1) -> dict:
     """One size, in the calling process (call it in a fresh one)."""
     from t1taichi import ModelParams, Protocol, RunOptions, Simulation
     from t1taichi.io import Recorder
@@ -70,8 +77,11 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
 
     row = {"tol": tol, "mesh": mesh}
     t0 = time.perf_counter()
-    tissue = (hexagonal_patch(*hex_dims(n_cells)) if mesh == "hex"
-              else random_patch(n_cells, seed=0, tol=tol))
+    if mesh == "hex":
+        tissue = hexagonal_patch(*hex_dims(n_cells))
+    else:
+        tissue = random_patch(n_cells, seed=0, tol=tol, method=method, workers=workers)
+        row.update(method=method, workers=workers, shift=tissue.lloyd_shift)
     row["generate_s"] = time.perf_counter() - t0
     n_cells = row["cells"] = tissue.n_cells
     row["vertices"], row["junctions"] = tissue.n_vertices, tissue.n_edges
@@ -86,6 +96,7 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
         sim.run(steps=1)
         row["setup_s"] = time.perf_counter() - t0
         row["engine"] = sim.engine
+        row["layout"] = "input" if sim.renumbering is None else "spatial"
         row["device_bytes_per_cell"] = sim.state.nbytes() / n_cells
         sim.run(steps=protocol.n_pull_steps() - 1)
         sim.set_phase(2)
@@ -113,6 +124,15 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
     row["us_per_cell_step"] = row["us_per_step"] / n_cells
     row["peak_rss_bytes_per_cell"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                                       * 1024 / n_cells)
+    if row["layout"] == "spatial":  # the same run in the mesh's own numbering, for the ratio
+        sim = Simulation(tissue, params, protocol, RunOptions(seed=1, layout="input"))
+        sim.run(steps=protocol.n_pull_steps())
+        sim.set_phase(2)
+        sim.run(steps=every)
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        row["us_per_step_input_layout"] = (time.perf_counter() - t0) / steps * 1e6
+        sim.close()
     return row
 
 
@@ -128,6 +148,10 @@ def main(argv=None):
     ap.add_argument("--pull", type=float, default=5.0, help="t* of pulling first")
     ap.add_argument("--tol", type=float, nargs="+", default=[5e-5],
                     help="CVT tolerance (a), one for all sizes or one per size")
+    ap.add_argument("--method", nargs="+", default=["newton"],
+                    choices=("newton", "lloyd", "tiles"),
+                    help="random_patch method, one for all sizes or one per size")
+    ap.add_argument("--workers", type=int, default=1, help="processes solving the CVT tiles")
     ap.add_argument("--mesh", choices=("random", "hex"), default="random")
     ap.add_argument("--out", default=None, help="default benchmarks/results/large.json "
                                                   "(large_hex.json for --mesh hex)")
@@ -138,13 +162,18 @@ def main(argv=None):
     rows = []
     ctx = mp.get_context("spawn")
     tols = args.tol * len(args.cells) if len(args.tol) == 1 else args.tol
-    if len(tols) != len(args.cells):
-        ap.error(f"--tol: give 1 or {len(args.cells)} values")
-    for n, tol in zip(args.cells, tols, strict=True):
+    methods = (args.method * len(args.cells) if len(args.method) == 1 else args.method)
+    for name, values in (("--tol", tols), ("--method", methods)):
+        if len(values) != len(args.cells):
+            ap.error(f"{name}: give 1 or {len(args.cells)} values")
+    for n, tol, method in zip(args.cells, tols, methods, strict=True):
         steps = max(200, min(5000, int(2e7 / n)))  # ~ the same cell-steps per size
         steps -= steps % args.every
-        with ctx.Pool(1) as pool:
-            row = pool.apply(_child, ((n, steps, args.every, args.pull, tol, args.mesh),))
+        # a fresh process per size (not a multiprocessing.Pool: its daemonic workers could
+        # not start the CVT's tile workers)
+        with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+            row = pool.submit(_child, (n, steps, args.every, args.pull, tol, args.mesh,
+                                       method, args.workers)).result()
         row["steps"] = steps
         rows.append(row)
         print(json.dumps(row), flush=True)
