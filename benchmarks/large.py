@@ -102,9 +102,11 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
         sim.set_phase(2)
         sim.run(steps=every)  # compile the phase-2 step kernel outside the timings
         # recorded: frames every `every` steps
+        rec.flush()
         size0, frames0 = path.stat().st_size, rec.n_frames
         t0 = time.perf_counter()
         sim.run(steps=steps)
+        rec.flush()  # commit the buffered frames inside the timing
         wall_rec = time.perf_counter() - t0
         rec_frames = rec.n_frames - frames0
         row["frame_bytes_per_cell"] = ((path.stat().st_size - size0) / max(rec_frames, 1)
