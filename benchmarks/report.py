@@ -79,11 +79,19 @@ def main(argv=None):
                   "The machine is shared and noisy; treat ±20 % as noise.", "",
                   "## µs per step: activity, viscoelasticity, noise and pull on; T1s off, as "
                   "in the NumPy step", "",
-                  "| scene | cells | serial engine | parallel engine | NumPy (same step) | "
-                  "best vs NumPy | cell-steps/s |", "|---|---|---|---|---|---|---|"]
+                  "`python -m benchmarks.step`: forward Euler, both engines forced; above "
+                  "2·10⁴ cells the meshes are renumbered along a Hilbert curve (the default, "
+                  "docs/MESH.md \"Numbering\"), and \"parallel, input numbering\" is the "
+                  "parallel engine on the generator's numbering, as before the renumbering "
+                  "existed.", "",
+                  "| scene | cells | serial engine | parallel engine | parallel, input "
+                  "numbering | NumPy (same step) | best vs NumPy | cell-steps/s |",
+                  "|---|---|---|---|---|---|---|---|"]
         for r in step["rows"]:
+            other = r.get("parallel_input_layout_us")
+            other = f"{other:.1f}" if other else "—"
             lines.append(f"| {r['scene']} | {r['cells']} | {r['serial_us']:.1f} | "
-                         f"{r['parallel_us']:.1f} | {r['numpy_us']:.1f} | "
+                         f"{r['parallel_us']:.1f} | {other} | {r['numpy_us']:.1f} | "
                          f"{r['speedup_vs_numpy']:.1f}× | {r['cell_steps_per_s']:.3g} |")
         if "bytes_per_cell" in step:
             lines += ["", f"Device memory: {step['bytes_per_cell']:.0f} bytes per cell (f64, all "
@@ -187,18 +195,30 @@ def main(argv=None):
     large = load("large")
     if large:
         lines += ["## Large random patches: generate, run, record", "",
-                  f"Active phase with T1s on, a gzip HDF5 frame every {large['every']} steps; "
-                  f"one fresh process per size; load average {_load(large)}.", "",
-                  "| cells | CVT tol (a) | generate s | setup s | engine | µs/step | "
-                  "µs/cell-step | µs/step recorded | frame B/cell | device B/cell | "
-                  "peak RSS B/cell |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "`python -m benchmarks.large`: activity, viscoelasticity, noise, pulling and "
+                  "T1s on, `exp`, the `auto` engine and numbering (above 2·10⁴ cells the mesh is "
+                  "renumbered along a Hilbert curve, docs/MESH.md \"Numbering\"; the column "
+                  "\"input numbering\" is the same run in the generator's numbering, measured "
+                  "after it in the same process), after 5 t* of pulling; a gzip HDF5 frame "
+                  f"every {large['every']} steps; one fresh process per size; "
+                  f"{large['machine']['cpu']}, {large['machine']['cores']} cores; load "
+                  f"average {_load(large)}.", "",
+                  "| cells | CVT | largest shift (a) | generate s | setup s | engine | "
+                  "ms/step | µs/cell-step | input numbering ms/step | ms/step recorded | "
+                  "T1 events | frame B/cell | device B/cell | peak RSS B/cell |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in large["rows"]:
-            lines.append(f"| {r['cells']} | {r['tol']:g} | {r['generate_s']:.1f} | "
-                         f"{r['setup_s']:.1f} | "
-                         f"{r['engine']} | {r['us_per_step']:.0f} | "
-                         f"{r['us_per_cell_step']:.3f} | {r['us_per_step_recorded']:.0f} | "
-                         f"{r['frame_bytes_per_cell']:.0f} | {r['device_bytes_per_cell']:.0f} | "
+            method = r.get("method", "newton")
+            workers = f", {r['workers']} processes" if r.get("workers", 1) > 1 else ""
+            other = r.get("us_per_step_input_layout")
+            other = f"{other / 1e3:.1f}" if other else "(not renumbered)"
+            shift = f"{r['shift']:.2g}" if "shift" in r else "—"
+            lines.append(f"| {r['cells']} | {method}, tol {r['tol']:g}{workers} | {shift} | "
+                         f"{r['generate_s']:.1f} | {r['setup_s']:.1f} | {r['engine']} | "
+                         f"{r['us_per_step'] / 1e3:.2f} | {r['us_per_cell_step']:.3f} | "
+                         f"{other} | {r['us_per_step_recorded'] / 1e3:.2f} | "
+                         f"{r['t1_events']} | {r['frame_bytes_per_cell']:.0f} | "
+                         f"{r['device_bytes_per_cell']:.0f} | "
                          f"{r['peak_rss_bytes_per_cell']:.0f} |")
         lines.append("")
     hexes = load("large_hex")

@@ -53,15 +53,19 @@ def time_numpy(tissue, sim, steps, repeats):
 
 
 def scenes(quick):
-    # random patches: a near-centroidal tessellation (Lloyd to 1e-2 a, at most 30 iterations)
-    # is plenty for timing and builds in seconds even at 10^5 cells
+    # random patches: near-centroidal tessellations, plenty for timing: Lloyd to 1e-2 a (at
+    # most 30 iterations) up to 10^4 cells, random_patch(method="tiles") to 1e-2 a beyond
+    # (minutes at 10^6 cells)
     # hex: 6 × 10^4 steps = 600 t* in all; with T1s off its central junction would reach zero
     # length (the crossing guard) at ≈ 825 t*
     yield "hex (158 cells)", hexagonal_patch(), 10_000, 3000
     yield "random 600", random_patch(600, seed=0, tol=1e-2, max_iter=30), 5000, 300
     if not quick:
+        yield "random 10^3", random_patch(1000, seed=0, tol=1e-2, max_iter=30), 3000, 200
         yield "random 10^4", random_patch(10_000, seed=0, tol=1e-2, max_iter=30), 300, 30
-        yield "random 10^5", random_patch(100_000, seed=0, tol=1e-2, max_iter=30), 30, 3
+        for n, steps, np_steps in ((100_000, 30, 3), (1_000_000, 5, 1)):
+            tissue = random_patch(n, seed=0, tol=1e-2, method="tiles", workers=os.cpu_count())
+            yield f"random 10^{len(str(n)) - 1}", tissue, steps, np_steps
 
 
 def main(argv=None):
@@ -86,7 +90,17 @@ def main(argv=None):
                                                                 integrator="euler"))
             sim.set_phase(2)
             row[f"{engine}_us"] = time_sim(sim, steps, args.repeats)
-        row["numpy_us"] = time_numpy(tissue, sim, np_steps, max(1, args.repeats // 2))
+            if engine == "parallel" and sim.renumbering is not None:
+                # the same in the generator's numbering (docs/MESH.md "Numbering")
+                other = Simulation(tissue, params, options=RunOptions(
+                    arch="cpu", seed=1, engine=engine, max_move=1e6, topology=False,
+                    integrator="euler", layout="input"))
+                other.set_phase(2)
+                row["parallel_input_layout_us"] = time_sim(other, steps, args.repeats)
+                other.close()
+            if engine == "serial":
+                sim.close()
+        row["numpy_us"] = time_numpy(sim.tissue, sim, np_steps, max(1, args.repeats // 2))
         best = min(row["serial_us"], row["parallel_us"])
         row["speedup_vs_numpy"] = row["numpy_us"] / best
         row["cell_steps_per_s"] = tissue.n_cells / best * 1e6
