@@ -140,10 +140,9 @@ def run_summary(sim, scene=None, wall_time=None, outputs=None) -> dict:
     """
     from t1taichi.analysis.summary import t1_summary
     from t1taichi.analysis.t1stats import filter_flicker
-    from t1taichi.mesh import central_pair
 
     t_pull = sim.protocol.t_pull
-    pair = central_pair(scene.tissue if scene is not None else sim.tissue)
+    pair = sim.central_pair(scene.tissue if scene is not None else None)
     t1 = t1_summary(filter_flicker(sim.events.array), t_pull, pair)
     return {
         "scene": scene.name if scene is not None else None,

@@ -129,7 +129,8 @@ class Simulation:
             raise ConfigError('layout = "spatial" cannot renumber a packed ensemble (its '
                               'copies hold consecutive cell ranges); use layout = "input"')
         tissue, order = spatial_order(tissue)
-        cell_params = {name: (values[order.cells] if np.shape(values) == (tissue.n_cells,)
+        cell_params = {name: (np.asarray(values)[order.cells]
+                              if np.shape(values) == (tissue.n_cells,)
                               else values)  # a bad shape is the device's error to report
                        for name, values in (cell_params or {}).items()}
         return tissue, order, cell_params
@@ -365,6 +366,19 @@ class Simulation:
         self.device.grid = self._grid(clock.phase)  # uploaded with the frame
         self.device.load(frame)
         self.schedule.seen(self.step)
+
+    def central_pair(self, tissue: Tissue | None = None):
+        """The cells of a hexagonal inclusion's central junction in this simulation's
+        numbering (:func:`t1taichi.mesh.central_pair` of ``tissue``, the input mesh before any
+        T1, default the current mesh), or None."""
+        from t1taichi.mesh import central_pair
+
+        if tissue is None:
+            return central_pair(self.tissue)
+        pair = central_pair(tissue)
+        if pair is None or self.renumbering is None:
+            return pair
+        return tuple(int(c) for c in self.renumbering.new_cells(pair))
 
     def config_dict(self) -> dict:
         """The resolved configuration (written into output files)."""

@@ -78,12 +78,11 @@ def run(args) -> int:
                           fps=r.fps, backend=r.backend, progress=not args.quiet)
         outputs["movie"] = str(movie)
     if args.summary:
-        from t1taichi.mesh import central_pair
         from t1taichi.plots.run_figs import summary_figure
 
         Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
         with open_trajectory(out) as traj:
-            summary_figure(traj, args.summary, central=central_pair(scene.tissue),
+            summary_figure(traj, args.summary, central=sim.central_pair(scene.tissue),
                            t_pull=scene.protocol.t_pull)
         outputs["summary"] = str(args.summary)
     summary = run_summary(sim, scene, outputs=outputs)

@@ -37,6 +37,12 @@ class Renumbering(NamedTuple):
     vertices: np.ndarray
     junctions: np.ndarray
 
+    def new_cells(self, old) -> np.ndarray:
+        """The new index of each of the cells ``old`` (int array-like, old indices)."""
+        inverse = np.empty(len(self.cells), np.int64)
+        inverse[self.cells] = np.arange(len(self.cells))
+        return inverse[np.asarray(old, np.int64)]
+
     def half_edges(self) -> np.ndarray:
         """(2E,) int64: the old index of each new half-edge."""
         return np.stack([2 * self.junctions, 2 * self.junctions + 1], axis=1).ravel()

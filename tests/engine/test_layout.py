@@ -70,3 +70,14 @@ def test_a_packed_ensemble_keeps_its_numbering():
     copies = (np.zeros(t.n_cells, np.int32), np.array([3]))
     with pytest.raises(ConfigError, match="packed ensemble"):
         Simulation(t, PARAMS, options=RunOptions(arch=ARCH, layout="spatial"), copies=copies)
+
+
+def test_the_central_pair_is_found_in_the_new_numbering():
+    from t1taichi.mesh import central_pair, hexagonal_patch
+
+    t = hexagonal_patch()
+    sim = Simulation(t, PARAMS, options=RunOptions(arch=ARCH, layout="spatial"))
+    pair = sim.central_pair(t)
+    assert pair == central_pair(sim.tissue) and pair != central_pair(t)
+    assert np.array_equal(sim.renumbering.cells[list(pair)], central_pair(t))
+    sim.close()
