@@ -25,7 +25,9 @@ def load(name):
 
 def _load(res) -> str:
     """'a → b': the 1-minute load average before and after a benchmark."""
-    return f"{res['load_before'][0]:.1f} → {res['load_after'][0]:.1f}"
+    before = res.get("load_before")
+    before = f"{before[0]:.1f}" if before else "(not recorded)"
+    return f"{before} → {res['load_after'][0]:.1f}"
 
 
 def scaling_plot(step, large, path: Path) -> bool:

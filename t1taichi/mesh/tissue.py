@@ -378,7 +378,10 @@ class Tissue:
         if all_vertices:
             sel = np.arange(nh)
         else:
-            sel = np.flatnonzero(np.isin(self.he_origin, vertices))
+            # one gather over the half-edges (np.isin sorts them when many vertices are asked)
+            wanted = np.zeros(self.n_vertices, bool)
+            wanted[vertices] = True
+            sel = np.flatnonzero(wanted[self.he_origin])
         org = self.he_origin[sel]
         deg = np.bincount(org, minlength=self.n_vertices)
         if deg.max(initial=0) > 4:

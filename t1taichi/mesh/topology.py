@@ -58,6 +58,33 @@ def _mark_around(t: Tissue, v: int) -> None:
                 t.dirty_cells.add(int(f))
 
 
+def _arms_cw(t: Tissue, h: int) -> list[int]:
+    """The outgoing half-edges of the origin of h, clockwise from h (next(twin(o)) is the
+    next one): the local view of ``vertex_degree``, ``vertex_boundary`` and ``he_prev``
+    (prev(h) is the twin of the last), without a pass over the whole mesh."""
+    arms = [h]
+    cur = int(t.he_next[h ^ 1])
+    while cur != h:
+        if len(arms) > 4:
+            raise MeshError(f"vertex {t.he_origin[h]} has degree > 4")
+        arms.append(cur)
+        cur = int(t.he_next[cur ^ 1])
+    return arms
+
+
+def _sides(t: Tissue, c: int) -> int:
+    """Number of sides of cell c (0 for the outside, −1), walking its cycle."""
+    if c < 0:
+        return 0
+    h0 = h = int(t.cell_he[c])
+    n = 0
+    while True:
+        n += 1
+        h = int(t.he_next[h])
+        if h == h0:
+            return n
+
+
 def _remove_edge_slot(t: Tissue, e: int) -> dict:
     """Move the last junction into slot e (whose half-edges are unlinked); shrink."""
     last = t.n_edges - 1
@@ -75,9 +102,9 @@ def _remove_edge_slot(t: Tissue, e: int) -> dict:
             t.he_next[t.he_next == old] = new
             t.cell_he[t.cell_he == old] = new
         moved[last] = e
-    n = 2 * last
-    t.he_origin, t.he_face = t.he_origin[:n].copy(), t.he_face[:n].copy()
-    t.he_next, t.myosin, t.l0 = t.he_next[:n].copy(), t.myosin[:n].copy(), t.l0[:last].copy()
+    n = 2 * last  # shrink to views (copying every array would cost a pass over the mesh)
+    t.he_origin, t.he_face, t.he_next = t.he_origin[:n], t.he_face[:n], t.he_next[:n]
+    t.myosin, t.l0 = t.myosin[:n], t.l0[:last]
     return moved
 
 
@@ -90,7 +117,7 @@ def _remove_vertex_slot(t: Tissue, v: int) -> dict:
         t.vertex_pull[v] = t.vertex_pull[last]
         t.he_origin[t.he_origin == last] = v
         moved[last] = v
-    t.x, t.vertex_pull = t.x[:last].copy(), t.vertex_pull[:last].copy()
+    t.x, t.vertex_pull = t.x[:last], t.vertex_pull[:last]
     return moved
 
 
@@ -109,19 +136,22 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     h, g = 2 * e, 2 * e + 1
     a, b = int(t.he_origin[h]), int(t.he_origin[g])
     L, R = int(t.he_face[h]), int(t.he_face[g])
-    deg = t.vertex_degree()
-    bnd = t.vertex_boundary()
-    ns = t.cell_nsides()
+    # local queries (each end's arms, each side's cycle): a collapse costs no pass over
+    # the whole mesh for them
+    arms_a, arms_b = _arms_cw(t, h), _arms_cw(t, g)
+    deg = {a: len(arms_a), b: len(arms_b)}
+    bnd = {v: any(t.he_face[o] < 0 for o in arms) for v, arms in ((a, arms_a), (b, arms_b))}
+    ns = {L: _sides(t, L), R: _sides(t, R)}
     action = short_junction_action((L, R), (deg[a], deg[b]), (bnd[a], bnd[b]),
-                                   (ns[L] if L >= 0 else 0, ns[R] if R >= 0 else 0))
+                                   (ns[L], ns[R]))
     if action != COLLAPSE:
         why = {"resolve": f"an end is four-fold (degrees {deg[a]}, {deg[b]}): no degree > 4",
                "wait": ("a side is a triangle, which would be left with two sides"
                         if min(ns[c] for c in (L, R) if c >= 0) <= 3 else
                         "both ends are on the boundary: the patch would be pinched")}
         raise MeshError(f"junction {e} may not collapse: {why[ACTION_NAMES[action]]}")
-    prev = t.he_prev()
-    hp, hn, gp, gn = int(prev[h]), int(t.he_next[h]), int(prev[g]), int(t.he_next[g])
+    hp, hn = arms_a[-1] ^ 1, int(t.he_next[h])
+    gp, gn = arms_b[-1] ^ 1, int(t.he_next[g])
     end_a = int(t.he_face[hp ^ 1])
     end_b = int(t.he_face[gp ^ 1])
     d = t.x[b] - t.x[a]
@@ -138,7 +168,7 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     t.x[a] = 0.5 * (t.x[a] + t.x[b])
     if t.vertex_pull[a] == 0:
         t.vertex_pull[a] = t.vertex_pull[b]
-    t.he_origin[t.he_origin == b] = a
+    t.he_origin[arms_b] = a  # b's outgoing half-edges
     t.he_origin[h] = a
     t.he_origin[g] = a
     moved_e = _remove_edge_slot(t, e)
@@ -206,9 +236,10 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
     missing = {P, Q} - set(myosin_by_cell)
     if missing:
         raise MeshError(f"myosin_by_cell lacks cells {sorted(missing)} of the new junction")
-    prev = t.he_prev()
-    in_p = int(prev[a1])  # = twin(a2): enters v in P
-    in_q = int(prev[a3])  # = twin(a0): enters v in Q
+    # the half-edges entering v in P and Q: prev(a1) = twin(a2), prev(a3) = twin(a0) (the arms
+    # are CCW, rotation h -> twin(prev(h))), found without the whole prev array
+    in_p = a2 ^ 1
+    in_q = a0 ^ 1
     B = t.n_vertices
     e = t.n_edges
     n0, n1 = 2 * e, 2 * e + 1

@@ -170,7 +170,9 @@ def random_patch(n_cells: int = 600, seed: int = 0, a: float = 1.0, box: float |
         as "newton".
     workers : int
         Processes solving the tiles of a large patch ("newton" and "tiles"); the result does
-        not depend on it.
+        not depend on it.  They are started by ``multiprocessing``'s "spawn", which imports
+        the calling script again: a script that passes ``workers > 1`` must call this under
+        ``if __name__ == "__main__":``.
 
     Returns
     -------
