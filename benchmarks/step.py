@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from benchmarks.machine import machine
 from t1taichi import ModelParams, RunOptions, Simulation
 from t1taichi.engine import reference
@@ -52,20 +54,33 @@ def time_numpy(tissue, sim, steps, repeats):
     return best / steps * 1e6
 
 
+def shuffled_hex(n_cells, seed=0):
+    """A hexagonal patch of about ``n_cells`` cells with its elements numbered at random, as
+    a generator's numbering can be (docs/MESH.md "Numbering")."""
+    from benchmarks.large import hex_dims
+    from t1taichi.mesh import Renumbering, renumber
+
+    t = hexagonal_patch(*hex_dims(n_cells))
+    rng = np.random.default_rng(seed)
+    return renumber(t, Renumbering(rng.permutation(t.n_cells), rng.permutation(t.n_vertices),
+                                   rng.permutation(t.n_edges)))
+
+
 def scenes(quick):
-    # random patches: near-centroidal tessellations, plenty for timing: Lloyd to 1e-2 a (at
-    # most 30 iterations) up to 10^4 cells, random_patch(method="tiles") to 1e-2 a beyond
-    # (minutes at 10^6 cells)
+    # random patches up to 10^4 cells: near-centroidal tessellations (Newton to 1e-2 a, at
+    # most 30 iterations), plenty for timing; at 10^5 and 10^6 cells, hexagonal patches
+    # numbered at random: the random patches built in minutes there (method="tiles") keep a
+    # few junctions of 10^-4 a, which cross at once with T1s off
     # hex: 6 × 10^4 steps = 600 t* in all; with T1s off its central junction would reach zero
     # length (the crossing guard) at ≈ 825 t*
     yield "hex (158 cells)", hexagonal_patch(), 10_000, 3000
     yield "random 600", random_patch(600, seed=0, tol=1e-2, max_iter=30), 5000, 300
     if not quick:
-        yield "random 10^3", random_patch(1000, seed=0, tol=1e-2, max_iter=30), 3000, 200
+        # (converged: in the 30-step one a junction contracts to a crossing, T1s being off)
+        yield "random 10^3", random_patch(1000, seed=0), 3000, 200
         yield "random 10^4", random_patch(10_000, seed=0, tol=1e-2, max_iter=30), 300, 30
-        for n, steps, np_steps in ((100_000, 30, 3), (1_000_000, 5, 1)):
-            tissue = random_patch(n, seed=0, tol=1e-2, method="tiles", workers=os.cpu_count())
-            yield f"random 10^{len(str(n)) - 1}", tissue, steps, np_steps
+        yield "hex 10^5, shuffled numbering", shuffled_hex(100_000), 30, 3
+        yield "hex 10^6, shuffled numbering", shuffled_hex(1_000_000), 5, 1
 
 
 def main(argv=None):
