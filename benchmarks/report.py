@@ -81,11 +81,11 @@ def main(argv=None):
                   "The machine is shared and noisy; treat ±20 % as noise.", "",
                   "## µs per step: activity, viscoelasticity, noise and pull on; T1s off, as "
                   "in the NumPy step", "",
-                  "`python -m benchmarks.step`: forward Euler, both engines forced; above "
-                  "2·10⁴ cells the meshes are renumbered along a Hilbert curve (the default, "
-                  "docs/MESH.md \"Numbering\"), and \"parallel, input numbering\" is the "
-                  "parallel engine on the generator's numbering, as before the renumbering "
-                  "existed.", "",
+                  "`python -m benchmarks.step`, µs per step: forward Euler, both engines "
+                  "forced; above 2·10⁴ cells the meshes are renumbered along a Hilbert curve "
+                  "(the default, docs/MESH.md \"Numbering\"), and \"parallel, input "
+                  "numbering\" is the parallel engine with `layout = \"input\"`, on the "
+                  "mesh's own (here random) numbering.", "",
                   "| scene | cells | serial engine | parallel engine | parallel, input "
                   "numbering | NumPy (same step) | best vs NumPy | cell-steps/s |",
                   "|---|---|---|---|---|---|---|---|"]
