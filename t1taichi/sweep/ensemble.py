@@ -549,6 +549,13 @@ class _CopyView:
         self.options = SimpleNamespace(seed=seed)
         self.tissue = None
 
+    @staticmethod
+    def central_pair(tissue=None):
+        """The central pair of the lone scene's ``tissue`` (copies keep its local ids)."""
+        from t1taichi.mesh import central_pair
+
+        return None if tissue is None else central_pair(tissue)
+
 
 def copy_summaries(sim, ensemble: Ensemble, scene) -> list[dict]:
     """:func:`t1taichi.runs.run_summary` of every copy of a packed simulation.

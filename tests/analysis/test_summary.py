@@ -102,7 +102,7 @@ def test_bad_input():
         analyze([frames[1], frames[0]])
 
 
-def test_run_summary_names_mean_what_they_mean_in_analyze(monkeypatch):
+def test_run_summary_names_mean_what_they_mean_in_analyze():
     """One definition of the T1 numbers (t1_summary): ``first_t1_time`` is flicker-filtered
     in the run summary as in ``analyze``, ``first_t1_time_raw`` is not."""
     from types import SimpleNamespace
@@ -115,9 +115,9 @@ def test_run_summary_names_mean_what_they_mean_in_analyze(monkeypatch):
     ev = _events(cells)
     s = analyze(frames, ev, t_pull=T_PULL)
     # the synthetic patch is no Tissue: its central pair comes from the frames
-    monkeypatch.setattr("t1taichi.mesh.central_pair", lambda tissue: tuple(cells[:2]))
     sim = SimpleNamespace(events=EventLog(ev), protocol=Protocol(t_pull=T_PULL), step=30000,
-                          t=300.0, wall_time=1.0, options=SimpleNamespace(seed=5))
+                          t=300.0, wall_time=1.0, options=SimpleNamespace(seed=5),
+                          central_pair=lambda tissue=None: tuple(cells[:2]))
     r = run_summary(sim, SimpleNamespace(name="fake", tissue=None))
     for key in ("n_t1", "n_collapse", "n_backward", "first_t1_time", "first_t1_time_raw"):
         assert r[key] == s[key], key
