@@ -511,7 +511,8 @@ class RunOptions(Config):
         (:func:`t1taichi.mesh.layout.spatial_order`), so that neighbours in space are
         neighbours in memory; "auto" (default) is "spatial" for meshes of more than 20 000
         cells (not packed ensembles), where a random numbering costs the parallel engine
-        ≈ 2.6× per step (docs/PERFORMANCE.md), and "input" otherwise.  The simulation, its
+        1.9–3.5× per step at 10⁵ cells and 5.3× at 10⁶ (docs/PERFORMANCE.md), and "input"
+        otherwise.  The simulation, its
         snapshots and files then use the new numbering;
         :attr:`~t1taichi.simulation.Simulation.renumbering` maps it back.
     seed : int
