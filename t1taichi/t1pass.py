@@ -467,9 +467,18 @@ def _centroid(t, c: int) -> np.ndarray:
     junctions are numbered)."""
     from t1taichi.frame import cell_centroids
 
-    hs = t.cell_hedges_rows([c], int(t.he_next.size))[0]
-    verts = t.he_origin[hs[hs >= 0]]
+    verts = t.he_origin[_cycle(t, int(t.cell_he[c]))]
     return cell_centroids(t.x, [0, len(verts)], verts)[0]
+
+
+def _cycle(t, h0: int) -> list[int]:
+    """The half-edges of the face cycle through h0, from h0."""
+    hs = [h0]
+    h = int(t.he_next[h0])
+    while h != h0:
+        hs.append(h)
+        h = int(t.he_next[h])
+    return hs
 
 
 def _prev(t, h: int) -> int:
@@ -483,10 +492,11 @@ def _prev(t, h: int) -> int:
 
 
 def _outgoing_in_cell(t, vertices, cell: int) -> int:
-    """The half-edge of ``cell`` leaving one of ``vertices``."""
+    """The half-edge of ``cell`` leaving one of ``vertices`` (the first of them it touches;
+    a cell passes a vertex once), found along the cell's cycle."""
+    leaving = {int(t.he_origin[h]): h for h in _cycle(t, int(t.cell_he[cell]))}
     for v in vertices:
-        for h in t.vertex_outgoing_rows(np.array([v]))[0]:
-            if h >= 0 and t.he_face[h] == cell:
-                return int(h)
+        if v in leaving:
+            return leaving[v]
     raise RuntimeError(f"cell {cell} does not touch vertices {vertices}")
 

@@ -378,10 +378,14 @@ class Tissue:
         if all_vertices:
             sel = np.arange(nh)
         else:
-            # one gather over the half-edges (np.isin sorts them when many vertices are asked)
-            wanted = np.zeros(self.n_vertices, bool)
-            wanted[vertices] = True
-            sel = np.flatnonzero(wanted[self.he_origin])
+            if len(vertices) <= 8:  # a comparison per vertex: the few rows of a T1
+                sel = np.unique(np.concatenate(
+                    [np.flatnonzero(self.he_origin == v) for v in vertices]
+                    or [np.zeros(0, np.int64)]))
+            else:  # one gather (np.isin would sort the half-edges)
+                wanted = np.zeros(self.n_vertices, bool)
+                wanted[vertices] = True
+                sel = np.flatnonzero(wanted[self.he_origin])
         org = self.he_origin[sel]
         deg = np.bincount(org, minlength=self.n_vertices)
         if deg.max(initial=0) > 4:
