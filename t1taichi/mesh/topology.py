@@ -65,7 +65,7 @@ def _arms_cw(t: Tissue, h: int) -> list[int]:
     arms = [h]
     cur = int(t.he_next[h ^ 1])
     while cur != h:
-        if len(arms) > 4:
+        if len(arms) == 4:  # also stops a walk that a corrupt mesh would never end
             raise MeshError(f"vertex {t.he_origin[h]} has degree > 4")
         arms.append(cur)
         cur = int(t.he_next[cur ^ 1])
