@@ -58,6 +58,26 @@ def _mark_around(t: Tissue, v: int) -> None:
                 t.dirty_cells.add(int(f))
 
 
+def _append(arr: np.ndarray, values) -> np.ndarray:
+    """``arr`` with ``values`` appended along its first axis, in amortised constant time: into
+    the spare rows of the buffer ``arr`` is a prefix view of where it has them, else into a
+    new buffer with half as many rows again to spare (a split appends to every array of the
+    mesh; copying them each time is a pass over the whole mesh)."""
+    values = np.asarray(values, arr.dtype).reshape((-1,) + arr.shape[1:])
+    n, k = len(arr), len(values)
+    base = arr.base
+    if (isinstance(base, np.ndarray) and base.dtype == arr.dtype
+            and base.shape[1:] == arr.shape[1:] and len(base) >= n + k
+            and base.flags.c_contiguous and arr.flags.c_contiguous
+            and base.__array_interface__["data"][0] == arr.__array_interface__["data"][0]):
+        base[n:n + k] = values
+        return base[:n + k]
+    buf = np.empty((max(n + k, n + n // 2, 16),) + arr.shape[1:], arr.dtype)
+    buf[:n] = arr
+    buf[n:n + k] = values
+    return buf[:n + k]
+
+
 def _arms_cw(t: Tissue, h: int) -> list[int]:
     """The outgoing half-edges of the origin of h, clockwise from h (next(twin(o)) is the
     next one): the local view of ``vertex_degree``, ``vertex_boundary`` and ``he_prev``
@@ -244,18 +264,18 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
     e = t.n_edges
     n0, n1 = 2 * e, 2 * e + 1
     xv = t.x[v].copy()
-    t.x = np.vstack([t.x, xv - 0.5 * length * d])
+    t.x = _append(t.x, xv - 0.5 * length * d)
     t.x[v] = xv + 0.5 * length * d
     pull = t.vertex_pull[v]
     a_out = -1 in (int(t.he_face[a0]), int(t.he_face[a1]), Q)  # faces around A: a0, a1, new
     b_out = -1 in (int(t.he_face[a2]), int(t.he_face[a3]), P)
     t.vertex_pull[v] = pull if a_out else 0
-    t.vertex_pull = np.append(t.vertex_pull, np.int8(pull if b_out else 0))
-    t.he_origin = np.append(t.he_origin, np.array([v, B], np.int32))
-    t.he_face = np.append(t.he_face, np.array([Q, P], np.int32))
-    t.he_next = np.append(t.he_next, np.array([a3, a1], np.int32))
-    t.myosin = np.append(t.myosin, [float(myosin_by_cell[Q]), float(myosin_by_cell[P])])
-    t.l0 = np.append(t.l0, float(l0))
+    t.vertex_pull = _append(t.vertex_pull, pull if b_out else 0)
+    t.he_origin = _append(t.he_origin, [v, B])
+    t.he_face = _append(t.he_face, [Q, P])
+    t.he_next = _append(t.he_next, [a3, a1])
+    t.myosin = _append(t.myosin, [float(myosin_by_cell[Q]), float(myosin_by_cell[P])])
+    t.l0 = _append(t.l0, float(l0))
     t.he_next[in_q] = n0
     t.he_next[in_p] = n1
     t.he_origin[a2] = B

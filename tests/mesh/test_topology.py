@@ -71,3 +71,18 @@ def test_collapse_then_split_both_ways():
     assert np.array_equal(t2.cell_nsides(), ns0)
     with pytest.raises(MeshError, match="four-fold|degree"):
         split_vertex(t1, sres.vertex_a, 0, [1, 0], 0.022, 0.022, {})
+
+
+def test_append_grows_in_place_and_leaves_other_arrays_alone():
+    from t1taichi.mesh.topology import _append
+
+    a = np.arange(5, dtype=np.int32)
+    b = _append(a, [7, 8])
+    assert b.tolist() == [0, 1, 2, 3, 4, 7, 8] and a.tolist() == [0, 1, 2, 3, 4]
+    c = _append(b[:6], [9])  # a shrunk view: written into its buffer's spare rows
+    assert c.tolist() == [0, 1, 2, 3, 4, 7, 9] and np.shares_memory(b, c)
+    x = np.zeros((3, 2))
+    y = _append(x, [1.0, 2.0])
+    assert y.shape == (4, 2) and y[3].tolist() == [1.0, 2.0] and x.shape == (3, 2)
+    strided = np.arange(10)[::2]
+    assert _append(strided, [99]).tolist() == [0, 2, 4, 6, 8, 99]
