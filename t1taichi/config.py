@@ -512,8 +512,7 @@ class RunOptions(Config):
         neighbours in memory; "auto" (default) is "spatial" for meshes of more than 20 000
         cells (not packed ensembles), where a random numbering costs the parallel engine
         1.9–3.5× per step at 10⁵ cells and 5.3× at 10⁶ (docs/PERFORMANCE.md), and "input"
-        otherwise.  The simulation, its
-        snapshots and files then use the new numbering;
+        otherwise.  The simulation, its snapshots and files then use the new numbering;
         :attr:`~t1taichi.simulation.Simulation.renumbering` maps it back.
     seed : int
         Seed of the counter-based noise generator.

@@ -467,34 +467,19 @@ def _centroid(t, c: int) -> np.ndarray:
     junctions are numbered)."""
     from t1taichi.frame import cell_centroids
 
-    verts = t.he_origin[_cycle(t, int(t.cell_he[c]))]
+    verts = t.he_origin[t.face_cycle(t.cell_he[c])]
     return cell_centroids(t.x, [0, len(verts)], verts)[0]
-
-
-def _cycle(t, h0: int) -> list[int]:
-    """The half-edges of the face cycle through h0, from h0."""
-    hs = [h0]
-    h = int(t.he_next[h0])
-    while h != h0:
-        hs.append(h)
-        h = int(t.he_next[h])
-    return hs
 
 
 def _prev(t, h: int) -> int:
     """The half-edge before h in its face cycle."""
-    g = h
-    while True:
-        n = int(t.he_next[g])
-        if n == h:
-            return g
-        g = n
+    return t.face_cycle(h)[-1]
 
 
 def _outgoing_in_cell(t, vertices, cell: int) -> int:
     """The half-edge of ``cell`` leaving one of ``vertices`` (the first of them it touches;
     a cell passes a vertex once), found along the cell's cycle."""
-    leaving = {int(t.he_origin[h]): h for h in _cycle(t, int(t.cell_he[cell]))}
+    leaving = {int(t.he_origin[h]): h for h in t.face_cycle(t.cell_he[cell])}
     for v in vertices:
         if v in leaving:
             return leaving[v]

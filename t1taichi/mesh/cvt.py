@@ -14,7 +14,10 @@ and gives the times.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from scipy.sparse.linalg import splu
@@ -141,19 +144,14 @@ def tiled_start(pts, side, tol, bar, workers: int = 1):
     jobs = [(np.clip(pts[sel] - o, 1e-6 * w, (1.0 - 1e-6) * w), w, tol)
             for sel, o in zip(sels, origins, strict=True)]
     out = pts.copy()
-    if workers > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            solved = pool.map(_tile, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
-            for t, local in enumerate(solved):
-                bar.set_postfix(tile=f"{t + 1}/{k * k}")
-                out[sels[t]] = local + origins[t]
-    else:
-        for t, job in enumerate(jobs):
+    pool = (ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) if workers > 1
+            else contextlib.nullcontext())
+    with pool:
+        solved = (pool.map(_tile, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
+                  if workers > 1 else map(_tile, jobs))
+        for t, local in enumerate(solved):
             bar.set_postfix(tile=f"{t + 1}/{k * k}")
-            out[sels[t]] = _tile(job) + origins[t]
+            out[sels[t]] = local + origins[t]
     return out
 
 

@@ -314,6 +314,16 @@ class Tissue:
             cur = self.he_next[cur]
         return out
 
+    def face_cycle(self, h: int) -> list[int]:
+        """The half-edges of the face cycle through half-edge h, from h (a walk along
+        ``he_next``: cheap for one cell, unlike the whole-mesh arrays)."""
+        hs = [int(h)]
+        g = int(self.he_next[h])
+        while g != hs[0]:
+            hs.append(g)
+            g = int(self.he_next[g])
+        return hs
+
     def cell_hedges_rows(self, cells, max_sides: int) -> np.ndarray:
         """Rows of :meth:`cell_hedges` for some cells, (n, max_sides) int32."""
         cells = np.asarray(cells, np.int64)

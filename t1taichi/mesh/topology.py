@@ -94,15 +94,7 @@ def _arms_cw(t: Tissue, h: int) -> list[int]:
 
 def _sides(t: Tissue, c: int) -> int:
     """Number of sides of cell c (0 for the outside, −1), walking its cycle."""
-    if c < 0:
-        return 0
-    h0 = h = int(t.cell_he[c])
-    n = 0
-    while True:
-        n += 1
-        h = int(t.he_next[h])
-        if h == h0:
-            return n
+    return len(t.face_cycle(t.cell_he[c])) if c >= 0 else 0
 
 
 def _remove_edge_slot(t: Tissue, e: int) -> dict:
