@@ -8,10 +8,12 @@ splits) on the numpy mirror and returns a :class:`Patch`, which the simulation u
 (:func:`t1taichi.engine.patch.upload_patch`), and the step is redone on the new topology.
 Steps without topology change never enter Python.
 
-A host entry costs two kernel launches besides the restarted step kernel: one brings back the
-dynamic state with the lengths and four-fold decisions (``DeviceState.read_dynamic``), one
-uploads every changed row and the four-fold table (:mod:`t1taichi.engine.patch`).  Their loops run
-serially on a CPU: launches and thread-pool wake-ups, not the copies, are what cost here.
+A host entry costs two kernel launches besides the restarted step kernel: one copies x, l0
+and myosin into the host mirror and brings back the junctions due for collapse and the
+four-fold decisions (``DeviceState.read_for_pass``), one uploads every changed row and the
+four-fold table (:mod:`t1taichi.engine.patch`).  On a CPU their loops run serially below
+10^5 vertices, where launches and thread-pool wake-ups, not the copies, are what cost; the
+surgery itself works on the few rows around each change (:mod:`t1taichi.mesh.topology`).
 
 Rules (SPEC §3): a collapsing junction's myosin (by cell) and l0 are stored with the four-fold
 vertex; a backward split (the two cells that lost their contact become neighbours again)
@@ -38,7 +40,6 @@ from t1taichi.mesh.rules import (
     MIDPOINT,
     merge_position,
     merge_vertex,
-    short_junction_action,
 )
 
 __all__ = ["T1Pass", "FourFold", "Patch"]
@@ -73,7 +74,7 @@ class Patch:
     edges: np.ndarray             # junction rows
     cells: np.ndarray             # cell rows
     events: list                  # keyword dicts of :meth:`t1taichi.events.EventLog.append`
-    max_sides: int                # the most sides a cell now has
+    max_sides: int                # the most sides of a cell it changed (0: none changed)
     n_records: int                # four-fold records now
     counts: tuple[int, int, int]  # vertices, junctions and cells now
 
@@ -162,16 +163,18 @@ class T1Pass:
 
         self.host_entries += 1
         tissue.clear_dirty()
-        slot = {int(e): int(e) for e in parked["junction"]}
+        held = _Held(parked["junction"], self.records)
         for cand, born, angle, xm in zip(parked["junction"], parked["step"], parked["angle"],
                                          x_merged, strict=True):
-            res = collapse_edge(tissue, slot[int(cand)])
+            e = held.edge[int(cand)]
+            res = collapse_edge(tissue, e)
             tissue.x[res.vertex] = xm
-            self._follow(res, slot)
+            held.collapsed(e, res)
             c0, c1 = res.cells_lost
             mc = res.myosin_by_cell
             self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
                                          int(born), float(angle)))
+            held.add(self.records[-1])
         return self._patch(tissue, [])
 
     def parked_in_the_way(self, tissue, parked: np.ndarray, dyn: dict,
@@ -215,9 +218,7 @@ class T1Pass:
         sites = []
         removals = 0
         if halt & HALT_COLLAPSE:
-            due = self._due(dyn)
-            due[j] = False
-            d = np.flatnonzero(due)
+            d = np.setdiff1d(dyn["due"], j)
             sites += [t.he_origin[2 * d], t.he_origin[2 * d + 1]]
             removals = len(d)
         elif halt & HALT_SPLIT:
@@ -243,25 +244,6 @@ class T1Pass:
                 return need
             need = need | hit
 
-    def _due(self, dyn: dict) -> np.ndarray:
-        """(E,) bool: the junctions the device flags for collapse (shorter than l_T1, or a
-        pinched corner's side), before the rule."""
-        lengths = dyn["length"]
-        due = lengths < lengths.dtype.type(self.params.l_T1)
-        if dyn.get("keep") is not None:
-            due |= dyn["keep"] >= 0
-        return due
-
-    def _follow(self, res, slot: dict) -> None:
-        """Keep indices held across the collapses of one pass valid after a collapse's
-        swap-removals: the junction of each ``slot`` value, each record's vertex."""
-        for old, new in res.moved_edge.items():
-            for key, val in slot.items():
-                if val == old:
-                    slot[key] = new
-        for r in self.records:
-            r.vertex = res.moved_vertex.get(r.vertex, r.vertex)
-
     def _patch(self, tissue, events: list) -> Patch:
         if self.validate:
             tissue.validate()
@@ -272,7 +254,9 @@ class T1Pass:
                 np.array(sorted(e for e in tissue.dirty_edges if e < tissue.n_edges), np.int64),
                 np.array(sorted(tissue.dirty_cells), np.int64))
         tissue.clear_dirty()
-        return Patch(*rows, events=events, max_sides=int(tissue.cell_nsides().max()),
+        # only the cells it changed can have outgrown the device's rows
+        sides = max((len(tissue.face_cycle(tissue.cell_he[c])) for c in rows[2]), default=0)
+        return Patch(*rows, events=events, max_sides=sides,
                      n_records=len(self.records),
                      counts=(tissue.n_vertices, tissue.n_edges, tissue.n_cells))
 
@@ -285,9 +269,9 @@ class T1Pass:
             The host mirror, with the device's x, l0 and myosin of this step.
         dyn : dict
             What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
-            read_dynamic`): the junction ``length`` (E,) and the four-fold decisions
-            ``ff_pair`` (K,), ``ff_dir`` (K, 2); with collapses, ``keep`` (E,): the
-            ends pinched corners' sides keep (the device's ``e_keep``), −1 elsewhere;
+            read_for_pass`): with collapses, the junctions ``due`` (n,), their
+            ``due_length`` (n,) and the end each ``keep`` s (a pinched corner's side; −1
+            elsewhere); the four-fold decisions ``ff_pair`` (K,), ``ff_dir`` (K, 2);
             ``parked``: the junctions the device holds collapsed (none of which is in the way
             of this pass: :meth:`parked_in_the_way`), if any.
         halt : int
@@ -304,7 +288,7 @@ class T1Pass:
         events: list[dict] = []
         changed = 0
         if halt & HALT_COLLAPSE:
-            changed = self._collapses(tissue, dyn["length"], dyn.get("keep"),
+            changed = self._collapses(tissue, dyn["due"], dyn["due_length"], dyn["keep"],
                                       dyn.get("parked"), step, t, events)
         elif halt & HALT_SPLIT:
             changed = self._splits(tissue, dyn["ff_pair"], dyn["ff_dir"], step, t, events)
@@ -314,50 +298,46 @@ class T1Pass:
                 f"(halt bits {halt}) that the host found nothing to do for")
         return self._patch(tissue, events)
 
-    def _collapsible(self, t, e: int, touched: set, bnd, deg, ns) -> bool:
-        """Whether junction e collapses now (:mod:`t1taichi.mesh.rules`), given the mesh's
-        vertex boundary flags, vertex degrees and cell side counts."""
+    def _collapsible(self, t, e: int, touched: set) -> bool:
+        """Whether junction e collapses now (:mod:`t1taichi.mesh.rules`): neither end was
+        touched in this pass, and the rule allows it (found locally)."""
+        from t1taichi.mesh.topology import collapse_action
+
         a, b = t.he_origin[2 * e], t.he_origin[2 * e + 1]
         if a in touched or b in touched:
             return False
-        c0, c1 = t.he_face[2 * e], t.he_face[2 * e + 1]
-        return short_junction_action((c0, c1), (deg[a], deg[b]), (bnd[a], bnd[b]),
-                                     (ns[c0], ns[c1])) == COLLAPSE_ACTION
+        return collapse_action(t, e) == COLLAPSE_ACTION
 
-    def _collapses(self, t, lengths: np.ndarray, keep, parked, step: int, time: float,
-                   events: list) -> int:
+    def _collapses(self, t, due: np.ndarray, lengths: np.ndarray, keep: np.ndarray, parked,
+                   step: int, time: float, events: list) -> int:
         """Collapse the short junctions that may collapse, shortest first.
 
-        ``lengths`` (E,): the device's junction lengths at this step, in its precision
-        (compared with l_T1 in that precision, as the device does); ``keep`` (E,) or None:
-        for the sides of pinched corners of cells and of the outline
-        (:func:`t1taichi.mesh.rules.pinched_corners`, ``pinched_outline``), the end whose
-        position a collapse keeps, −1 for the others; ``parked``: the junctions the device
-        holds collapsed (not candidates here), or None.  The merged vertex goes where
-        it folds nothing (:func:`t1taichi.mesh.rules.merge_vertex`), or, where every place
-        folds, to the usual one."""
+        ``due`` (n,): the junctions the device flags (shorter than l_T1 in its precision,
+        or the side of a pinched corner of a cell or of the outline,
+        :func:`t1taichi.mesh.rules.pinched_corners`, ``pinched_outline``); ``lengths``
+        (n,) their lengths; ``keep`` (n,) the end whose position a collapse of a pinched
+        corner's side keeps, −1 for the others; ``parked``: the junctions the device holds
+        collapsed (not candidates here), or None.  The merged vertex goes where it folds
+        nothing (:func:`t1taichi.mesh.rules.merge_vertex`), or, where every place folds, to
+        the usual one."""
         from t1taichi.mesh import collapse_edge
 
-        due = self._due({"length": lengths, "keep": keep})
+        due, lengths, keep = (np.asarray(a) for a in (due, lengths, keep))
         if parked is not None:
-            due[parked] = False  # collapsed on the device already
-        side = {}  # pinched-corner side -> which end (0: he_origin[2e], 1: the other) to keep
-        if keep is not None:
-            for e in np.flatnonzero(keep >= 0):
-                side[int(e)] = int(keep[e] != t.he_origin[2 * e])
-        short = np.flatnonzero(due)
-        order = short[np.lexsort((short, lengths[short]))]
+            live = ~np.isin(due, parked)  # collapsed on the device already
+            due, lengths, keep = due[live], lengths[live], keep[live]
+        # pinched-corner side -> which end (0: he_origin[2e], 1: the other) to keep
+        side = {int(e): int(k != t.he_origin[2 * e])
+                for e, k in zip(due[keep >= 0], keep[keep >= 0], strict=True)}
+        order = due[np.lexsort((due, lengths))]
         touched: set[int] = set()
-        slot = {int(e): int(e) for e in order}  # candidate -> its current index
+        held = _Held(order, self.records)  # candidate -> its current index
         done = 0
-        flags = None  # (boundary, degree, sides) of the current mesh, made when needed
         for cand in order:
-            e = slot[int(cand)]
+            e = held.edge[int(cand)]
             if e < 0:
                 continue
-            if flags is None:
-                flags = (t.vertex_boundary(), t.vertex_degree(), t.cell_nsides())
-            if not self._collapsible(t, e, touched, *flags):
+            if not self._collapsible(t, e, touched):
                 continue
             keep_end = int(t.he_origin[2 * e + side[int(cand)]]) if int(cand) in side else -1
             where = merge_vertex(t, e, keep_end, unfold=self.params.min_corner > 0)
@@ -368,16 +348,18 @@ class T1Pass:
             res = collapse_edge(t, e)
             t.x[res.vertex] = x_merged
             done += 1
-            self._follow(res, slot)
-            slot[int(cand)] = -1
-            touched = {res.moved_vertex.get(v, v) for v in touched}
+            held.collapsed(e, res)
+            for old, new in res.moved_vertex.items():
+                if old in touched:
+                    touched.discard(old)
+                    touched.add(new)
             touched.add(res.vertex)
-            flags = None
             c0, c1 = res.cells_lost
             mc = res.myosin_by_cell
             if res.degree == 4:  # a merge at a boundary corner leaves nothing to resolve
                 self.records.append(FourFold(res.vertex, (c0, c1), (mc[c0], mc[c1]), res.l0,
                                              step, _orientation(d)))
+                held.add(self.records[-1])
             events.append(dict(step=step, t=time, kind=COLLAPSE, vertex=res.vertex,
                                cells=(c0, c1) + tuple(res.cells_end),
                                angle_junction_lost=_orientation(d), angle_link_lost=np.nan))
@@ -431,6 +413,38 @@ class T1Pass:
                     angle_link_new=_orientation(cen[gain[1]] - cen[gain[0]])))
         self.records = keep
         return done
+
+
+class _Held:
+    """Indices held across the collapses of one pass, kept valid through the collapses'
+    swap-removals (:class:`~t1taichi.mesh.topology.CollapseResult` ``moved_edge``,
+    ``moved_vertex``): the candidate junctions' current indices (``edge``, −1 once
+    collapsed) and the four-fold records' vertices.  Each collapse costs a few dictionary
+    lookups, not a scan of all that is held."""
+
+    def __init__(self, edges, records):
+        self.edge = {int(e): int(e) for e in edges}
+        self._key = dict(self.edge)  # current index -> candidate
+        self._record = {r.vertex: r for r in records}
+
+    def add(self, record: FourFold) -> None:
+        self._record[record.vertex] = record
+
+    def collapsed(self, e: int, res) -> None:
+        """Junction e collapsed with result ``res``."""
+        key = self._key.pop(e, None)
+        if key is not None:
+            self.edge[key] = -1
+        for old, new in res.moved_edge.items():
+            key = self._key.pop(old, None)
+            if key is not None:
+                self.edge[key] = new
+                self._key[new] = key
+        for old, new in res.moved_vertex.items():
+            rec = self._record.pop(old, None)
+            if rec is not None:
+                rec.vertex = new
+                self._record[new] = rec
 
 
 def _outgoing(t, verts) -> np.ndarray:

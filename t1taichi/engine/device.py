@@ -406,7 +406,8 @@ class DeviceTissue:
         if int(s.ctrl[st.N_PARK]) == 0:
             return False
         parked = s.read_parked()
-        self.sync_host()
+        t = self.tissue
+        s.read_for_pass(t.x, t.l0, t.myosin, len(self.t1pass.records), collapses=False)
         self._materialize(parked, parked[:0])
         return True
 
@@ -454,16 +455,14 @@ class DeviceTissue:
         Of the collapses the device holds itself, those due a forward split or in the way of
         the pass are performed on the host first, and the step is redone (the device flags
         again what is still due); the others stay on the device."""
-        s = self.state
+        s, t = self.state, self.tissue
         self.drain_events()
         parked = s.read_parked() if int(s.ctrl[st.N_PARK]) else None
-        dyn = self.sync_host()
-        if halt & st.HALT_COLLAPSE:
-            # the ends pinched corners' sides keep (a junction the crossing guard found
-            # reaching zero length within the step collapses at its midpoint)
-            keep = s.e_keep.to_numpy()[:self.tissue.n_edges].astype(np.int64)
-            keep[dyn["length"] < dyn["length"].dtype.type(self.params.l_T1)] = -1
-            dyn["keep"] = keep
+        # the mirror's x, l0 and myosin, and the junctions due with the ends pinched corners'
+        # sides keep (a junction the crossing guard found reaching zero length within the
+        # step collapses at its midpoint)
+        dyn = s.read_for_pass(t.x, t.l0, t.myosin, len(self.t1pass.records),
+                              collapses=bool(halt & st.HALT_COLLAPSE))
         if parked is not None:
             need = self.t1pass.parked_in_the_way(self.tissue, parked, dyn, halt)
             if need.any():

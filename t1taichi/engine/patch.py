@@ -131,7 +131,7 @@ def upload_patch(state, tissue, records, step: int, patch=None) -> None:
         vi[:, 0] = verts
         vi[:, 1:5] = out
         vi[:, 5] = (out >= 0).sum(axis=1)
-        vi[:, 6] = t.vertex_boundary()[verts]
+        vi[:, 6] = ((out >= 0) & (t.he_face[np.maximum(out, 0)] < 0)).any(axis=1)
         vi[:, 7] = t.vertex_pull[verts]
         vr[:] = t.x[verts]
     if ne:

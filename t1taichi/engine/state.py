@@ -50,6 +50,8 @@ from t1taichi.engine import rng, runtime
  RING_N, N_CTRL) = range(14)
 # RING_N: frames the last batch of the serial engine wrote into the frame ring (``ring``)
 DEV_PARK, DEV_UNPARK = 1, 2
+# copy kernels run serially on a CPU below this many vertices (DeviceState.serial_copies)
+SERIAL_COPY_MAX = 100_000
 # ctrl64 indices: the step counter, the step of a guard error, the start of the last step made
 STEP, ERR_STEP, PREV_STEP, N_CTRL64 = range(4)
 # HALT bits (HALT_REDO: nothing for the host but to drain the device events and redo the step:
@@ -115,9 +117,10 @@ class DeviceState:
                  ff_capacity: int):
         real = runtime.real()
         self.real_dtype = np.float64 if real == ti.f64 else np.float32
-        # the small copy kernels of a T1 pass run their loops serially on a CPU: waking the
-        # thread pool costs more (≈ 0.1–0.3 ms on a loaded machine) than the copy itself
-        self.serial_copies = runtime.current().arch == "cpu"
+        # the copy kernels of a T1 pass run their loops serially on a CPU where the mesh is
+        # small: waking the thread pool costs more (≈ 0.1–0.3 ms on a loaded machine) than
+        # copying a few 10^4 rows
+        self.serial_copies = runtime.current().arch == "cpu" and n_vertices < SERIAL_COPY_MAX
         self.vcap, self.ecap, self.ccap = int(n_vertices), int(n_edges), int(n_cells)
         self.maxs, self.ffcap = int(max_sides), int(ff_capacity)
         vc, ec, cc, fc = self.vcap, self.ecap, self.ccap, self.ffcap
@@ -258,6 +261,47 @@ class DeviceState:
                 "ff_pair": out[k0: k0 + nk].astype(np.int32),
                 "ff_dir": real[k0 + nk:].reshape(nk, 2)}
 
+    def read_for_pass(self, x: np.ndarray, l0: np.ndarray, myosin: np.ndarray,
+                      n_fourfold: int, collapses: bool) -> dict:
+        """What a T1 pass needs, in one kernel launch: x, l0 and myosin copied straight into
+        the host mirror's arrays (no intermediate copy), the junctions due for collapse
+        (a compact list, not the (E,) lengths) and the four-fold decisions.
+
+        Parameters
+        ----------
+        x : (V, 2) float64, l0 : (E,) float64, myosin : (2E,) float64
+            The host mirror's arrays, overwritten (C-contiguous; V and E the live counts).
+        n_fourfold : int
+        collapses : bool
+            Whether to list the junctions due (shorter than l_T1, or a pinched corner's side
+            with an end to keep): a pass with collapses.
+
+        Returns
+        -------
+        dict
+            ``due`` (n,) int64 junctions, ascending; ``due_length`` (n,) their lengths (the
+            device's precision); ``keep`` (n,) int64 the end a collapse keeps (a pinched
+            corner's side not shorter than l_T1) or −1; ``ff_pair`` (K,) int32, ``ff_dir``
+            (K, 2).
+        """
+        nv, ne, nk = len(x), len(l0), int(n_fourfold)
+        cap = 64
+        while True:
+            small = np.zeros(1 + 3 * nk + 3 * cap, np.float64)
+            _read_for_pass(self, x, l0, myosin, small, nv, ne, nk, cap, int(collapses))
+            n = int(small[0])
+            if n <= cap:
+                break
+            cap = n  # more junctions due than the list holds: again, with room for them
+        rows = small[1 + 3 * nk: 1 + 3 * nk + 3 * n].reshape(n, 3)
+        order = np.argsort(rows[:, 0], kind="stable")  # the atomic appends' order varies
+        rows = rows[order]
+        return {"due": rows[:, 0].astype(np.int64),
+                "due_length": rows[:, 1].astype(self.real_dtype),
+                "keep": rows[:, 2].astype(np.int64),
+                "ff_pair": small[1: 1 + nk].astype(np.int32),
+                "ff_dir": small[1 + nk: 1 + 3 * nk].reshape(nk, 2).astype(self.real_dtype)}
+
     def read_ring(self, n: int, n_vertices: int, n_edges: int) -> list[tuple[int, dict]]:
         """The ``n`` frames of the last batch's frame ring, in one launch.
 
@@ -347,6 +391,40 @@ def pack_dynamic_func(s: ti.template(), out: ti.template(), nv: ti.i32, ne: ti.i
         out[k0 + i] = ti.cast(s.ff_pair[i], ti.f64)
         for j in ti.static(range(2)):
             out[k0 + nk + 2 * i + j] = s.ff_dir[i][j]
+
+
+@ti.kernel
+def _read_for_pass(s: ti.template(), x: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                   l0: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   myo: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   small: ti.types.ndarray(dtype=ti.f64, ndim=1), nv: ti.i32, ne: ti.i32,
+                   nk: ti.i32, cap: ti.i32, collapses: ti.i32):
+    """:meth:`DeviceState.read_for_pass`: ``small`` (zeroed) gets the number due, the
+    four-fold pairings and directions, then (junction, length, end kept) per junction due
+    (the first ``cap``, in the order the loop's atomic appends give)."""
+    ti.loop_config(serialize=s.serial_copies)
+    for v in range(nv):
+        for j in ti.static(range(2)):
+            x[v, j] = s.x[v][j]
+    ti.loop_config(serialize=s.serial_copies)
+    for i in range(nk):
+        small[1 + i] = ti.cast(s.ff_pair[i], ti.f64)
+        for j in ti.static(range(2)):
+            small[1 + nk + 2 * i + j] = s.ff_dir[i][j]
+    base = 1 + 3 * nk
+    ti.loop_config(serialize=s.serial_copies)
+    for e in range(ne):
+        l0[e] = s.l0[e]
+        for j in ti.static(range(2)):
+            myo[2 * e + j] = s.myo[2 * e + j]
+        if collapses:
+            short = s.length[e] < s.par[P_LT1]
+            if short or s.e_keep[e] >= 0:
+                k = ti.cast(ti.atomic_add(small[0], 1.0), ti.i32)
+                if k < cap:
+                    small[base + 3 * k] = ti.cast(e, ti.f64)
+                    small[base + 3 * k + 1] = ti.cast(s.length[e], ti.f64)
+                    small[base + 3 * k + 2] = -1.0 if short else ti.cast(s.e_keep[e], ti.f64)
 
 
 @ti.kernel

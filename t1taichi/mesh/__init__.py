@@ -8,6 +8,7 @@ from t1taichi.mesh.tissue import ACTIVE, BUFFER, CELL_TYPE_NAMES, PASSIVE, MeshE
 from t1taichi.mesh.topology import (
     CollapseResult,
     SplitResult,
+    collapse_action,
     collapse_edge,
     fourfold_arms,
     pairing_cells,
@@ -16,7 +17,7 @@ from t1taichi.mesh.topology import (
 from t1taichi.mesh.voronoi import random_patch
 
 __all__ = ["Tissue", "MeshError", "PASSIVE", "BUFFER", "ACTIVE", "CELL_TYPE_NAMES",
-           "CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
-           "pairing_cells", "hexagonal_patch", "central_pair", "hex_special_junctions",
-           "random_patch", "read_ajm_json", "write_ajm_json", "authors_mesh_hint",
-           "Renumbering", "renumber", "spatial_order"]
+           "CollapseResult", "SplitResult", "collapse_action", "collapse_edge", "split_vertex",
+           "fourfold_arms", "pairing_cells", "hexagonal_patch", "central_pair",
+           "hex_special_junctions", "random_patch", "read_ajm_json", "write_ajm_json",
+           "authors_mesh_hint", "Renumbering", "renumber", "spatial_order"]

@@ -63,6 +63,8 @@ class Tissue:
         Myosin per half-edge, on the side of its cell (0 on outside half-edges).
     dirty_vertices, dirty_edges, dirty_cells : set of int
         Elements touched by topology primitives since ``clear_dirty()``.
+    vertex_index_builds : int
+        How often the vertex -> half-edge index was built (:meth:`vertex_half_edges`).
     """
 
     def __init__(self, x, he_origin, he_face, he_next, cell_he, cell_type, vertex_pull, l0,
@@ -76,6 +78,8 @@ class Tissue:
         self.vertex_pull = np.ascontiguousarray(vertex_pull, np.int8)
         self.l0 = np.ascontiguousarray(l0, np.float64)
         self.myosin = np.ascontiguousarray(myosin, np.float64)
+        self._vertex_he = None  # vertex -> one outgoing half-edge (vertex_half_edges)
+        self.vertex_index_builds = 0
         self.clear_dirty()
 
     # --- construction ---------------------------------------------------------------------
@@ -383,19 +387,45 @@ class Tissue:
         number of half-edges, not their sorting: cheap for the few rows of a T1)."""
         return self._outgoing(np.asarray(vertices, np.int64))
 
+    def vertex_half_edges(self, vertices) -> np.ndarray:
+        """One outgoing half-edge of each of some vertices, (n,) int64 (−1: none).
+
+        Read from an index that the topology primitives (:mod:`t1taichi.mesh.topology`) keep
+        up to date, so the few vertices of a T1 cost no pass over the mesh.  Any other change
+        of the arrays may leave entries stale: an entry must name a half-edge leaving its
+        vertex, and where one does not, the index is rebuilt in one pass (counted in
+        ``vertex_index_builds``).
+        """
+        v = np.asarray(vertices, np.int64).reshape(-1)
+        idx = self._vertex_he
+        if idx is not None and len(idx) >= self.n_vertices:
+            h = idx[v]
+            ok = (h >= 0) & (h < len(self.he_origin))
+            ok[ok] = self.he_origin[h[ok]] == v[ok]
+            if ok.all():
+                return h
+        idx = np.full(self.n_vertices, -1, np.int64)
+        idx[self.he_origin] = np.arange(len(self.he_origin))
+        self._vertex_he = idx
+        self.vertex_index_builds += 1
+        return idx[v]
+
+    def index_vertex(self, v: int, h: int) -> None:
+        """Record that half-edge h leaves vertex v (the topology primitives call this for
+        the vertices they renumber or create; :meth:`vertex_half_edges`)."""
+        from t1taichi.mesh.topology import _append
+
+        idx = self._vertex_he
+        if idx is None:
+            return
+        if v >= len(idx):
+            idx = self._vertex_he = _append(idx, np.full(v + 1 - len(idx), -1))
+        idx[v] = h
+
     def _outgoing(self, vertices, all_vertices=False) -> np.ndarray:
-        nh = len(self.he_origin)
-        if all_vertices:
-            sel = np.arange(nh)
-        else:
-            if len(vertices) <= 8:  # a comparison per vertex: the few rows of a T1
-                sel = np.unique(np.concatenate(
-                    [np.flatnonzero(self.he_origin == v) for v in vertices]
-                    or [np.zeros(0, np.int64)]))
-            else:  # one gather (np.isin would sort the half-edges)
-                wanted = np.zeros(self.n_vertices, bool)
-                wanted[vertices] = True
-                sel = np.flatnonzero(wanted[self.he_origin])
+        if not all_vertices:
+            return self._outgoing_local(vertices)
+        sel = np.arange(len(self.he_origin))
         org = self.he_origin[sel]
         deg = np.bincount(org, minlength=self.n_vertices)
         if deg.max(initial=0) > 4:
@@ -421,6 +451,33 @@ class Tissue:
         for k, (a, b) in ((3, (1, 2)), (4, (1, 3))):
             rows = d == k
             out[rows, a], out[rows, b] = out[rows, b].copy(), out[rows, a].copy()
+        return out
+
+    def _outgoing_local(self, vertices) -> np.ndarray:
+        """Rows of :meth:`vertex_outgoing` by walking around each vertex from the half-edge
+        :meth:`vertex_half_edges` gives (the same rows, without a pass over the mesh)."""
+        h0 = self.vertex_half_edges(vertices)
+        n = len(h0)
+        cw = np.full((n, 5), -1, np.int64)  # a fifth arm: degree > 4
+        cur, live = h0.copy(), h0 >= 0
+        for j in range(5):
+            cw[live, j] = cur[live]
+            cur = np.where(live, self.he_next[np.maximum(cur, 0) ^ 1], cur)
+            live &= cur != h0
+        if np.any(cw[:, 4] >= 0):
+            v = int(np.asarray(vertices).reshape(-1)[np.argmax(cw[:, 4] >= 0)])
+            raise MeshError(f"vertex {v} has degree > 4")
+        cw = cw[:, :4]
+        d = (cw >= 0).sum(axis=1)
+        # the first row entry: the smallest left cell (then the smallest half-edge), as in
+        # the whole-mesh gather; then counter-clockwise, the walk's order reversed
+        key = np.where(cw >= 0, self.he_face[np.maximum(cw, 0)].astype(np.int64) * (1 << 33)
+                       + cw, np.iinfo(np.int64).max)
+        start = np.argmin(key, axis=1)
+        m = np.arange(4)
+        col = (start[:, None] - m) % np.maximum(d, 1)[:, None]
+        out = np.take_along_axis(cw, col, axis=1).astype(np.int32)
+        out[m[None, :] >= d[:, None]] = -1
         return out
 
     # --- checks ---------------------------------------------------------------------------

@@ -16,8 +16,8 @@ import numpy as np
 
 from t1taichi.mesh.tissue import MeshError, Tissue
 
-__all__ = ["CollapseResult", "SplitResult", "collapse_edge", "split_vertex", "fourfold_arms",
-           "pairing_cells"]
+__all__ = ["CollapseResult", "SplitResult", "collapse_action", "collapse_edge", "split_vertex",
+           "fourfold_arms", "pairing_cells"]
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,9 @@ class SplitResult:
 
 def _mark_around(t: Tissue, v: int) -> None:
     """Mark v, its junctions, their other ends and its cells dirty."""
-    hs = np.flatnonzero(t.he_origin == v)
+    row = t.vertex_outgoing_rows([v])[0]
     t.dirty_vertices.add(int(v))
-    for h in hs:
+    for h in row[row >= 0]:
         t.dirty_edges.add(int(h) >> 1)
         t.dirty_vertices.add(int(t.he_origin[h ^ 1]))
         for f in (t.he_face[h], t.he_face[h ^ 1]):
@@ -98,21 +98,30 @@ def _sides(t: Tissue, c: int) -> int:
 
 
 def _remove_edge_slot(t: Tissue, e: int) -> dict:
-    """Move the last junction into slot e (whose half-edges are unlinked); shrink."""
+    """Move the last junction into slot e (whose half-edges are unlinked); shrink.
+
+    The half-edges that point to the moved ones are their prev (the twin of the last arm
+    clockwise) and their cells' ``cell_he``: found locally, not by a search of the mesh."""
     last = t.n_edges - 1
     moved = {}
     if e != last:
+        def here(h):  # where half-edge h is after the move
+            return 2 * e + (h & 1) if h >> 1 == last else h
+
+        prev = [here(_arms_cw(t, 2 * last + s)[-1] ^ 1) for s in range(2)]
         for s in range(2):
             old, new = 2 * last + s, 2 * e + s
             t.he_origin[new] = t.he_origin[old]
             t.he_face[new] = t.he_face[old]
             t.he_next[new] = t.he_next[old]
             t.myosin[new] = t.myosin[old]
-        t.l0[e] = t.l0[last]
+            f = t.he_face[old]
+            if f >= 0 and t.cell_he[f] == old:
+                t.cell_he[f] = new
         for s in range(2):
-            old, new = 2 * last + s, 2 * e + s
-            t.he_next[t.he_next == old] = new
-            t.cell_he[t.cell_he == old] = new
+            t.he_next[prev[s]] = 2 * e + s
+            t.index_vertex(int(t.he_origin[2 * e + s]), 2 * e + s)
+        t.l0[e] = t.l0[last]
         moved[last] = e
     n = 2 * last  # shrink to views (copying every array would cost a pass over the mesh)
     t.he_origin, t.he_face, t.he_next = t.he_origin[:n], t.he_face[:n], t.he_next[:n]
@@ -127,10 +136,35 @@ def _remove_vertex_slot(t: Tissue, v: int) -> dict:
     if v != last:
         t.x[v] = t.x[last]
         t.vertex_pull[v] = t.vertex_pull[last]
-        t.he_origin[t.he_origin == last] = v
+        arms = t.vertex_outgoing_rows([last])[0]
+        arms = arms[arms >= 0]
+        t.he_origin[arms] = v
+        if len(arms):
+            t.index_vertex(v, int(arms[0]))
         moved[last] = v
     t.x, t.vertex_pull = t.x[:last], t.vertex_pull[:last]
     return moved
+
+
+def _collapse_query(t: Tissue, e: int):
+    """What :func:`t1taichi.mesh.rules.short_junction_action` says of junction e, from
+    local queries (each end's arms, each side's cycle), with what they found: ``(action,
+    arms_a, arms_b, degrees, sides)`` (arms clockwise from the junction's half-edges)."""
+    from t1taichi.mesh.rules import short_junction_action
+
+    h, g = 2 * e, 2 * e + 1
+    L, R = int(t.he_face[h]), int(t.he_face[g])
+    arms_a, arms_b = _arms_cw(t, h), _arms_cw(t, g)
+    deg = (len(arms_a), len(arms_b))
+    bnd = tuple(any(t.he_face[o] < 0 for o in arms) for arms in (arms_a, arms_b))
+    ns = (_sides(t, L), _sides(t, R))
+    return short_junction_action((L, R), deg, bnd, ns), arms_a, arms_b, deg, ns
+
+
+def collapse_action(t: Tissue, e: int) -> int:
+    """:func:`t1taichi.mesh.rules.short_junction_action` for junction e, found without a
+    pass over the mesh (its ends' arms and its sides' cycles)."""
+    return _collapse_query(t, e)[0]
 
 
 def collapse_edge(t: Tissue, e: int) -> CollapseResult:
@@ -141,25 +175,18 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     one.  Its degree is ``deg(a) + deg(b) − 2``: 4 (a four-fold vertex, also on the boundary)
     unless an end was a two-fold boundary corner.
     """
-    from t1taichi.mesh.rules import ACTION_NAMES, COLLAPSE, short_junction_action
+    from t1taichi.mesh.rules import ACTION_NAMES, COLLAPSE
 
     if not 0 <= e < t.n_edges:
         raise MeshError(f"junction {e} does not exist ({t.n_edges} junctions)")
     h, g = 2 * e, 2 * e + 1
     a, b = int(t.he_origin[h]), int(t.he_origin[g])
     L, R = int(t.he_face[h]), int(t.he_face[g])
-    # local queries (each end's arms, each side's cycle): a collapse costs no pass over
-    # the whole mesh for them
-    arms_a, arms_b = _arms_cw(t, h), _arms_cw(t, g)
-    deg = {a: len(arms_a), b: len(arms_b)}
-    bnd = {v: any(t.he_face[o] < 0 for o in arms) for v, arms in ((a, arms_a), (b, arms_b))}
-    ns = {L: _sides(t, L), R: _sides(t, R)}
-    action = short_junction_action((L, R), (deg[a], deg[b]), (bnd[a], bnd[b]),
-                                   (ns[L], ns[R]))
+    action, arms_a, arms_b, deg, ns = _collapse_query(t, e)
     if action != COLLAPSE:
-        why = {"resolve": f"an end is four-fold (degrees {deg[a]}, {deg[b]}): no degree > 4",
+        why = {"resolve": f"an end is four-fold (degrees {deg[0]}, {deg[1]}): no degree > 4",
                "wait": ("a side is a triangle, which would be left with two sides"
-                        if min(ns[c] for c in (L, R) if c >= 0) <= 3 else
+                        if min(n for c, n in zip((L, R), ns, strict=True) if c >= 0) <= 3 else
                         "both ends are on the boundary: the patch would be pinched")}
         raise MeshError(f"junction {e} may not collapse: {why[ACTION_NAMES[action]]}")
     hp, hn = arms_a[-1] ^ 1, int(t.he_next[h])
@@ -183,6 +210,7 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
     t.he_origin[arms_b] = a  # b's outgoing half-edges
     t.he_origin[h] = a
     t.he_origin[g] = a
+    t.index_vertex(a, arms_a[1] if len(arms_a) > 1 else arms_b[1])
     moved_e = _remove_edge_slot(t, e)
     moved_v = _remove_vertex_slot(t, b)
     a_new = moved_v.get(a, a)
@@ -198,7 +226,7 @@ def collapse_edge(t: Tissue, e: int) -> CollapseResult:
         if new < t.n_vertices:
             _mark_around(t, new)
     t.dirty_cells.update(c for c in (L, R) if c >= 0)
-    return CollapseResult(vertex=int(a_new), degree=int(deg[a] + deg[b] - 2),
+    return CollapseResult(vertex=int(a_new), degree=int(deg[0] + deg[1] - 2),
                           cells_lost=(L, R), cells_end=(end_a, end_b),
                           l0=result_l0, myosin_by_cell=mbc, angle=angle, moved_edge=moved_e,
                           moved_vertex=moved_v)
@@ -272,6 +300,8 @@ def split_vertex(t: Tissue, v: int, k: int, direction, length: float, l0: float,
     t.he_next[in_p] = n1
     t.he_origin[a2] = B
     t.he_origin[a3] = B
+    t.index_vertex(v, n0)
+    t.index_vertex(B, n1)
     for vv in (v, B):
         _mark_around(t, vv)
     return SplitResult(edge=e, vertex_a=int(v), vertex_b=int(B), cells_gained=(P, Q),

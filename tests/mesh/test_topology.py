@@ -86,3 +86,43 @@ def test_append_grows_in_place_and_leaves_other_arrays_alone():
     assert y.shape == (4, 2) and y[3].tolist() == [1.0, 2.0] and x.shape == (3, 2)
     strided = np.arange(10)[::2]
     assert _append(strided, [99]).tolist() == [0, 2, 4, 6, 8, 99]
+
+
+def test_local_queries_match_the_whole_mesh_through_many_changes():
+    """Collapses and splits keep the vertex -> half-edge index exact (so no query needs a
+    pass over the mesh), and the local arms walk gives the rows of the whole-mesh gather,
+    on a random patch through 40 collapses (boundary ones too) and the splits of their
+    four-fold vertices."""
+    from t1taichi.mesh import collapse_action, random_patch
+    from t1taichi.mesh.rules import COLLAPSE
+
+    t = random_patch(120, seed=7)
+    t.vertex_half_edges([0])  # build the index once
+    rng = np.random.default_rng(3)
+    fourfold = []
+    for step in range(40):
+        allowed = [e for e in rng.permutation(t.n_edges)[:60]
+                   if collapse_action(t, e) == COLLAPSE]
+        res = collapse_edge(t, int(allowed[0]))
+        fourfold = [res.moved_vertex.get(v, v) for v in fourfold]
+        if res.degree == 4:
+            fourfold.append(res.vertex)
+        if step % 3 == 2 and fourfold:  # split the oldest four-fold vertex forward
+            v = fourfold.pop(0)
+            gain, _ = pairing_cells(t, v, 0)
+            split_vertex(t, v, 0, [1.0, 0.3], 0.02, 0.02, {c: 0.5 for c in gain})
+        t.validate()
+        assert t.vertex_index_builds == 1, step  # never stale, never rebuilt
+        assert np.array_equal(t.vertex_outgoing_rows(np.arange(t.n_vertices)),
+                              t.vertex_outgoing()), step
+
+
+def test_a_stale_vertex_index_is_found_and_rebuilt():
+    t = hexagonal_patch(5, 5)
+    h = t.vertex_half_edges(np.arange(t.n_vertices))
+    assert np.array_equal(t.he_origin[h], np.arange(t.n_vertices))
+    t._vertex_he[:] = 0  # every entry wrong: each names half-edge 0
+    h = t.vertex_half_edges(np.arange(t.n_vertices))
+    assert np.array_equal(t.he_origin[h], np.arange(t.n_vertices))
+    assert t.vertex_index_builds == 2
+    assert np.array_equal(t.vertex_outgoing_rows(np.arange(t.n_vertices)), t.vertex_outgoing())
