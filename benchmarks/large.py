@@ -27,7 +27,9 @@ Each size runs in its own fresh process (so its peak memory is its own) and meas
   for ``--pull`` t* first so it starts near mechanical equilibrium);
 - ``us_per_step_input_layout``: where the default numbering renumbered the mesh
   (``layout``: "spatial", above 20 000 cells, :mod:`t1taichi.mesh.layout`), the unrecorded
-  step of the same run in the generator's numbering, measured after the others;
+  step of the same run in the generator's numbering, measured after the others, up to
+  ``--input-layout-max`` cells (default 2·10⁵: at 10⁶ that run pulls for ≈ 10 min; the step
+  table's shuffled rows, :mod:`benchmarks.step`, show the numbering's cost there);
 - ``frame_bytes_per_cell``: HDF5 file growth per frame divided by the number of cells;
 - ``device_bytes_per_cell`` (:meth:`DeviceState.nbytes`), ``peak_rss_bytes_per_cell``
   (the process's peak resident memory over cells, Python and Taichi included) and
@@ -69,7 +71,8 @@ def hex_dims(n_cells: int) -> tuple[int, int]:
 
 
 def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
-            mesh: str = "random", method: str = "newton", workers: int = 1) -> dict:
+            mesh: str = "random", method: str = "newton", workers: int = 1,
+            input_layout_max: int = 200_000) -> dict:
     """One size, in the calling process (call it in a fresh one)."""
     from t1taichi import ModelParams, Protocol, RunOptions, Simulation
     from t1taichi.io import Recorder
@@ -126,7 +129,8 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
     row["us_per_cell_step"] = row["us_per_step"] / n_cells
     row["peak_rss_bytes_per_cell"] = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                                       * 1024 / n_cells)
-    if row["layout"] == "spatial":  # the same run in the mesh's own numbering, for the ratio
+    if row["layout"] == "spatial" and n_cells <= input_layout_max:
+        # the same run in the mesh's own numbering, for the ratio
         sim = Simulation(tissue, params, protocol, RunOptions(seed=1, layout="input"))
         sim.run(steps=protocol.n_pull_steps())
         sim.set_phase(2)
@@ -155,6 +159,8 @@ def main(argv=None):
                     help="random_patch method, one for all sizes or one per size")
     ap.add_argument("--workers", type=int, default=1, help="processes solving the CVT tiles")
     ap.add_argument("--mesh", choices=("random", "hex"), default="random")
+    ap.add_argument("--input-layout-max", type=int, default=200_000,
+                    help="largest patch also run in its input numbering")
     ap.add_argument("--out", default=None, help="default benchmarks/results/large.json "
                                                   "(large_hex.json for --mesh hex)")
     args = ap.parse_args(argv)
@@ -175,7 +181,8 @@ def main(argv=None):
         # not start the CVT's tile workers)
         with ProcessPoolExecutor(1, mp_context=ctx) as pool:
             row = pool.submit(_child, (n, steps, args.every, args.pull, tol, args.mesh,
-                                       method, args.workers)).result()
+                                       method, args.workers,
+                                       args.input_layout_max)).result()
         row["steps"] = steps
         rows.append(row)
         print(json.dumps(row), flush=True)

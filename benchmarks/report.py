@@ -201,25 +201,28 @@ def main(argv=None):
                   "T1s on, `exp`, the `auto` engine and numbering (above 2·10⁴ cells the mesh is "
                   "renumbered along a Hilbert curve, docs/MESH.md \"Numbering\"; the column "
                   "\"input numbering\" is the same run in the generator's numbering, measured "
-                  "after it in the same process), after 5 t* of pulling; a gzip HDF5 frame "
+                  "after it in the same process; T1 events and host entries count from the start, "
+                  "pulling included), after 5 t* of pulling; a gzip HDF5 frame "
                   f"every {large['every']} steps; one fresh process per size; "
                   f"{large['machine']['cpu']}, {large['machine']['cores']} cores; load "
                   f"average {_load(large)}.", "",
                   "| cells | CVT | largest shift (a) | generate s | setup s | engine | "
                   "ms/step | µs/cell-step | input numbering ms/step | ms/step recorded | "
-                  "T1 events | frame B/cell | device B/cell | peak RSS B/cell |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "T1 events | host entries | frame B/cell | device B/cell | peak RSS B/cell |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in large["rows"]:
             method = r.get("method", "newton")
             workers = f", {r['workers']} processes" if r.get("workers", 1) > 1 else ""
             other = r.get("us_per_step_input_layout")
-            other = f"{other / 1e3:.1f}" if other else "(not renumbered)"
+            other = (f"{other / 1e3:.1f}" if other else
+                     "(not run)" if r.get("layout") == "spatial" else "(not renumbered)")
             shift = f"{r['shift']:.2g}" if "shift" in r else "—"
             lines.append(f"| {r['cells']} | {method}, tol {r['tol']:g}{workers} | {shift} | "
                          f"{r['generate_s']:.1f} | {r['setup_s']:.1f} | {r['engine']} | "
                          f"{r['us_per_step'] / 1e3:.2f} | {r['us_per_cell_step']:.3f} | "
                          f"{other} | {r['us_per_step_recorded'] / 1e3:.2f} | "
-                         f"{r['t1_events']} | {r['frame_bytes_per_cell']:.0f} | "
+                         f"{r['t1_events']} | {r.get('host_entries', '—')} | "
+                         f"{r['frame_bytes_per_cell']:.0f} | "
                          f"{r['device_bytes_per_cell']:.0f} | "
                          f"{r['peak_rss_bytes_per_cell']:.0f} |")
         lines.append("")

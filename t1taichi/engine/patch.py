@@ -92,12 +92,11 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
     for e in range(live_e, ti.max(s.ctrl[N_E], live_e)):
         s.e_park[e] = -1
         s.park_cand[e] = -1
-    n_park = 0
-    ti.loop_config(serialize=True)
+    s.ctrl[N_PARK] = 0
+    ti.loop_config(serialize=s.serial_copies)
     for e in range(live_e):
         if s.e_park[e] >= 0:
-            n_park += 1
-    s.ctrl[N_PARK] = n_park
+            ti.atomic_add(s.ctrl[N_PARK], 1)
     s.ctrl[N_V] = ti.cast(ints[_H_LIVE_V], ti.i32)
     s.ctrl[N_E] = ti.cast(ints[_H_LIVE_E], ti.i32)
     s.ctrl[N_C] = ti.cast(ints[_H_LIVE_C], ti.i32)

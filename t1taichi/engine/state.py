@@ -340,15 +340,21 @@ class DeviceState:
         """The junctions a device collapse holds, by junction: (n,) structured ``junction``,
         ``step`` (of the collapse), ``angle`` (orientation before it, rad) and ``pair`` (the
         last four-fold test's decision: −1 stays, −2 forward, 0/1 a backward split due)."""
-        ne = int(self.ctrl[N_E])
-        e_park = self.e_park.to_numpy()[:ne]
-        live = np.flatnonzero(e_park >= 0)
-        out = np.zeros(len(live), [("junction", np.int64), ("step", np.int64),
-                                   ("angle", np.float64), ("pair", np.int32)])
-        out["junction"], out["step"] = live, e_park[live]
-        if len(live):
-            out["angle"] = self.park_angle.to_numpy()[live]
-            out["pair"] = self.park_pair.to_numpy()[live]
+        ne, cap = int(self.ctrl[N_E]), max(int(self.ctrl[N_PARK]), 1)
+        while True:  # one launch, not three whole fields to numpy
+            ints = np.zeros((cap + 1, 3), np.int64)  # row 0: the count; (junction, step, pair)
+            angle = np.zeros(cap, np.float64)
+            _read_parked(self, ints, angle, ne, cap)
+            n = int(ints[0, 0])
+            if n <= cap:
+                break
+            cap = n
+        order = np.argsort(ints[1:n + 1, 0], kind="stable")  # the atomic appends' order varies
+        rows = ints[1:n + 1][order]
+        out = np.zeros(n, [("junction", np.int64), ("step", np.int64),
+                           ("angle", np.float64), ("pair", np.int32)])
+        out["junction"], out["step"], out["pair"] = rows[:, 0], rows[:, 1], rows[:, 2]
+        out["angle"] = angle[:n][order]
         return out
 
     def nbytes(self) -> int:
@@ -425,6 +431,22 @@ def _read_for_pass(s: ti.template(), x: ti.types.ndarray(dtype=ti.f64, ndim=2),
                     small[base + 3 * k] = ti.cast(e, ti.f64)
                     small[base + 3 * k + 1] = ti.cast(s.length[e], ti.f64)
                     small[base + 3 * k + 2] = -1.0 if short else ti.cast(s.e_keep[e], ti.f64)
+
+
+@ti.kernel
+def _read_parked(s: ti.template(), ints: ti.types.ndarray(dtype=ti.i64, ndim=2),
+                 angle: ti.types.ndarray(dtype=ti.f64, ndim=1), ne: ti.i32, cap: ti.i32):
+    """:meth:`DeviceState.read_parked`: ``ints[0, 0]`` (zeroed) the number parked, then per
+    parked junction (the first ``cap``) ``ints`` (junction, step, pair) and its angle."""
+    ti.loop_config(serialize=s.serial_copies)
+    for e in range(ne):
+        if s.e_park[e] >= 0:
+            k = ti.atomic_add(ints[0, 0], 1)
+            if k < cap:
+                ints[k + 1, 0] = e
+                ints[k + 1, 1] = s.e_park[e]
+                ints[k + 1, 2] = s.park_pair[e]
+                angle[k] = ti.cast(s.park_angle[e], ti.f64)
 
 
 @ti.kernel

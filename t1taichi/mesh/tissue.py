@@ -410,6 +410,15 @@ class Tissue:
         self.vertex_index_builds += 1
         return idx[v]
 
+    def vertex_half_edge(self, v: int) -> int:
+        """:meth:`vertex_half_edges` for one vertex, without numpy's per-call overhead."""
+        idx = self._vertex_he
+        if idx is not None and len(idx) >= self.n_vertices:
+            h = int(idx[v])
+            if 0 <= h < len(self.he_origin) and self.he_origin[h] == v:
+                return h
+        return int(self.vertex_half_edges([v])[0])
+
     def index_vertex(self, v: int, h: int) -> None:
         """Record that half-edge h leaves vertex v (the topology primitives call this for
         the vertices they renumber or create; :meth:`vertex_half_edges`)."""

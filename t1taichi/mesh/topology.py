@@ -48,9 +48,9 @@ class SplitResult:
 
 def _mark_around(t: Tissue, v: int) -> None:
     """Mark v, its junctions, their other ends and its cells dirty."""
-    row = t.vertex_outgoing_rows([v])[0]
+    h0 = t.vertex_half_edge(v)
     t.dirty_vertices.add(int(v))
-    for h in row[row >= 0]:
+    for h in (_arms_cw(t, h0) if h0 >= 0 else ()):
         t.dirty_edges.add(int(h) >> 1)
         t.dirty_vertices.add(int(t.he_origin[h ^ 1]))
         for f in (t.he_face[h], t.he_face[h ^ 1]):
@@ -136,11 +136,10 @@ def _remove_vertex_slot(t: Tissue, v: int) -> dict:
     if v != last:
         t.x[v] = t.x[last]
         t.vertex_pull[v] = t.vertex_pull[last]
-        arms = t.vertex_outgoing_rows([last])[0]
-        arms = arms[arms >= 0]
-        t.he_origin[arms] = v
-        if len(arms):
-            t.index_vertex(v, int(arms[0]))
+        h0 = t.vertex_half_edge(last)
+        if h0 >= 0:
+            t.he_origin[_arms_cw(t, h0)] = v
+            t.index_vertex(v, h0)
         moved[last] = v
     t.x, t.vertex_pull = t.x[:last], t.vertex_pull[:last]
     return moved
