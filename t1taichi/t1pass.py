@@ -270,8 +270,9 @@ class T1Pass:
         dyn : dict
             What the device brought back (:meth:`~t1taichi.engine.state.DeviceState.
             read_for_pass`): with collapses, the junctions ``due`` (n,), their
-            ``due_length`` (n,) and the end each ``keep`` s (a pinched corner's side; −1
-            elsewhere); the four-fold decisions ``ff_pair`` (K,), ``ff_dir`` (K, 2);
+            ``due_length`` (n,) and ``keep`` (n,), the end a collapse keeps (of a pinched
+            corner's side; −1 elsewhere); the four-fold decisions ``ff_pair`` (K,),
+            ``ff_dir`` (K, 2);
             ``parked``: the junctions the device holds collapsed (none of which is in the way
             of this pass: :meth:`parked_in_the_way`), if any.
         halt : int

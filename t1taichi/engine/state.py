@@ -33,7 +33,9 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
 
 :meth:`DeviceState.read_dynamic` brings the dynamic state back in one kernel launch (rather than
-a ``to_numpy`` per field, ≈ 0.25 ms each): the host does it at every T1 pass.
+a ``to_numpy`` per field, ≈ 0.25 ms each), for snapshots; a T1 pass takes
+:meth:`DeviceState.read_for_pass` (x, l0 and myosin straight into the host mirror, the junctions
+due as a list) and :meth:`DeviceState.read_parked` (the parked junctions as a list).
 """
 
 import gc

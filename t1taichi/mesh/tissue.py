@@ -380,12 +380,12 @@ class Tissue:
     def vertex_outgoing(self) -> np.ndarray:
         """(V, 4) int32 outgoing half-edges of each vertex in CCW order, starting from the one
         whose left cell has the smallest id (the outside first), −1 padded."""
-        return self._outgoing(np.arange(self.n_vertices), all_vertices=True)
+        return self._outgoing_all()
 
     def vertex_outgoing_rows(self, vertices) -> np.ndarray:
-        """Rows of :meth:`vertex_outgoing` for some vertices, (n, 4) int32 (cost ∝ the
-        number of half-edges, not their sorting: cheap for the few rows of a T1)."""
-        return self._outgoing(np.asarray(vertices, np.int64))
+        """Rows of :meth:`vertex_outgoing` for some vertices, (n, 4) int32, walked around
+        each from :meth:`vertex_half_edges` (cost ∝ the number of rows, not of half-edges)."""
+        return self._outgoing_local(vertices)
 
     def vertex_half_edges(self, vertices) -> np.ndarray:
         """One outgoing half-edge of each of some vertices, (n,) int64 (−1: none).
@@ -431,9 +431,8 @@ class Tissue:
             idx = self._vertex_he = _append(idx, np.full(v + 1 - len(idx), -1))
         idx[v] = h
 
-    def _outgoing(self, vertices, all_vertices=False) -> np.ndarray:
-        if not all_vertices:
-            return self._outgoing_local(vertices)
+    def _outgoing_all(self) -> np.ndarray:
+        vertices = np.arange(self.n_vertices)
         sel = np.arange(len(self.he_origin))
         org = self.he_origin[sel]
         deg = np.bincount(org, minlength=self.n_vertices)
@@ -463,8 +462,6 @@ class Tissue:
         return out
 
     def _outgoing_local(self, vertices) -> np.ndarray:
-        """Rows of :meth:`vertex_outgoing` by walking around each vertex from the half-edge
-        :meth:`vertex_half_edges` gives (the same rows, without a pass over the mesh)."""
         h0 = self.vertex_half_edges(vertices)
         n = len(h0)
         cw = np.full((n, 5), -1, np.int64)  # a fifth arm: degree > 4
