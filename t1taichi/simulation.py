@@ -136,7 +136,14 @@ class Simulation:
         return tissue, order, cell_params
 
     # --- state ----------------------------------------------------------------------------
-    tissue = property(lambda self: self.device.tissue, doc="The host mirror of the mesh.")
+    @property
+    def tissue(self) -> Tissue:
+        """The host mirror of the mesh, with the collapses the device holds performed on it
+        first (:meth:`~t1taichi.engine.device.DeviceTissue.settle`).  A run leaves them on
+        the device, where their backward splits cost no host entry."""
+        self.device.settle()
+        return self.device.tissue
+
     state = property(lambda self: self.device.state, doc="The device state (Taichi fields).")
     cell_params = property(lambda self: self.device.cell_params,
                            doc="Per-cell parameters, dict of str to (C,) float64 arrays.")
@@ -240,7 +247,6 @@ class Simulation:
                 if trip is not None:
                     self._stop(trip)
                 self.schedule.fire(self)
-            self.device.settle()  # the host mirror's topology is the device's again
             self._check_local_dt()
             if bar is not None:
                 bar(self)

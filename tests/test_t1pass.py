@@ -192,6 +192,7 @@ def test_balanced_fourfold_vertex_stays():
     sim.run(steps=5)
     kinds = list(sim.events.array["kind"])
     assert kinds == [COLLAPSE]
+    sim.device.settle()  # the device's collapse, performed on the host mirror
     assert len(sim.t1pass.records) == 1
 
 
@@ -234,9 +235,9 @@ def test_short_junction_at_a_fourfold_vertex_resolves_it():
     sim, e = _setup(phase=2, central_myosin=[3.0, 3.0], central_l0=0.01, cell_params=params)
     sim.run(steps=5)
     assert list(sim.events.array["kind"]) == [COLLAPSE]  # stable, as in the test above
+    t = sim.tissue  # the device's collapse, performed on the host mirror
     v = sim.t1pass.records[0].vertex
     sim.sync_host()
-    t = sim.tissue
     arm = int(t.vertex_outgoing_rows([v])[0][0])
     far = int(t.he_origin[arm ^ 1])
     u = (t.x[far] - t.x[v]) / np.linalg.norm(t.x[far] - t.x[v])
