@@ -21,10 +21,10 @@ Each size runs in its own fresh process (so its peak memory is its own) and meas
   by ``--workers`` processes), with ``shift`` its largest point–centroid distance (a);
 - ``setup_s``: ``Simulation(...)`` and its first step (device allocation, upload, and the
   kernels' compilation for this size's device state, with Taichi's offline cache as it is);
-- ``us_per_step`` without recording and ``us_per_step_recorded`` with a
-  :class:`~t1taichi.io.Recorder` writing a gzip frame every ``--every`` steps, both in the
-  active phase (activity, viscoelasticity, noise, pulling and T1s on; the patch was pulled
-  for ``--pull`` t* first so it starts near mechanical equilibrium);
+- ``us_per_step`` without recording, then ``us_per_step_recorded`` over as many steps with a
+  :class:`~t1taichi.io.Recorder` attached, writing a gzip frame every ``--every`` steps, both
+  in the active phase (activity, viscoelasticity, noise, pulling and T1s on; the patch was
+  pulled for ``--pull`` t* first, unrecorded, so it starts near mechanical equilibrium);
 - ``us_per_step_input_layout``: where the default numbering renumbered the mesh
   (``layout``: "spatial", above 20 000 cells, :mod:`t1taichi.mesh.layout`), the unrecorded
   step of the same run in the generator's numbering, measured after the others, up to
@@ -93,9 +93,8 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
     protocol = Protocol(t_pull=t_pull, dt_pull=0.01, t_active=1e6, dt=0.01)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "large.h5"
-        rec = Recorder(path, every=every)
         t0 = time.perf_counter()
-        sim = Simulation(tissue, params, protocol, RunOptions(seed=1), observers=[rec])
+        sim = Simulation(tissue, params, protocol, RunOptions(seed=1))
         sim.run(steps=1)
         row["setup_s"] = time.perf_counter() - t0
         row["engine"] = sim.engine
@@ -104,7 +103,15 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
         sim.run(steps=protocol.n_pull_steps() - 1)
         sim.set_phase(2)
         sim.run(steps=every)  # compile the phase-2 step kernel outside the timings
-        # recorded: frames every `every` steps
+        # unrecorded first (a snapshot settles the device's collapses onto the host, whose
+        # later backward splits then cost host entries: the recorded run's frames would
+        # leave the unrecorded one more of them)
+        t0 = time.perf_counter()
+        sim.run(steps=steps)
+        row["us_per_step"] = (time.perf_counter() - t0) / steps * 1e6
+        # recorded: a recorder attached now, a frame every `every` steps
+        rec = Recorder(path, every=every)
+        sim.add_observer(rec)
         rec.flush()
         size0, frames0 = path.stat().st_size, rec.n_frames
         t0 = time.perf_counter()
@@ -116,11 +123,6 @@ def measure(n_cells: int, steps: int, every: int, t_pull: float, tol: float,
                                        / n_cells)
         row["frames"] = rec_frames
         row["us_per_step_recorded"] = wall_rec / steps * 1e6
-        # unrecorded: the same simulation with the recorder detached
-        sim.observers = [o for o in sim.observers if o is not rec]
-        t0 = time.perf_counter()
-        sim.run(steps=steps)
-        row["us_per_step"] = (time.perf_counter() - t0) / steps * 1e6
         row["t1_events"] = len(sim.events.array)
         row["host_entries"] = sim.t1pass.host_entries
         rec.close()
