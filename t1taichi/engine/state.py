@@ -290,7 +290,8 @@ class DeviceState:
         cap = 64
         while True:
             small = np.zeros(1 + 3 * nk + 3 * cap, np.float64)
-            _read_for_pass(self, x, l0, myosin, small, nv, ne, nk, cap, int(collapses))
+            _read_for_pass(self, x, l0, myosin, small, nv, ne, nk, cap, int(collapses),
+                           self.serial_copies)
             n = int(small[0])
             if n <= cap:
                 break
@@ -346,7 +347,7 @@ class DeviceState:
         while True:  # one launch, not three whole fields to numpy
             ints = np.zeros((cap + 1, 3), np.int64)  # row 0: the count; (junction, step, pair)
             angle = np.zeros(cap, np.float64)
-            _read_parked(self, ints, angle, ne, cap)
+            _read_parked(self, ints, angle, ne, cap, self.serial_copies)
             n = int(ints[0, 0])
             if n <= cap:
                 break
@@ -406,21 +407,22 @@ def _read_for_pass(s: ti.template(), x: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    l0: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    myo: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    small: ti.types.ndarray(dtype=ti.f64, ndim=1), nv: ti.i32, ne: ti.i32,
-                   nk: ti.i32, cap: ti.i32, collapses: ti.i32):
+                   nk: ti.i32, cap: ti.i32, collapses: ti.i32, serial: ti.template()):
     """:meth:`DeviceState.read_for_pass`: ``small`` (zeroed) gets the number due, the
     four-fold pairings and directions, then (junction, length, end kept) per junction due
-    (the first ``cap``, in the order the loop's atomic appends give)."""
-    ti.loop_config(serialize=s.serial_copies)
+    (the first ``cap``, in the order the loop's atomic appends give).  ``serial``: the
+    state's ``serial_copies``, passed so that it is part of the compiled kernel's key."""
+    ti.loop_config(serialize=serial)
     for v in range(nv):
         for j in ti.static(range(2)):
             x[v, j] = s.x[v][j]
-    ti.loop_config(serialize=s.serial_copies)
+    ti.loop_config(serialize=serial)
     for i in range(nk):
         small[1 + i] = ti.cast(s.ff_pair[i], ti.f64)
         for j in ti.static(range(2)):
             small[1 + nk + 2 * i + j] = s.ff_dir[i][j]
     base = 1 + 3 * nk
-    ti.loop_config(serialize=s.serial_copies)
+    ti.loop_config(serialize=serial)
     for e in range(ne):
         l0[e] = s.l0[e]
         for j in ti.static(range(2)):
@@ -437,10 +439,11 @@ def _read_for_pass(s: ti.template(), x: ti.types.ndarray(dtype=ti.f64, ndim=2),
 
 @ti.kernel
 def _read_parked(s: ti.template(), ints: ti.types.ndarray(dtype=ti.i64, ndim=2),
-                 angle: ti.types.ndarray(dtype=ti.f64, ndim=1), ne: ti.i32, cap: ti.i32):
+                 angle: ti.types.ndarray(dtype=ti.f64, ndim=1), ne: ti.i32, cap: ti.i32,
+                 serial: ti.template()):
     """:meth:`DeviceState.read_parked`: ``ints[0, 0]`` (zeroed) the number parked, then per
     parked junction (the first ``cap``) ``ints`` (junction, step, pair) and its angle."""
-    ti.loop_config(serialize=s.serial_copies)
+    ti.loop_config(serialize=serial)
     for e in range(ne):
         if s.e_park[e] >= 0:
             k = ti.atomic_add(ints[0, 0], 1)

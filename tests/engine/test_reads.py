@@ -19,7 +19,8 @@ def test_read_for_pass_mirrors_the_state_and_lists_every_junction_due(serial):
     t = random_patch(300, seed=5)
     l_T1 = 0.8
     sim = Simulation(t, ModelParams(l_T1=l_T1), Protocol(), RunOptions(arch=ARCH, seed=1))
-    sim.state.serial_copies = serial  # read when the read kernels first compile, below
+    default = sim.state.serial_copies
+    sim.state.serial_copies = serial  # a compile-time argument of the read kernels
     dyn = sim.device.refresh_and_sync()
     s, t = sim.state, sim.tissue
     # pinched corners' sides as the tension loop marks them: an end to keep, −1 elsewhere
@@ -39,6 +40,7 @@ def test_read_for_pass_mirrors_the_state_and_lists_every_junction_due(serial):
     np.testing.assert_array_equal(got["keep"], np.where(short, -1, keep)[due])
     none = s.read_for_pass(x, l0, myo, 0, collapses=False)
     assert len(none["due"]) == 0
+    s.serial_copies = default  # the state goes back to the pool
     sim.close()
 
 
