@@ -432,10 +432,8 @@ class Tissue:
         idx[v] = h
 
     def _outgoing_all(self) -> np.ndarray:
-        vertices = np.arange(self.n_vertices)
-        sel = np.arange(len(self.he_origin))
-        org = self.he_origin[sel]
-        deg = np.bincount(org, minlength=self.n_vertices)
+        nv, org = self.n_vertices, self.he_origin
+        deg = np.bincount(org, minlength=nv)
         if deg.max(initial=0) > 4:
             v = int(np.argmax(deg))
             raise MeshError(f"vertex {v} has degree {deg[v]} > 4")
@@ -443,12 +441,11 @@ class Tissue:
         # first): a function of the topology and the cell ids only, which never change, so
         # the gather order does not depend on how junctions happen to be numbered (packed
         # ensembles reproduce lone runs bit for bit)
-        order = np.lexsort((self.he_face[sel], org))
-        starts = np.searchsorted(org[order], vertices)
-        first = sel[order[np.minimum(starts, max(len(sel) - 1, 0))]]
-        out = np.full((len(vertices), 4), -1, np.int32)
-        cur = first
-        d = deg[vertices]
+        order = np.lexsort((self.he_face, org))
+        starts = np.searchsorted(org[order], np.arange(nv))
+        cur = order[np.minimum(starts, max(len(org) - 1, 0))]
+        out = np.full((nv, 4), -1, np.int32)
+        d = deg
         nxt = self.he_next
         for j in range(4):
             live = j < d
