@@ -39,6 +39,14 @@ Parking and unparking run in serial loops in junction order (``ti.loop_config(se
 True)``), so two junctions of one cell or vertex never race and the result does not depend on
 threads; a candidate that is no longer eligible when its turn comes (an earlier one of the
 same step took its vertex) waits for the next step.
+
+**Blocks.** This work touches a few junctions and cells of the mesh per step, so its loops
+do not pass over the mesh: each candidate, junction due back and touched cell also marks its
+block of ``2**MARK_SHIFT`` (64) junctions or cells (``blk_cand``, ``blk_unpark``,
+``blk_touched``; ``blk_parked`` counts a block's parked junctions), and the loops at the end
+of this module visit the marked blocks only — the serial ones still in junction order.
+(On a 10⁶-cell patch a pass over the junctions is ≈ 3–9 ms; the block loops' cost is that
+of the few blocks marked.)
 """
 
 import taichi as ti
@@ -52,6 +60,9 @@ from t1taichi.engine.state import (
     HALT_REDO,
     HALT_SPLIT,
     I_T1REF,
+    MARK_SHIFT,
+    N_C,
+    N_E,
     N_EV,
     N_PARK,
     P_LSPLIT,
@@ -154,13 +165,14 @@ def _face_other(s: ti.template(), h0: ti.i32, h1: ti.i32, not_this: ti.i32) -> t
 @ti.func
 def _touch_cells(s: ti.template(), v: ti.i32, step: ti.i64):
     """Mark the cells around vertex v as changed in this step (their geometry and their
-    junctions' tensions are computed again: ``physics.by_touched_cell``)."""
+    junctions' tensions are computed again: the block loops below)."""
     for j in ti.static(range(4)):
         h = s.v_out[v, j]
         if h >= 0:
             c = s.he_face[h]
             if c >= 0:
                 s.c_touched[c] = step
+                s.blk_touched[c >> MARK_SHIFT] = step
 
 
 @ti.func
@@ -236,6 +248,7 @@ def park(s: ti.template(), e: ti.i32, step: ti.i64):
         s.v_touched[a] = step
         s.v_touched[b] = step
         s.ctrl[N_PARK] += 1
+        s.blk_parked[e >> MARK_SHIFT] += 1
         _emit(s, step, COLLAPSE, a, L, R, _face_other(s, ax, ay, R),
               _face_other(s, bp, bq, L), s.park_angle[e], ti.math.nan)
 
@@ -256,6 +269,7 @@ def repark(s: ti.template(), edges: ti.types.ndarray(), born: ti.types.ndarray()
         s.v_touched[a] = born[i]
         s.v_touched[b] = born[i]
         s.ctrl[N_PARK] += 1
+        s.blk_parked[e >> MARK_SHIFT] += 1
 
 
 @ti.func
@@ -277,6 +291,7 @@ def parked_test(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()
                 if (cp == L and cq == R) or (cp == R and cq == L):
                     s.park_pair[e] = k
                     s.park_dir[e] = d
+                    s.blk_unpark[e >> MARK_SHIFT] = step
                     ti.atomic_or(s.ctrl[DEV], DEV_UNPARK)
                 else:
                     s.park_pair[e] = FORWARD_DUE  # the host materialises it (and the split)
@@ -329,5 +344,106 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
             _touch_cells(s, a, step)
             _touch_cells(s, b, step)
             s.ctrl[N_PARK] -= 1
+            s.blk_parked[e >> MARK_SHIFT] -= 1
             _emit(s, step, BACKWARD, a, L, R, lose0, lose1, ti.math.nan,
                   _orientation(s.x[a] - s.x[b]))
+
+
+# --- the loops over marked blocks -----------------------------------------------------------
+# A step's device collapses and backward splits are rare work: a few junctions and cells of
+# the mesh.  Each junction or cell marks its block of 2**MARK_SHIFT (``blk_*``) where it marks
+# itself, and the loops below visit the marked blocks only, in order: a serial loop over them
+# still parks and unparks in junction order, and the blocks are 64× fewer than the junctions.
+
+
+@ti.func
+def n_blocks(n: ti.i32) -> ti.i32:
+    """Blocks that n junctions or cells fill."""
+    return (n + (1 << MARK_SHIFT) - 1) >> MARK_SHIFT
+
+
+@ti.func
+def _span(b: ti.i32, n: ti.i32):
+    """The first element of block b and one past its last (n: the live count)."""
+    return b << MARK_SHIFT, ti.min((b + 1) << MARK_SHIFT, n)
+
+
+@ti.func
+def park_block(s: ti.template(), b: ti.i32, step: ti.i64):
+    """:func:`park` this step's candidates in junction block b, in junction order."""
+    if s.blk_cand[b] == step:
+        lo, hi = _span(b, s.ctrl[N_E])
+        for e in range(lo, hi):
+            if s.park_cand[e] == step:
+                park(s, e, step)
+
+
+@ti.func
+def parked_test_block(s: ti.template(), b: ti.i32, step: ti.i64, active: ti.template()):
+    """:func:`parked_test` of the parked junctions in junction block b."""
+    if s.blk_parked[b] > 0:
+        lo, hi = _span(b, s.ctrl[N_E])
+        for e in range(lo, hi):
+            parked_test(s, e, step, active)
+
+
+@ti.func
+def unpark_block(s: ti.template(), b: ti.i32, step: ti.i64):
+    """:func:`unpark` the junctions of junction block b due back, in junction order."""
+    if s.blk_unpark[b] == step:
+        lo, hi = _span(b, s.ctrl[N_E])
+        for e in range(lo, hi):
+            unpark(s, e, step)
+
+
+@ti.func
+def touched_geometry_block(s: ti.template(), b: ti.i32, step: ti.i64, gstep: ti.i64):
+    """Geometry again of the cells in cell block b that this step's collapses or splits
+    changed (``c_touched``)."""
+    if s.blk_touched[b] == step:
+        lo, hi = _span(b, s.ctrl[N_C])
+        for c in range(lo, hi):
+            if s.c_touched[c] == step:
+                physics.cell_geometry(s, c, gstep)
+
+
+@ti.func
+def _tension_again(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.template()):
+    physics.junction_tension(s, e, step, active=active, topology=False, device=False,
+                             check_dt=False)
+
+
+@ti.func
+def _touched(s: ti.template(), c: ti.i32, step: ti.i64) -> ti.i32:
+    """Whether the block loops treat cell c (−1: none) as touched in this step: its mark
+    and its block's (a mark left by an earlier run of the same step numbers counts only in a
+    block marked now, where the loops visit it, so each junction is computed once)."""
+    k = ti.max(c, 0)
+    return c >= 0 and s.c_touched[k] == step and s.blk_touched[k >> MARK_SHIFT] == step
+
+
+@ti.func
+def touched_tension_block(s: ti.template(), b: ti.i32, step: ti.i64, active: ti.template()):
+    """Length and tension again of the junctions in the rows of cell block b's touched cells:
+    each once, from the lower-numbered of its two cells where both were touched."""
+    if s.blk_touched[b] == step:
+        lo, hi = _span(b, s.ctrl[N_C])
+        for c in range(lo, hi):
+            if s.c_touched[c] == step:
+                for j in range(s.c_ns[c]):
+                    h = s.c_he[c, j]
+                    other = s.he_face[h ^ 1]
+                    if c < other or not _touched(s, other, step):
+                        _tension_again(s, h >> 1, step, active)
+
+
+@ti.func
+def parked_tension_block(s: ti.template(), b: ti.i32, step: ti.i64, active: ti.template()):
+    """Length and tension again of the parked junctions in junction block b next to a touched
+    cell (they are in no cell's row: :func:`touched_tension_block` misses them)."""
+    if s.blk_parked[b] > 0:
+        lo, hi = _span(b, s.ctrl[N_E])
+        for e in range(lo, hi):
+            if s.e_park[e] >= 0 and (_touched(s, s.he_face[2 * e], step) or
+                                     _touched(s, s.he_face[2 * e + 1], step)):
+                _tension_again(s, e, step, active)

@@ -10,7 +10,7 @@ The host pass (:class:`t1taichi.t1pass.T1Pass`) edits the host mirror and return
 import numpy as np
 import taichi as ti
 
-from t1taichi.engine.state import N_C, N_E, N_FF, N_PARK, N_V
+from t1taichi.engine.state import MARK_SHIFT, N_C, N_E, N_FF, N_PARK, N_V
 
 __all__ = ["upload_patch"]
 
@@ -94,9 +94,13 @@ def _apply_patch(s: ti.template(), ints: ti.types.ndarray(), reals: ti.types.nda
         s.park_cand[e] = -1
     s.ctrl[N_PARK] = 0
     ti.loop_config(serialize=s.serial_copies)
+    for b in range(s.blk_parked.shape[0]):
+        s.blk_parked[b] = 0
+    ti.loop_config(serialize=s.serial_copies)
     for e in range(live_e):
         if s.e_park[e] >= 0:
             ti.atomic_add(s.ctrl[N_PARK], 1)
+            ti.atomic_add(s.blk_parked[e >> MARK_SHIFT], 1)
     s.ctrl[N_V] = ti.cast(ints[_H_LIVE_V], ti.i32)
     s.ctrl[N_E] = ti.cast(ints[_H_LIVE_E], ti.i32)
     s.ctrl[N_C] = ti.cast(ints[_H_LIVE_C], ti.i32)

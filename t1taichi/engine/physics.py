@@ -36,6 +36,7 @@ from t1taichi.engine.state import (
     I_LOCAL_HALT,
     I_T1REF,
     LEVEL,
+    MARK_SHIFT,
     MAX_DEGREE,
     P_ACT_HALF,
     P_ALPHA,
@@ -324,16 +325,6 @@ def inside(s: ti.template(), a: ti.i32, b: ti.i32, c0: ti.i32, c1: ti.i32) -> ti
 
 
 @ti.func
-def by_touched_cell(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
-    """Whether a cell of junction e was changed by a device topology change in this step
-    (``c_touched``): its length or tension must be computed again."""
-    c0 = s.he_face[2 * e]
-    c1 = s.he_face[2 * e + 1]
-    return (c0 >= 0 and s.c_touched[ti.max(c0, 0)] == step) or \
-        (c1 >= 0 and s.c_touched[ti.max(c1, 0)] == step)
-
-
-@ti.func
 def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
     """What junction e does while shorter than l_T1: ``WAIT`` (0), ``COLLAPSE`` (1) or
     ``RESOLVE`` (2), the rule of :func:`t1taichi.mesh.rules.short_junction_action` (its
@@ -407,6 +398,7 @@ def junction_tension(s: ti.template(), e: ti.i32, step: ti.i64, active: ti.templ
                 if ti.static(device) and inside(s, a, b, c0, c1) and \
                         merge.winds_once(s, e, far):
                     s.park_cand[e] = step
+                    s.blk_cand[e >> MARK_SHIFT] = step  # (threads write the same value)
                     ti.atomic_or(s.ctrl[DEV], DEV_PARK)
                 else:
                     ti.atomic_or(s.ctrl[HALT], HALT_COLLAPSE)

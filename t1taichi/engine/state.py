@@ -27,7 +27,8 @@ all physics lives in :mod:`t1taichi.engine.physics`.  Layout (SPEC §2, docs/MES
   parked by a collapse on the device, −1 live), ``park_row`` (its first end's outgoing row
   before), ``park_angle``,
   ``park_cand`` (this step's candidates), ``park_pair``/``park_dir`` (a
-  backward split due);
+  backward split due), and per block of 64 junctions or cells ``blk_cand``, ``blk_unpark``,
+  ``blk_parked``, ``blk_touched`` (which blocks those loops visit);
   the event buffer ``ev_int`` (kind, vertex, 4 cells), ``ev_step``, ``ev_angle`` (lost, new);
 * control: ``ctrl`` (live counts, halt and error flags), ``ctrl64`` (step counter, error
   step), ``par`` (real parameters), ``ipar`` (integer parameters).
@@ -52,6 +53,9 @@ from t1taichi.engine import rng, runtime
  RING_N, N_CTRL) = range(14)
 # RING_N: frames the last batch of the serial engine wrote into the frame ring (``ring``)
 DEV_PARK, DEV_UNPARK = 1, 2
+# junctions or cells per block of the flicker marks (blk_*): 2**MARK_SHIFT
+MARK_SHIFT = 6
+MARK_BLOCK = 1 << MARK_SHIFT
 # copy kernels run serially on a CPU below this many vertices (DeviceState.serial_copies)
 SERIAL_COPY_MAX = 100_000
 # ctrl64 indices: the step counter, the step of a guard error, the start of the last step made
@@ -99,6 +103,11 @@ RING_MAX_FLOATS = 1 << 20
 def ring_stride(n_vertices: int, n_edges: int) -> int:
     """Floats of one frame in the ring: x (V, 2), l0 (E,), myosin (2E,), tension (E,)."""
     return 2 * int(n_vertices) + 4 * int(n_edges)
+
+
+def blocks(n: int) -> int:
+    """Blocks of ``MARK_BLOCK`` elements that n elements fill (at least one)."""
+    return max(1, (int(n) + MARK_BLOCK - 1) >> MARK_SHIFT)
 
 
 @ti.data_oriented
@@ -199,6 +208,13 @@ class DeviceState:
         self.park_cand = ti.field(ti.i64, ec)
         self.park_pair = ti.field(ti.i32, ec)
         self.park_dir = ti.Vector.field(2, real, ec)
+        # marks per block of MARK_BLOCK junctions or cells: the loops of flicker's rare work
+        # visit the marked blocks only (engine.flicker "Blocks")
+        eb, cb = blocks(ec), blocks(cc)
+        self.blk_cand = ti.field(ti.i64, eb)    # last step a junction in it became a candidate
+        self.blk_unpark = ti.field(ti.i64, eb)  # last step one of its junctions was due back
+        self.blk_parked = ti.field(ti.i32, eb)  # its parked junctions
+        self.blk_touched = ti.field(ti.i64, cb)  # last step one of its cells was touched
         self.ev_int = ti.field(ti.i32, (EVENT_CAPACITY, EV_INTS))
         self.ev_step = ti.field(ti.i64, EVENT_CAPACITY)
         self.ev_angle = ti.field(real, (EVENT_CAPACITY, 2))

@@ -120,6 +120,18 @@ def backup_junction(s: ti.template(), e: ti.i32):
     s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
 
 
+@ti.func
+def _touched_again(s: ti.template(), feat: ti.template(), step: ti.i64, gstep: ti.i64):
+    """The serial engine's pass after device collapses or splits: geometry, then lengths and
+    tensions, again where they changed (:mod:`t1taichi.engine.flicker`'s block loops)."""
+    for b in range(flicker.n_blocks(s.ctrl[N_C])):
+        flicker.touched_geometry_block(s, b, step, gstep)
+    for b in range(flicker.n_blocks(s.ctrl[N_C])):
+        flicker.touched_tension_block(s, b, step, feat.active)
+    for b in range(flicker.n_blocks(s.ctrl[N_E])):
+        flicker.parked_tension_block(s, b, step, feat.active)
+
+
 @ti.kernel
 def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every: ti.i32):
     """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
@@ -168,38 +180,25 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
                                      check_dt=feat.dt_check)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
-                for e in range(s.ctrl[N_E]):
-                    if s.park_cand[e] == step:
-                        flicker.park(s, e, step)
+                for b in range(flicker.n_blocks(s.ctrl[N_E])):
+                    flicker.park_block(s, b, step)
                 s.ctrl[DEV] = 0
-                for c in range(s.ctrl[N_C]):
-                    if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, gstep)
-                for e in range(s.ctrl[N_E]):
-                    if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 device=False, check_dt=False)
+                _touched_again(s, feat, step, gstep)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
         if ti.static(feat.device_t1):
             if s.ctrl[N_PARK] > 0:
-                for e in range(s.ctrl[N_E]):
-                    flicker.parked_test(s, e, step, feat.active)
+                for b in range(flicker.n_blocks(s.ctrl[N_E])):
+                    flicker.parked_test_block(s, b, step, feat.active)
         if s.ctrl[HALT] != 0:
             break
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_UNPARK != 0:
-                for e in range(s.ctrl[N_E]):
-                    flicker.unpark(s, e, step)
+                for b in range(flicker.n_blocks(s.ctrl[N_E])):
+                    flicker.unpark_block(s, b, step)
                 s.ctrl[DEV] = 0
-                for c in range(s.ctrl[N_C]):
-                    if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, gstep)
-                for e in range(s.ctrl[N_E]):
-                    if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 device=False, check_dt=False)
+                _touched_again(s, feat, step, gstep)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
@@ -306,15 +305,24 @@ def restore_flags(s: ti.template(), flags, err_step):
     s.ctrl64[ERR_STEP] = err_step
 
 
+@ti.func
+def _upto(n: ti.i32, gate: ti.i32) -> ti.i32:
+    """n while the step goes on (``gate`` 0), else 0: a halted step's loops visit nothing."""
+    return ti.select(gate == 0, n, 0)
+
+
 @ti.kernel
 def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
     """One step as fused parallel loops (none once the step counter reached ``goal``, which
     only an adaptive step reads: its length must not pass it).
 
-    Only a kernel's outermost loops run in parallel, so the halt test sits inside each loop
-    body; it reads a snapshot of the flags taken between the loops (``gate``), never flags
-    that threads of the same loop may be raising, so which elements run — and so the result —
-    does not depend on thread timing.  Gates follow the serial engine's breaks exactly.
+    Only a kernel's outermost loops run in parallel, so the halt test is each loop's length:
+    it reads a snapshot of the flags taken between the loops (``gate``), never flags that
+    threads of the same loop may be raising, so which elements run — and so the result —
+    does not depend on thread timing, and a halted step (or one of the steps launched after a
+    halt, before the host looks) visits nothing.  Gates follow the serial engine's breaks
+    exactly.  The device's collapses and backward splits visit the marked blocks only
+    (:mod:`t1taichi.engine.flicker`).
     """
     step = s.ctrl64[STEP]
     over = 0
@@ -326,107 +334,89 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
     gstep = s.ctrl64[PREV_STEP] + 1  # an inverted cell reports the last step made
     gate = s.ctrl[HALT] | over
     s.ctrl[PINCHED] = 0
-    for c in range(s.ctrl[N_C]):
-        if gate == 0:
-            physics.cell_geometry(s, c, gstep)
+    for c in range(_upto(s.ctrl[N_C], gate)):
+        physics.cell_geometry(s, c, gstep)
     gate = s.ctrl[HALT] | over
-    for e in range(s.ctrl[N_E]):
-        if gate == 0:
-            physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
-                                     device=feat.device_t1,
-                                     check_dt=feat.dt_check)
+    for e in range(_upto(s.ctrl[N_E], gate)):
+        physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
+                                 device=feat.device_t1, check_dt=feat.dt_check)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
-        park_gate = 0
+        park_gate = 1
         if s.ctrl[DEV] & DEV_PARK != 0 and (s.ctrl[HALT] | over) == 0:
-            park_gate = 1
+            park_gate = 0
         ti.loop_config(serialize=True)
-        for e in range(s.ctrl[N_E]):
-            if park_gate != 0 and s.park_cand[e] == step:
-                flicker.park(s, e, step)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), park_gate)):
+            flicker.park_block(s, b, step)
         s.ctrl[DEV] = 0
-        for c in range(s.ctrl[N_C]):
-            if park_gate != 0 and s.c_touched[c] == step:
-                physics.cell_geometry(s, c, gstep)
-        for e in range(s.ctrl[N_E]):
-            if park_gate != 0 and physics.by_touched_cell(s, e, step):
-                physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         device=False, check_dt=False)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), park_gate)):
+            flicker.touched_geometry_block(s, b, step, gstep)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), park_gate)):
+            flicker.touched_tension_block(s, b, step, feat.active)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), park_gate)):
+            flicker.parked_tension_block(s, b, step, feat.active)
     if ti.static(feat.topology):
-        for i in range(s.ctrl[N_FF]):
-            if gate == 0:
-                physics.fourfold_test(s, i, step, feat.active)
+        for i in range(_upto(s.ctrl[N_FF], gate)):
+            physics.fourfold_test(s, i, step, feat.active)
     if ti.static(feat.device_t1):
-        for e in range(s.ctrl[N_E]):
-            if gate == 0 and s.ctrl[N_PARK] > 0:
-                flicker.parked_test(s, e, step, feat.active)
+        test_gate = gate
+        if s.ctrl[N_PARK] == 0:
+            test_gate = 1
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), test_gate)):
+            flicker.parked_test_block(s, b, step, feat.active)
     gate = s.ctrl[HALT] | over
     if ti.static(feat.device_t1):  # device backward splits, in junction order
-        unpark_gate = 0
+        unpark_gate = 1
         if gate == 0 and s.ctrl[DEV] & DEV_UNPARK != 0:
-            unpark_gate = 1
+            unpark_gate = 0
         ti.loop_config(serialize=True)
-        for e in range(s.ctrl[N_E]):
-            if unpark_gate != 0:
-                flicker.unpark(s, e, step)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), unpark_gate)):
+            flicker.unpark_block(s, b, step)
         s.ctrl[DEV] = 0
-        for c in range(s.ctrl[N_C]):
-            if unpark_gate != 0 and s.c_touched[c] == step:
-                physics.cell_geometry(s, c, gstep)
-        for e in range(s.ctrl[N_E]):
-            if unpark_gate != 0 and physics.by_touched_cell(s, e, step):
-                physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         device=False, check_dt=False)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), unpark_gate)):
+            flicker.touched_geometry_block(s, b, step, gstep)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), unpark_gate)):
+            flicker.touched_tension_block(s, b, step, feat.active)
+        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), unpark_gate)):
+            flicker.parked_tension_block(s, b, step, feat.active)
         gate = s.ctrl[HALT] | over
-    for v in range(s.ctrl[N_V]):
-        if gate == 0:
-            physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
+    for v in range(_upto(s.ctrl[N_V], gate)):
+        physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
     inc = ti.i64(1)
     if ti.static(feat.adaptive):
         if ti.static(feat.topology):
-            for e in range(s.ctrl[N_E]):  # reads the forces of the loop above
-                if gate == 0:
-                    adaptive.aim_at_collapse(s, e)
+            for e in range(_upto(s.ctrl[N_E], gate)):  # reads the forces of the loop above
+                adaptive.aim_at_collapse(s, e)
         jump = 0
         if gate == 0:
             inc = adaptive.choose_step(s, step, goal)
             jump = adaptive.move_too_long(s)
-        for v in range(s.ctrl[N_V]):
-            if jump != 0:
-                physics.jump_guard(s, v, step)
-    for e in range(s.ctrl[N_E]):  # reads the forces of the loop above (a loop boundary)
-        if gate == 0:
-            physics.crossing_guard(s, e, step, feat.topology)
+        for v in range(ti.select(jump != 0, s.ctrl[N_V], 0)):
+            physics.jump_guard(s, v, step)
+    for e in range(_upto(s.ctrl[N_E], gate)):  # reads the forces of the loop above
+        physics.crossing_guard(s, e, step, feat.topology)
     gate = s.ctrl[HALT] | over
     if ti.static(feat.heun):
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                physics.predict_vertex(s, v)
+        for v in range(_upto(s.ctrl[N_V], gate)):
+            physics.predict_vertex(s, v)
     else:
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                physics.move_vertex(s, v)
+        for v in range(_upto(s.ctrl[N_V], gate)):
+            physics.move_vertex(s, v)
     if ti.static(feat.step_keys):
         rng.start_step(s, step, s.ipar[I_COPIES])
-    for e in range(s.ctrl[N_E]):
-        if gate == 0:
-            physics.update_junction(s, e, step, feat)
+    for e in range(_upto(s.ctrl[N_E], gate)):
+        physics.update_junction(s, e, step, feat)
     if ti.static(feat.heun):
-        for c in range(s.ctrl[N_C]):
-            if gate == 0:
-                physics.cell_geometry(s, c, step + 1)
-        for e in range(s.ctrl[N_E]):
-            if gate == 0:
-                physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                         device=False, check_dt=False)
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                s.force2[v] = physics.vertex_force(s, v, feat.pull)
-        for v in range(s.ctrl[N_V]):
-            if gate == 0:
-                physics.correct_vertex(s, v)
-        for e in range(s.ctrl[N_E]):
-            if gate == 0:
-                physics.correct_junction(s, e, step, feat)
+        for c in range(_upto(s.ctrl[N_C], gate)):
+            physics.cell_geometry(s, c, step + 1)
+        for e in range(_upto(s.ctrl[N_E], gate)):
+            physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                     device=False, check_dt=False)
+        for v in range(_upto(s.ctrl[N_V], gate)):
+            s.force2[v] = physics.vertex_force(s, v, feat.pull)
+        for v in range(_upto(s.ctrl[N_V], gate)):
+            physics.correct_vertex(s, v)
+        for e in range(_upto(s.ctrl[N_E], gate)):
+            physics.correct_junction(s, e, step, feat)
     if gate == 0:  # the step was committed (a post-commit guard may have fired during it)
         s.ctrl64[STEP] = step + inc
         s.ctrl64[PREV_STEP] = step

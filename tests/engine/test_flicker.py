@@ -52,6 +52,45 @@ def test_collapse_and_backward_split_stay_on_the_device():
     _same_state(dev, host, 1e-12)
 
 
+@pytest.mark.parametrize("engine", ["serial", "parallel"])
+def test_marks_left_by_an_earlier_run_change_nothing(engine):
+    """A pooled device state keeps the marks of the run before it, whose step numbers the
+    next run repeats.  With every cell marked "touched" at the collapse's step, but no block
+    of cells marked (what a later step of that run leaves), the collapse and its backward
+    split on a 158-cell patch still give the host path's events and state: each junction
+    of a touched cell is computed again exactly once (the four cells the collapse touches,
+    68, 78, 79 and 89, are in the second block of 64 cells; neighbours 57 and 58 of cell 68
+    in the first)."""
+    from t1taichi import ModelParams, Protocol, RunOptions, Simulation
+    from t1taichi.mesh import hex_special_junctions, hexagonal_patch
+    from tests.test_t1pass import FROZEN, _shorten
+
+    t = hexagonal_patch(15, 11)
+    e, _ = hex_special_junctions(t)
+    _shorten(t, e)
+    t.myosin[2 * e: 2 * e + 2] = [0.7, 0.9]
+    t.l0[e] = 1.0
+
+    def sim(**kw):
+        return Simulation(t, ModelParams(beta=0.8, **FROZEN), Protocol(),
+                          RunOptions(arch=ARCH, max_move=5.0, engine=engine, seed=3, **kw))
+
+    probe = sim()
+    probe.run(steps=50)
+    collapse, cells = [(k, c) for k, kind, c in _events(probe) if kind == COLLAPSE][0]
+    assert cells <= {68, 78, 79, 89}
+    dev, host = sim(), sim(device_t1=False)
+    s = dev.device.state
+    s.c_touched.fill(collapse)
+    s.blk_touched.fill(-1)
+    for run in (dev, host):
+        run.run(steps=50)
+    assert [k for _, k, _ in _events(dev)][:2] == [COLLAPSE, BACKWARD]
+    assert _events(dev) == _events(probe) == _events(host)
+    _same_state(dev, probe, 0.0)
+    _same_state(dev, host, 1e-12)
+
+
 def _with_options(sim, **kw):
     """A simulation of the same (not yet run) set-up with other run options."""
     from t1taichi import Simulation
