@@ -341,7 +341,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
                                  device=feat.device_t1, check_dt=feat.dt_check)
     if ti.static(feat.device_t1):  # device collapses, in junction order (engine.flicker)
-        park_gate = 1
+        park_gate = 1  # closed, unless a candidate waits and the step goes on
         if s.ctrl[DEV] & DEV_PARK != 0 and (s.ctrl[HALT] | over) == 0:
             park_gate = 0
         ti.loop_config(serialize=True)
@@ -358,14 +358,14 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for i in range(_upto(s.ctrl[N_FF], gate)):
             physics.fourfold_test(s, i, step, feat.active)
     if ti.static(feat.device_t1):
-        test_gate = gate
+        test_gate = gate  # closed when nothing is parked
         if s.ctrl[N_PARK] == 0:
             test_gate = 1
         for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), test_gate)):
             flicker.parked_test_block(s, b, step, feat.active)
     gate = s.ctrl[HALT] | over
     if ti.static(feat.device_t1):  # device backward splits, in junction order
-        unpark_gate = 1
+        unpark_gate = 1  # closed, unless a backward split is due and the step goes on
         if gate == 0 and s.ctrl[DEV] & DEV_UNPARK != 0:
             unpark_gate = 0
         ti.loop_config(serialize=True)
