@@ -43,10 +43,12 @@ same step took its vertex) waits for the next step.
 **Blocks.** This work touches a few junctions and cells of the mesh per step, so its loops
 do not pass over the mesh: each candidate, junction due back and touched cell also marks its
 block of ``2**MARK_SHIFT`` (64) junctions or cells (``blk_cand``, ``blk_unpark``,
-``blk_touched``; ``blk_parked`` counts a block's parked junctions), and the loops at the end
-of this module visit the marked blocks only — the serial ones still in junction order.
-(On a 10⁶-cell patch a pass over the junctions is ≈ 3–9 ms; the block loops' cost is that
-of the few blocks marked.)
+``blk_touched``; ``blk_parked`` counts a block's parked junctions), and the parallel
+engine's loops (the functions at the end of this module) visit the marked blocks only — the
+serial ones still in junction order.  (On a 10⁶-cell patch a pass over the junctions is
+≈ 3–9 ms; the block loops' cost is that of the few blocks marked.)  The serial engine, for
+small meshes, passes over the mesh instead: the results are the same, since computing an
+unchanged cell or junction again gives the same values.
 """
 
 import taichi as ti

@@ -325,6 +325,18 @@ def inside(s: ti.template(), a: ti.i32, b: ti.i32, c0: ti.i32, c1: ti.i32) -> ti
 
 
 @ti.func
+def by_touched_cell(s: ti.template(), e: ti.i32, step: ti.i64) -> ti.i32:
+    """Whether a cell of junction e was changed by a device topology change in this step
+    (``c_touched``): its length or tension must be computed again (the serial engine's
+    pass over every junction; the parallel engine visits marked blocks only,
+    :mod:`t1taichi.engine.flicker`)."""
+    c0 = s.he_face[2 * e]
+    c1 = s.he_face[2 * e + 1]
+    return (c0 >= 0 and s.c_touched[ti.max(c0, 0)] == step) or \
+        (c1 >= 0 and s.c_touched[ti.max(c1, 0)] == step)
+
+
+@ti.func
 def short_junction_action(s: ti.template(), e: ti.i32) -> ti.i32:
     """What junction e does while shorter than l_T1: ``WAIT`` (0), ``COLLAPSE`` (1) or
     ``RESOLVE`` (2), the rule of :func:`t1taichi.mesh.rules.short_junction_action` (its

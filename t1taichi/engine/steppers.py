@@ -120,18 +120,6 @@ def backup_junction(s: ti.template(), e: ti.i32):
     s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
 
 
-@ti.func
-def _touched_again(s: ti.template(), feat: ti.template(), step: ti.i64, gstep: ti.i64):
-    """The serial engine's pass after device collapses or splits: geometry, then lengths and
-    tensions, again where they changed (:mod:`t1taichi.engine.flicker`'s block loops)."""
-    for b in range(flicker.n_blocks(s.ctrl[N_C])):
-        flicker.touched_geometry_block(s, b, step, gstep)
-    for b in range(flicker.n_blocks(s.ctrl[N_C])):
-        flicker.touched_tension_block(s, b, step, feat.active)
-    for b in range(flicker.n_blocks(s.ctrl[N_E])):
-        flicker.parked_tension_block(s, b, step, feat.active)
-
-
 @ti.kernel
 def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every: ti.i32):
     """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
@@ -178,27 +166,43 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
             physics.junction_tension(s, e, step, active=feat.active, topology=feat.topology,
                                      device=feat.device_t1,
                                      check_dt=feat.dt_check)
+        # device collapses: passes over the (small) mesh, not flicker's block loops, which
+        # compiled into this kernel made the hexagonal scene's step 2.3 % more instructions
+        # without running (python -m benchmarks.instructions)
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_PARK != 0 and s.ctrl[HALT] == 0:
-                for b in range(flicker.n_blocks(s.ctrl[N_E])):
-                    flicker.park_block(s, b, step)
+                for e in range(s.ctrl[N_E]):
+                    if s.park_cand[e] == step:
+                        flicker.park(s, e, step)
                 s.ctrl[DEV] = 0
-                _touched_again(s, feat, step, gstep)
+                for c in range(s.ctrl[N_C]):
+                    if s.c_touched[c] == step:
+                        physics.cell_geometry(s, c, gstep)
+                for e in range(s.ctrl[N_E]):
+                    if physics.by_touched_cell(s, e, step):
+                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                                 device=False, check_dt=False)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
         if ti.static(feat.device_t1):
             if s.ctrl[N_PARK] > 0:
-                for b in range(flicker.n_blocks(s.ctrl[N_E])):
-                    flicker.parked_test_block(s, b, step, feat.active)
+                for e in range(s.ctrl[N_E]):
+                    flicker.parked_test(s, e, step, feat.active)
         if s.ctrl[HALT] != 0:
             break
         if ti.static(feat.device_t1):
             if s.ctrl[DEV] & DEV_UNPARK != 0:
-                for b in range(flicker.n_blocks(s.ctrl[N_E])):
-                    flicker.unpark_block(s, b, step)
+                for e in range(s.ctrl[N_E]):
+                    flicker.unpark(s, e, step)
                 s.ctrl[DEV] = 0
-                _touched_again(s, feat, step, gstep)
+                for c in range(s.ctrl[N_C]):
+                    if s.c_touched[c] == step:
+                        physics.cell_geometry(s, c, gstep)
+                for e in range(s.ctrl[N_E]):
+                    if physics.by_touched_cell(s, e, step):
+                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                                 device=False, check_dt=False)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
