@@ -57,11 +57,10 @@ def test_marks_left_by_an_earlier_run_change_nothing(engine):
     """A pooled device state keeps the marks of the run before it, whose step numbers the
     next run repeats.  With every cell marked "touched" at the collapse's step, but no block
     of cells marked (what a later step of that run leaves), the collapse and its backward
-    split on a 158-cell patch still give the host path's events and state: the parallel
-    engine's block loops compute each junction of a touched cell again exactly once (the
-    serial engine passes over the mesh; the four cells the collapse touches,
-    68, 78, 79 and 89, are in the second block of 64 cells; neighbours 57 and 58 of cell 68
-    in the first)."""
+    split on a 158-cell patch still give the host path's events and state.  The four cells
+    the collapse touches (68, 78, 79, 89) are in the second block of 64 cells, neighbours 57
+    and 58 of cell 68 in the first: the parallel engine's block loops must still compute each
+    junction of a touched cell again exactly once (the serial engine passes over the mesh)."""
     from t1taichi import ModelParams, Protocol, RunOptions, Simulation
     from t1taichi.mesh import hex_special_junctions, hexagonal_patch
     from tests.test_t1pass import FROZEN, _shorten
