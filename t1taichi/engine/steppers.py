@@ -315,6 +315,20 @@ def _upto(n: ti.i32, gate: ti.i32) -> ti.i32:
     return ti.select(gate == 0, n, 0)
 
 
+@ti.func
+def _touched_again(s: ti.template(), feat: ti.template(), step: ti.i64, gstep: ti.i64,
+                   gate: ti.i32):
+    """Geometry, then lengths and tensions, again where this step's device collapses or
+    backward splits changed them (three parallel loops over marked blocks; none when
+    ``gate`` is closed)."""
+    for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), gate)):
+        flicker.touched_geometry_block(s, b, step, gstep)
+    for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), gate)):
+        flicker.touched_tension_block(s, b, step, feat.active)
+    for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), gate)):
+        flicker.parked_tension_block(s, b, step, feat.active)
+
+
 @ti.kernel
 def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
     """One step as fused parallel loops (none once the step counter reached ``goal``, which
@@ -352,12 +366,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), park_gate)):
             flicker.park_block(s, b, step)
         s.ctrl[DEV] = 0
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), park_gate)):
-            flicker.touched_geometry_block(s, b, step, gstep)
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), park_gate)):
-            flicker.touched_tension_block(s, b, step, feat.active)
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), park_gate)):
-            flicker.parked_tension_block(s, b, step, feat.active)
+        _touched_again(s, feat, step, gstep, park_gate)
     if ti.static(feat.topology):
         for i in range(_upto(s.ctrl[N_FF], gate)):
             physics.fourfold_test(s, i, step, feat.active)
@@ -376,12 +385,7 @@ def step_parallel(s: ti.template(), feat: ti.template(), goal: ti.i64):
         for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), unpark_gate)):
             flicker.unpark_block(s, b, step)
         s.ctrl[DEV] = 0
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), unpark_gate)):
-            flicker.touched_geometry_block(s, b, step, gstep)
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_C]), unpark_gate)):
-            flicker.touched_tension_block(s, b, step, feat.active)
-        for b in range(_upto(flicker.n_blocks(s.ctrl[N_E]), unpark_gate)):
-            flicker.parked_tension_block(s, b, step, feat.active)
+        _touched_again(s, feat, step, gstep, unpark_gate)
         gate = s.ctrl[HALT] | over
     for v in range(_upto(s.ctrl[N_V], gate)):
         physics.force_and_guard(s, v, step, feat.pull, feat.adaptive)
