@@ -40,15 +40,16 @@ True)``), so two junctions of one cell or vertex never race and the result does 
 threads; a candidate that is no longer eligible when its turn comes (an earlier one of the
 same step took its vertex) waits for the next step.
 
-**Blocks.** This work touches a few junctions and cells of the mesh per step, so its loops
-do not pass over the mesh: each candidate, junction due back and touched cell also marks its
-block of ``2**MARK_SHIFT`` (64) junctions or cells (``blk_cand``, ``blk_unpark``,
-``blk_touched``; ``blk_parked`` counts a block's parked junctions), and the parallel
-engine's loops (the functions at the end of this module) visit the marked blocks only — the
-serial ones still in junction order.  (On a 10⁶-cell patch a pass over the junctions is
-≈ 3–9 ms; the block loops' cost is that of the few blocks marked.)  The serial engine, for
-small meshes, passes over the mesh instead: the results are the same, since computing an
-unchanged cell or junction again gives the same values.
+**Blocks.** This work touches a few junctions and cells of the mesh per step, so the
+parallel engine's loops for it do not pass over the mesh: each candidate, junction due back
+and touched cell also marks its block of ``MARK_BLOCK`` (64) junctions or cells
+(``blk_cand``, ``blk_unpark``, ``blk_touched``; ``blk_parked`` counts a block's parked
+junctions), and those loops (the ``*_block`` functions at the end of this module) visit the
+marked blocks only — the serial ones (park, unpark) still in junction order.  (On a
+10⁶-cell patch a pass over the junctions is ≈ 3–9 ms; the block loops' cost is that of the
+few blocks marked.)  The serial engine, for small meshes, passes over the mesh instead: the
+results are the same, since computing an unchanged cell or junction again gives the same
+values.
 """
 
 import taichi as ti
@@ -62,6 +63,7 @@ from t1taichi.engine.state import (
     HALT_REDO,
     HALT_SPLIT,
     I_T1REF,
+    MARK_BLOCK,
     MARK_SHIFT,
     N_C,
     N_E,
@@ -351,17 +353,13 @@ def unpark(s: ti.template(), e: ti.i32, step: ti.i64):
                   _orientation(s.x[a] - s.x[b]))
 
 
-# --- the loops over marked blocks -----------------------------------------------------------
-# A step's device collapses and backward splits are rare work: a few junctions and cells of
-# the mesh.  Each junction or cell marks its block of 2**MARK_SHIFT (``blk_*``) where it marks
-# itself, and the loops below visit the marked blocks only, in order: a serial loop over them
-# still parks and unparks in junction order, and the blocks are 64× fewer than the junctions.
+# --- the parallel engine's loops over marked blocks ("Blocks" above) ------------------------
 
 
 @ti.func
 def n_blocks(n: ti.i32) -> ti.i32:
     """Blocks that n junctions or cells fill."""
-    return (n + (1 << MARK_SHIFT) - 1) >> MARK_SHIFT
+    return (n + MARK_BLOCK - 1) >> MARK_SHIFT
 
 
 @ti.func
