@@ -445,16 +445,15 @@ class Tissue:
         starts = np.searchsorted(org[order], np.arange(nv))
         cur = order[np.minimum(starts, max(len(org) - 1, 0))]
         out = np.full((nv, 4), -1, np.int32)
-        d = deg
         nxt = self.he_next
         for j in range(4):
-            live = j < d
+            live = j < deg
             out[live, j] = cur[live]
             # next(twin(h)) is the next outgoing half-edge clockwise (no prev array needed)
             cur = np.where(live, nxt[cur ^ 1], cur)
         # the walk above went clockwise: reverse each row after its first entry
         for k, (a, b) in ((3, (1, 2)), (4, (1, 3))):
-            rows = d == k
+            rows = deg == k
             out[rows, a], out[rows, b] = out[rows, b].copy(), out[rows, a].copy()
         return out
 
