@@ -22,7 +22,8 @@ import threading
 
 import numpy as np
 
-__all__ = ["YUV_COEFFICIENTS", "CRF", "PRESET", "rgb_to_yuv420", "paste_yuv420", "Mp4Writer"]
+__all__ = ["YUV_COEFFICIENTS", "CRF", "PRESET", "yuv_codes", "rgb_to_yuv420", "grey_luma",
+           "Mp4Writer"]
 
 #: BT.709 luma weights of red and blue (green takes the rest).
 YUV_COEFFICIENTS = (0.2126, 0.0722)
@@ -30,6 +31,36 @@ YUV_COEFFICIENTS = (0.2126, 0.0722)
 CRF = 18
 PRESET = "superfast"
 QUEUE_FRAMES = 2
+
+
+def _luma(rgb):
+    """BT.709 luma in [0, 1] of (..., 3) colours in [0, 1]."""
+    kr, kb = YUV_COEFFICIENTS
+    return kr * rgb[..., 0] + (1.0 - kr - kb) * rgb[..., 1] + kb * rgb[..., 2]
+
+
+def yuv_codes(rgb):
+    """yuv420p code values of colours: BT.709, limited range, as floats (not rounded).
+
+    The conversion is linear in RGB: blending colours, or averaging them over a 2 × 2 chroma
+    block, commutes with it.
+
+    Parameters
+    ----------
+    rgb : (..., 3) array_like
+        Colours in [0, 1].
+
+    Returns
+    -------
+    (..., 3) float
+        Y in [16, 235], U and V in [16, 240].
+    """
+    rgb = np.asarray(rgb)
+    kr, kb = YUV_COEFFICIENTS
+    luma = _luma(rgb)
+    return np.stack([16.0 + 219.0 * luma,
+                     128.0 + 224.0 * (rgb[..., 2] - luma) / (2.0 * (1.0 - kb)),
+                     128.0 + 224.0 * (rgb[..., 0] - luma) / (2.0 * (1.0 - kr))], axis=-1)
 
 
 def rgb_to_yuv420(rgb):
@@ -45,47 +76,30 @@ def rgb_to_yuv420(rgb):
     (width * height * 3 // 2,) uint8
         The Y plane (height, width), then U and V (height / 2, width / 2).
     """
-    h, w, _ = rgb.shape
-    kr, kb = YUV_COEFFICIENTS
     c = rgb.astype(np.float32) / 255.0
-    luma = kr * c[..., 0] + (1.0 - kr - kb) * c[..., 1] + kb * c[..., 2]
+    luma = 16.0 + 219.0 * _luma(c)
     # the mean of each 2 x 2 block (four strided views: much faster than a 5-d mean)
-    mean = 0.25 * (c[0::2, 0::2] + c[0::2, 1::2] + c[1::2, 0::2] + c[1::2, 1::2])
-    y_mean = kr * mean[..., 0] + (1.0 - kr - kb) * mean[..., 1] + kb * mean[..., 2]
-    u = 128.0 + 224.0 * (mean[..., 2] - y_mean) / (2.0 * (1.0 - kb))
-    v = 128.0 + 224.0 * (mean[..., 0] - y_mean) / (2.0 * (1.0 - kr))
-    planes = (16.0 + 219.0 * luma, u, v)
+    mean = yuv_codes(0.25 * (c[0::2, 0::2] + c[0::2, 1::2] + c[1::2, 0::2] + c[1::2, 1::2]))
+    planes = (luma, mean[..., 1], mean[..., 2])
     return np.concatenate([(p + 0.5).astype(np.uint8).ravel() for p in planes])
 
 
-def _planes(frame, width, height):
-    """Views of the Y, U and V planes of a flat yuv420p frame."""
-    n = width * height
-    return (frame[:n].reshape(height, width),
-            frame[n:n + n // 4].reshape(height // 2, width // 2),
-            frame[n + n // 4:].reshape(height // 2, width // 2))
-
-
-def paste_yuv420(frame, size, rgb, origin):
-    """Paste a picture into a yuv420p frame in place.
+def grey_luma(grey):
+    """Y code values (BT.709, limited range) of grey levels.
 
     Parameters
     ----------
-    frame : (width * height * 3 // 2,) uint8
-        The frame, of ``size = (width, height)``.
-    size : (int, int)
-    rgb : (h, w, 3) uint8
-        The picture, even height and width, inside the frame.
-    origin : (int, int)
-        Even column and row of its top left corner.
+    grey : array_like of uint8
+        Grey levels 0 ... 255 (R = G = B).
+
+    Returns
+    -------
+    uint8 array of the same shape
     """
-    ph, pw, _ = rgb.shape
-    x0, y0 = origin
-    for dst, src in zip(_planes(frame, *size), _planes(rgb_to_yuv420(rgb), pw, ph),
-                        strict=True):
-        f = src.shape[0] // ph  # 1 for Y, 1/2 for U and V
-        fx, fy = (x0, y0) if f else (x0 // 2, y0 // 2)
-        dst[fy:fy + src.shape[0], fx:fx + src.shape[1]] = src
+    return _GREY_LUMA[np.asarray(grey, dtype=np.uint8)]
+
+
+_GREY_LUMA = (16.0 + 219.0 * np.arange(256) / 255.0 + 0.5).astype(np.uint8)
 
 
 class Mp4Writer:

@@ -28,7 +28,7 @@ import numpy as np
 from t1taichi.errors import InputError
 from t1taichi.render import colors
 from t1taichi.render.drawing import Layout, build_drawing, frame_bounds, union_bounds
-from t1taichi.render.encode import Mp4Writer, paste_yuv420, rgb_to_yuv420
+from t1taichi.render.encode import Mp4Writer, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
@@ -258,8 +258,9 @@ class FrameRenderer:
         drawing = build_drawing(frame, layout, color=self.color, fill=self.fill)
         panel = self._panel(layout)
         out = draw_yuv(drawing, self._backdrop(panel), panel.box)
-        patch, origin = panel.time_patch(drawing.time_text)
-        paste_yuv420(out, self.size, patch, origin)
+        luma, (x0, y0) = panel.time_luma(drawing.time_text)
+        w, h = self.size
+        out[:w * h].reshape(h, w)[y0:y0 + luma.shape[0], x0:x0 + luma.shape[1]] = luma
         return out
 
     def _backdrop(self, panel):

@@ -20,6 +20,7 @@ import numpy as np
 
 from t1taichi.config import CELL_TYPES
 from t1taichi.render import colors
+from t1taichi.render.encode import grey_luma
 
 __all__ = ["Panel"]
 
@@ -44,10 +45,13 @@ def _fitted(text, px, max_width, bold=False):
     """The font of at most ``px`` pixels in which ``text`` is at most ``max_width`` wide, or
     ``None`` if even :data:`MIN_PX` is too wide (the text is then left out, not clipped)."""
     px = max(int(round(px)), MIN_PX)
-    while px > MIN_PX and _font(px, bold).getlength(text) > max_width:
+    while True:
+        font = _font(px, bold)
+        if font.getlength(text) <= max_width:
+            return font
+        if px == MIN_PX:
+            return None
         px -= 1
-    font = _font(px, bold)
-    return font if font.getlength(text) <= max_width else None
 
 
 def _fmt_tick(v):
@@ -124,6 +128,13 @@ class Panel:
         if legend_types:
             self._legend(draw, legend_box)
         self._static = np.asarray(img).copy()
+        tx, ty, tw, th = self.time_box
+        time_rgb = self._static[ty:ty + th, tx:tx + tw]
+        if np.ptp(time_rgb, axis=2).any() or any(len(set(c)) > 1
+                                                  for c in (colors.TEXT_COLOR, _MUTED)):
+            raise ValueError("the time label must be grey on a grey background (a movie "
+                             "frame changes only its luma)")
+        self._time_grey = np.ascontiguousarray(time_rgb[..., 0])
 
     def _title(self, draw, scale, box, vertical):
         """Quantity and unit at the top of a box (two lines in a column); returns the height
@@ -204,8 +215,12 @@ class Panel:
         self._draw_time(panel, text_lines, (0, 0))
         return np.asarray(panel)
 
-    def time_patch(self, text_lines):
-        """The part of the panel that changes between frames: the time label.
+    def time_luma(self, text_lines):
+        """The part of the panel that changes between frames, the time label, as the luma
+        plane of a yuv420p movie frame.
+
+        The label is grey on the background (checked when the panel is made), so its chroma
+        is the backdrop's and only the luma changes.
 
         Parameters
         ----------
@@ -213,17 +228,17 @@ class Panel:
 
         Returns
         -------
-        patch : (h, w, 3) uint8
-            Even height and width.
+        luma : (h, w) uint8
+            Y code values (BT.709, limited range), even height and width.
         origin : (int, int)
             Its top left corner in the picture (even column and row).
         """
         from PIL import Image
 
         x, y, w, h = self.time_box
-        patch = Image.fromarray(np.ascontiguousarray(self._static[y:y + h, x:x + w]))
+        patch = Image.fromarray(self._time_grey.copy())
         self._draw_time(patch, text_lines, (x, y))
-        return np.asarray(patch), (self.origin[0] + x, self.origin[1] + y)
+        return grey_luma(np.asarray(patch)), (self.origin[0] + x, self.origin[1] + y)
 
     def _draw_time(self, image, text_lines, corner):
         """Draw the time label on a PIL image of the panel whose top left is panel pixel
@@ -239,7 +254,7 @@ class Panel:
             if font is None:
                 continue
             colour = _MUTED if k == len(text_lines) - 1 and k > 0 else colors.TEXT_COLOR
-            draw.text((bx, y), line, fill=colour, font=font)
+            draw.text((bx, y), line, fill=colour[0] if image.mode == "L" else colour, font=font)
             y += int(1.3 * font.size)
 
     def compose(self, image, text_lines):
