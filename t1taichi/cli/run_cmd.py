@@ -1,5 +1,6 @@
 """``t1taichi run SCENE``: run a scene's protocol, record HDF5, optionally render a movie."""
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -63,28 +64,35 @@ def run(args) -> int:
 
     scene = load_scene(args.scene, overrides=_overrides(args))
     out = Path(args.resume or args.output or scene.record.path or f"out/{scene.name}.h5")
-    try:
-        sim = run_to_file(scene, out, resume=bool(args.resume), progress=not args.quiet)
-    except NotResumable as err:
-        raise NotResumable(f"--resume {err}") from None
     outputs = {"trajectory": str(out)}
     movie = args.movie or scene.render.movie
-    if movie:
-        from t1taichi.render.movie import render_frames
+    with contextlib.ExitStack() as stack:
+        if movie:
+            # started now, so that its start-up overlaps the run; it renders after the run,
+            # while the summary figure is made
+            from t1taichi.render.job import MovieProcess
 
-        r = scene.render
-        with open_trajectory(out) as traj:
-            render_frames(traj, movie, color=r.color, fill=r.fill, size=(r.size, r.size),
-                          fps=r.fps, backend=r.backend, progress=not args.quiet)
-        outputs["movie"] = str(movie)
-    if args.summary:
-        from t1taichi.plots.run_figs import summary_figure
+            r = scene.render
+            movie_job = stack.enter_context(MovieProcess(
+                movie, color=r.color, fill=r.fill, size=r.size, fps=r.fps, backend=r.backend,
+                arch=scene.options.arch, progress=not args.quiet))
+        try:
+            sim = run_to_file(scene, out, resume=bool(args.resume), progress=not args.quiet)
+        except NotResumable as err:
+            raise NotResumable(f"--resume {err}") from None
+        if movie:
+            movie_job.render(out)
+            outputs["movie"] = str(movie_job.out)
+        if args.summary:
+            from t1taichi.plots.run_figs import summary_figure
 
-        Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
-        with open_trajectory(out) as traj:
-            summary_figure(traj, args.summary, central=sim.central_pair(scene.tissue),
-                           t_pull=scene.protocol.t_pull)
-        outputs["summary"] = str(args.summary)
+            Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+            with open_trajectory(out) as traj:
+                summary_figure(traj, args.summary, central=sim.central_pair(scene.tissue),
+                               t_pull=scene.protocol.t_pull)
+            outputs["summary"] = str(args.summary)
+        if movie:
+            movie_job.wait()
     summary = run_summary(sim, scene, outputs=outputs)
     if args.json:
         print(json.dumps(summary, indent=2))

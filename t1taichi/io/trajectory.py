@@ -273,9 +273,48 @@ class Trajectory:
         return frame
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
-        """The complete frames in order, read one at a time."""
-        for i in range(self._n):
-            yield self[i]
+        """The complete frames in order, equal to ``self[0], self[1], ...``.
+
+        Frames are read in groups that hold at most :attr:`READ_BYTES` of array data: each
+        array is read once per group and cut into its frames, which costs a fraction of
+        reading the frames one at a time (an HDF5 read per array per frame).
+        """
+        i = 0
+        while i < self._n:
+            j = self._group_end(i)
+            yield from self._read_group(i, j)
+            i = j
+
+    #: Array bytes that :meth:`__iter__` reads in one group of frames.
+    READ_BYTES = 16 << 20
+
+    def _group_end(self, i: int) -> int:
+        """The end of the group of frames that starts at frame i (at least one frame)."""
+        size = 0
+        for key, index in self._index.items():
+            ds = self._data_ds[key]
+            size = size + index[i:, 1] * (ds.dtype.itemsize * int(np.prod(ds.shape[1:])))
+        return i + max(1, int(np.searchsorted(np.cumsum(size), self.READ_BYTES, "right")))
+
+    def _read_group(self, i: int, j: int) -> Iterator[dict[str, Any]]:
+        """Frames i ... j - 1, each array read once (see :meth:`__iter__`)."""
+        arrays = {}
+        for key in self._layout.arrays:
+            start, count = self._index[key][i:j, 0], self._index[key][i:j, 1]
+            lo, hi = int(start.min()), int((start + count).max())
+            try:
+                if hi - lo <= 2 * int(count.sum()) + 1024:
+                    block = self._data_ds[key][lo:hi]
+                    arrays[key] = [block[a - lo:a - lo + c].copy()
+                                   for a, c in zip(start, count, strict=True)]
+                else:  # the frames share rows recorded long before: read them one by one
+                    arrays[key] = [self._data_ds[key][a:a + c]
+                                   for a, c in zip(start, count, strict=True)]
+            except (OSError, RuntimeError, ValueError) as err:
+                raise self._fail(f"frames {i}-{j - 1}: data/{key} unreadable", err) from None
+        for k in range(j - i):
+            yield {key: (self._scalars[key][i + k] if key in self._scalars
+                         else arrays[key][k]) for key in self.keys}
 
     def last_frame(self) -> dict[str, Any]:
         """The last complete frame (what a resumed run starts from)."""

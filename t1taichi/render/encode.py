@@ -17,7 +17,10 @@ ffmpeg is busy) overlaps with drawing the next frame.
 
 from __future__ import annotations
 
+import contextlib
 import queue
+import subprocess
+import tempfile
 import threading
 
 import numpy as np
@@ -29,7 +32,13 @@ __all__ = ["YUV_COEFFICIENTS", "CRF", "PRESET", "yuv_codes", "rgb_to_yuv420", "g
 YUV_COEFFICIENTS = (0.2126, 0.0722)
 #: x264 constant rate factor: 18 keeps thin junction lines and text crisp.
 CRF = 18
-PRESET = "superfast"
+PRESET = "ultrafast"
+#: x264 options on top of the preset: B-frames (``ultrafast`` has none) make the file ≈ 40 %
+#: smaller for ≈ 5 % more encoding time.
+X264_PARAMS = "bframes=3:b-adapt=0"
+#: x264 threads: one, since the frames are drawn in another process at the same time (two
+#: threads cost ≈ 20 % more CPU time for the same movie).
+THREADS = 1
 QUEUE_FRAMES = 2
 
 
@@ -124,13 +133,17 @@ class Mp4Writer:
 
         self.size = (int(size[0]), int(size[1]))
         self._frame_bytes = self.size[0] * self.size[1] * 3 // 2
-        tags = ["-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
-                "-color_range", "tv"]
-        self._ffmpeg = imageio_ffmpeg.write_frames(
-            str(path), self.size, pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=float(fps),
-            codec="libx264", quality=None, macro_block_size=1,
-            output_params=["-preset", PRESET, "-crf", str(CRF), *tags])
-        self._ffmpeg.send(None)
+        self._stderr = tempfile.TemporaryFile()
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-hide_banner", "-loglevel", "error",
+               "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{self.size[0]}x{self.size[1]}",
+               "-r", f"{float(fps)}", "-i", "-", "-an", "-c:v", "libx264", "-preset", PRESET,
+               "-crf", str(CRF), "-x264-params", X264_PARAMS, "-threads", str(THREADS),
+               "-pix_fmt", "yuv420p", "-colorspace", "bt709", "-color_primaries", "bt709",
+               "-color_trc", "bt709", "-color_range", "tv", "-movflags", "+faststart",
+               str(path)]
+        self._ffmpeg = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                        stderr=self._stderr)
+        _widen_pipe(self._ffmpeg.stdin)
         self._queue = queue.Queue(maxsize=QUEUE_FRAMES)
         self._error = None
         self._thread = threading.Thread(target=self._pump, name="t1taichi-mp4", daemon=True)
@@ -141,13 +154,15 @@ class Mp4Writer:
         while (frame := self._queue.get()) is not None:
             if self._error is None:
                 try:
-                    self._ffmpeg.send(frame)
-                except Exception as err:  # re-raised in the caller's thread
+                    self._ffmpeg.stdin.write(memoryview(frame))
+                except OSError as err:  # re-raised in the caller's thread
                     self._error = err
 
-    def _raise_pending(self):
-        if self._error is not None:
-            raise RuntimeError(f"ffmpeg failed while encoding: {self._error}") from self._error
+    def _failure(self, what):
+        self._stderr.seek(0)
+        lines = self._stderr.read().decode(errors="replace").strip().splitlines()
+        return RuntimeError(f"ffmpeg failed {what}: {lines[-1] if lines else 'no message'} "
+                            f"(exit status {self._ffmpeg.poll()})")
 
     def write(self, yuv):
         """Queue one frame for encoding.
@@ -167,8 +182,10 @@ class Mp4Writer:
         if yuv.nbytes != self._frame_bytes:
             raise ValueError(f"a {self.size[0]} x {self.size[1]} yuv420p frame has "
                              f"{self._frame_bytes} bytes, not {yuv.nbytes}")
-        self._raise_pending()
-        self._queue.put(yuv)
+        if self._error is not None:
+            self._ffmpeg.wait()
+            raise self._failure("while encoding") from self._error
+        self._queue.put(np.ascontiguousarray(yuv))
         self.frames += 1
 
     def close(self):
@@ -178,8 +195,14 @@ class Mp4Writer:
         self._queue.put(None)
         self._thread.join()
         self._thread = None
-        self._ffmpeg.close()
-        self._raise_pending()
+        with contextlib.suppress(OSError):
+            self._ffmpeg.stdin.close()
+        code = self._ffmpeg.wait()
+        try:
+            if self._error is not None or code != 0:
+                raise self._failure("while encoding" if self.frames else "to start")
+        finally:
+            self._stderr.close()
 
     def __enter__(self):
         return self
@@ -187,3 +210,12 @@ class Mp4Writer:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _widen_pipe(pipe, size=1 << 20):
+    """Ask Linux for a pipe buffer of ``size`` bytes (default 64 kB), so that a frame goes
+    to ffmpeg in a few writes rather than dozens; elsewhere, or if refused, nothing."""
+    with contextlib.suppress(AttributeError, OSError):
+        import fcntl
+
+        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, size)

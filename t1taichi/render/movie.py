@@ -32,7 +32,7 @@ from t1taichi.render.encode import Mp4Writer, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
 
 __all__ = ["VulkanProbe", "probe_vulkan", "vulkan_available", "FrameRenderer",
-           "render_frames"]
+           "check_output", "render_frames"]
 
 COLORS = ("myosin", "tension")
 FILLS = ("type", "myosin")
@@ -299,6 +299,36 @@ def _write_png(path, image):
     Image.fromarray(image).save(path, compress_level=3)
 
 
+def check_output(out, size, fps):
+    """Check where and how a movie is to be written, before anything is rendered.
+
+    Parameters
+    ----------
+    out, size, fps
+        As for :func:`render_frames`.
+
+    Returns
+    -------
+    out : pathlib.Path
+    size : (int, int)
+
+    Raises
+    ------
+    InputError
+        If ``out`` is neither a ``.mp4`` file nor a directory, the size is too small or odd
+        for an MP4, or ``fps`` is not positive.
+    """
+    out = Path(out)
+    if out.suffix.lower() not in (".mp4", ""):
+        raise InputError(f"out must be a .mp4 file or a directory, not {str(out)!r}")
+    w, h = _check_size(size)
+    if out.suffix.lower() == ".mp4" and (w % 2 or h % 2):
+        raise InputError(f"an MP4 (yuv420p) needs even width and height, not {w} x {h}")
+    if not fps > 0:
+        raise InputError(f"fps must be positive, not {fps!r}")
+    return out, (w, h)
+
+
 def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), fps=10,
                   backend="auto", bounds=None, progress=True):
     """Render frames to an MP4 movie or to a directory of PNG pictures.
@@ -333,16 +363,8 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
     >>> render_frames(frames, "run.mp4", color="tension", fps=15)          # doctest: +SKIP
     >>> render_frames(frames, "pngs/", fill="myosin", backend="mpl")       # doctest: +SKIP
     """
-    out = Path(out)
-    suffix = out.suffix.lower()
-    if suffix not in (".mp4", ""):
-        raise InputError(f"out must be a .mp4 file or a directory, not {str(out)!r}")
-    w, h = _check_size(size)
-    movie = suffix == ".mp4"
-    if movie and (w % 2 or h % 2):
-        raise InputError(f"an MP4 (yuv420p) needs even width and height, not {w} x {h}")
-    if not fps > 0:
-        raise InputError(f"fps must be positive, not {fps!r}")
+    out, (w, h) = check_output(out, size, fps)
+    movie = out.suffix.lower() == ".mp4"
     if isinstance(frames, Iterator):
         frames = list(frames)
     if bounds is None:

@@ -4,7 +4,9 @@ GGUI does not draw ImGui widgets offscreen, so no backend draws text or colour b
 each renders only the tissue, and :class:`Panel` paints the panel box of the picture (beside
 or below the tissue, see :class:`t1taichi.render.drawing.Layout`) over the result, or hands it
 to the raster backend to paste while it composes.  The static part (colour bars, ticks,
-titles, legend) is drawn once per panel; only the time label is drawn per frame.
+titles, legend) is drawn once per panel; only the time label is drawn per frame, from glyph
+masks that FreeType rasterises once per character (:class:`_Glyphs`), grey on the background,
+so that a movie frame changes only its luma there.
 
 Every text is fitted to its box: a font shrinks until the text fits, so nothing is clipped at
 the picture's edge.  Text is DejaVu Sans (matplotlib's), sized in units of
@@ -41,17 +43,83 @@ def _font(px, bold=False):
                               size=int(px))
 
 
-def _fitted(text, px, max_width, bold=False):
-    """The font of at most ``px`` pixels in which ``text`` is at most ``max_width`` wide, or
-    ``None`` if even :data:`MIN_PX` is too wide (the text is then left out, not clipped)."""
+def _fitted_size(px, max_width, length):
+    """The largest size of at most ``px`` pixels (at least :data:`MIN_PX`) at which
+    ``length(size)`` is at most ``max_width``, or ``None``."""
     px = max(int(round(px)), MIN_PX)
-    while True:
-        font = _font(px, bold)
-        if font.getlength(text) <= max_width:
-            return font
+    while length(px) > max_width:
         if px == MIN_PX:
             return None
         px -= 1
+    return px
+
+
+def _fitted(text, px, max_width, bold=False):
+    """The font of at most ``px`` pixels in which ``text`` is at most ``max_width`` wide, or
+    ``None`` if even :data:`MIN_PX` is too wide (the text is then left out, not clipped)."""
+    size = _fitted_size(px, max_width, lambda s: _font(s, bold).getlength(text))
+    return None if size is None else _font(size, bold)
+
+
+class _Glyphs:
+    """Grey text of one font laid out from cached glyph masks.
+
+    FreeType rasterises each character once; a string is then its characters' masks placed
+    at their advances (no kerning), which costs a few array blends instead of a rasterisation
+    per frame.
+
+    Parameters
+    ----------
+    font : PIL.ImageFont.FreeTypeFont
+    """
+
+    def __init__(self, font):
+        self.size = font.size
+        self._font = font
+        self._cache = {}
+
+    def _glyph(self, ch):
+        """(mask, left, top, advance) of a character: a uint8 coverage mask and its offset
+        from the pen position on the ascender line."""
+        glyph = self._cache.get(ch)
+        if glyph is None:
+            from PIL import Image, ImageDraw
+
+            left, top, right, bottom = self._font.getbbox(ch)
+            mask = Image.new("L", (max(right - left, 1), max(bottom - top, 1)), 0)
+            ImageDraw.Draw(mask).text((-left, -top), ch, fill=255, font=self._font)
+            glyph = (np.asarray(mask).astype(np.int32), left, top, self._font.getlength(ch))
+            self._cache[ch] = glyph
+        return glyph
+
+    def length(self, text):
+        """Width of ``text`` in pixels."""
+        return sum(self._glyph(ch)[3] for ch in text)
+
+    def draw(self, grey, xy, text, level):
+        """Draw ``text`` in grey ``level`` onto a (h, w) uint8 grey picture, in place.
+
+        ``xy`` is the start of the line on its ascender (Pillow's default anchor); what falls
+        outside the picture is left out.
+        """
+        h, w = grey.shape
+        x, y = xy
+        for ch in text:
+            mask, left, top, advance = self._glyph(ch)
+            x0, y0 = int(round(x + left)), int(round(y + top))
+            x += advance
+            mx0, my0 = max(0, -x0), max(0, -y0)
+            mx1, my1 = min(mask.shape[1], w - x0), min(mask.shape[0], h - y0)
+            if mx1 <= mx0 or my1 <= my0:
+                continue
+            a = mask[my0:my1, mx0:mx1]
+            under = grey[y0 + my0:y0 + my1, x0 + mx0:x0 + mx1]
+            under[:] = (under * (255 - a) + level * a + 127) // 255
+
+
+@lru_cache(maxsize=64)
+def _glyphs(px, bold=False):
+    return _Glyphs(_font(px, bold))
 
 
 def _fmt_tick(v):
@@ -134,7 +202,7 @@ class Panel:
                                                   for c in (colors.TEXT_COLOR, _MUTED)):
             raise ValueError("the time label must be grey on a grey background (a movie "
                              "frame changes only its luma)")
-        self._time_grey = np.ascontiguousarray(time_rgb[..., 0])
+        self._time_background = time_rgb[..., 0].astype(np.int32)
 
     def _title(self, draw, scale, box, vertical):
         """Quantity and unit at the top of a box (two lines in a column); returns the height
@@ -209,11 +277,10 @@ class Panel:
         -------
         (panel_height, panel_width, 3) uint8
         """
-        from PIL import Image
-
-        panel = Image.fromarray(self._static.copy())
-        self._draw_time(panel, text_lines, (0, 0))
-        return np.asarray(panel)
+        panel = self._static.copy()
+        x, y, w, h = self.time_box
+        panel[y:y + h, x:x + w] = self._time_grey(text_lines)[..., None]
+        return panel
 
     def time_luma(self, text_lines):
         """The part of the panel that changes between frames, the time label, as the luma
@@ -233,29 +300,24 @@ class Panel:
         origin : (int, int)
             Its top left corner in the picture (even column and row).
         """
-        from PIL import Image
+        x, y, _, _ = self.time_box
+        return grey_luma(self._time_grey(text_lines)), (self.origin[0] + x, self.origin[1] + y)
 
-        x, y, w, h = self.time_box
-        patch = Image.fromarray(self._time_grey.copy())
-        self._draw_time(patch, text_lines, (x, y))
-        return grey_luma(np.asarray(patch)), (self.origin[0] + x, self.origin[1] + y)
-
-    def _draw_time(self, image, text_lines, corner):
-        """Draw the time label on a PIL image of the panel whose top left is panel pixel
-        ``corner`` (the whole panel, or just the time box)."""
-        from PIL import ImageDraw
-
-        draw = ImageDraw.Draw(image)
-        bx, y, bw, _ = self.time_box
-        bx, y = bx - corner[0], y - corner[1]
+    def _time_grey(self, text_lines):
+        """The time box with the label, grey levels (h, w) uint8."""
+        grey = self._time_background.copy()
+        width = self.time_box[2]
+        y = 0
         for k, line in enumerate(text_lines):
-            first = k == 0
-            font = _fitted(line, (TIME_PX if first else TEXT_PX) * self.unit, bw, bold=first)
-            if font is None:
+            bold = k == 0
+            size = _fitted_size((TIME_PX if bold else TEXT_PX) * self.unit, width,
+                                lambda s, line=line, bold=bold: _glyphs(s, bold).length(line))
+            if size is None:
                 continue
             colour = _MUTED if k == len(text_lines) - 1 and k > 0 else colors.TEXT_COLOR
-            draw.text((bx, y), line, fill=colour[0] if image.mode == "L" else colour, font=font)
-            y += int(1.3 * font.size)
+            _glyphs(size, bold).draw(grey, (0, y), line, colour[0])
+            y += int(1.3 * size)
+        return grey.astype(np.uint8)
 
     def compose(self, image, text_lines):
         """Paint the panel, with a time label, onto a picture in place.
