@@ -52,6 +52,8 @@ BENCHMARKS = (
               "µs per step with T1s on the device, through the host, and off", in_all=True),
     Benchmark("render", "benchmarks.render",
               "frames per second of a 1024² MP4, per render backend", in_all=True),
+    Benchmark("main_job", "benchmarks.main_job",
+              "README command 1 end to end, without and with its movie", in_all=True),
     Benchmark("sweep", "benchmarks.sweep",
               "sweep points per minute with 1 and 2 local workers", in_all=True),
     Benchmark("ensemble", "benchmarks.ensemble",

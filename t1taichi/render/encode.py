@@ -7,12 +7,14 @@ format directly (:meth:`t1taichi.render.raster.RasterBackend.draw_yuv`); picture
 other backends are converted by :func:`rgb_to_yuv420`.  The stream is tagged BT.709 so that
 players decode the colours that were meant.
 
-x264 runs with CRF :data:`CRF` and preset :data:`PRESET`: at a fixed CRF the preset trades
-encoding time against file size, not picture quality.  ``superfast`` encodes a 1024² frame of
-the hexagonal run about twice as fast as ``veryfast`` at twice the size (≈ 10 kB a frame);
-``ultrafast`` is faster still but three times larger again.  Frames are handed to a writer
-thread through a queue of :data:`QUEUE_FRAMES`, so that the pipe write (which blocks while
-ffmpeg is busy) overlaps with drawing the next frame.
+x264 runs with CRF :data:`CRF`, preset :data:`PRESET` with :data:`X264_PARAMS` and
+:data:`THREADS` thread(s): at a fixed CRF the preset trades encoding time against file size,
+not picture quality.  On the hexagonal run's 1024² frames (2-core Xeon, one thread)
+``ultrafast`` with B-frames takes ≈ 4.5 ms of CPU a frame at ≈ 23 kB, ``superfast`` ≈ 7 ms
+at ≈ 12 kB; ``ultrafast`` alone is ≈ 5 % faster than with B-frames but ≈ 1.7× larger.
+Frames are handed to a writer thread through a queue of :data:`QUEUE_FRAMES`, so that the
+pipe write (which blocks while ffmpeg is busy) overlaps with drawing the next frame; the
+pipe's buffer is widened to 1 MB on Linux, so that a frame goes over in a few writes.
 """
 
 from __future__ import annotations

@@ -32,6 +32,8 @@ runtime (:func:`t1taichi.render.ggui.ensure_taichi`), on the CPU or a GPU.  (No
 ``from __future__ import annotations`` here: Taichi reads the kernels' annotations as types.)
 """
 
+import functools
+
 import numpy as np
 import taichi as ti
 
@@ -46,9 +48,7 @@ __all__ = ["BAND_ROWS", "CPU_CHUNK", "MAX_SEGMENTS", "RasterBackend"]
 _F32_1D = ti.types.ndarray(dtype=ti.f32, ndim=1)
 _F32_2D = ti.types.ndarray(dtype=ti.f32, ndim=2)
 _I32_1D = ti.types.ndarray(dtype=ti.i32, ndim=1)
-_I32_2D = ti.types.ndarray(dtype=ti.i32, ndim=2)
 _U8_1D = ti.types.ndarray(dtype=ti.u8, ndim=1)
-_BOX = ti.types.vector(4, ti.i32)
 
 #: Packing of the stroke buffer: bit 30 the layer (1 = arrows), bits 23-29 the coverage in
 #: 1/127 steps, bits 0-22 the junction index.
@@ -56,8 +56,14 @@ _LAYER_BIT = 1 << 30
 _COVERAGE_SHIFT = 23
 _COVERAGE_LEVELS = 127
 _INDEX_MASK = (1 << _COVERAGE_SHIFT) - 1
-#: Most junctions one frame can hold.
+#: Most junctions (and cells) one frame can hold.
 MAX_SEGMENTS = _INDEX_MASK + 1
+#: Packing of the cell buffer: bits 23-30 the frame's tag (1 ... 255), bits 0-22 the cell.
+#: A pixel lies in a cell only where the tag is the current frame's, so the buffer is not
+#: cleared between frames.
+_TAG_SHIFT = _COVERAGE_SHIFT
+_TAG_MASK = 0xFF << _TAG_SHIFT
+_TAGS = 255
 #: Rows of a band, the kernel's unit of parallel work (even: a band holds whole 2 × 2 chroma
 #: blocks).  Smaller bands share the work out more evenly; larger ones list a shape that
 #: crosses several bands fewer times.
@@ -121,12 +127,15 @@ def _keep_max(cover: ti.template(), i, coverage, key):
 
 
 @ti.func
-def _cells(k0, k1, items: ti.template(), tri: ti.template(), owner: ti.template(), r0, r1,
-           x_lo, x_hi, w, cell_id: ti.template()):
-    """Rows [r0, r1) of the fan triangles ``items[k0:k1]``: (ax, ay, bx, by, cx, cy) pixels."""
+def _cells(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, tag, r0, r1, x_lo,
+           x_hi, w, cell_id: ti.template()):
+    """Rows [r0, r1) of the fan triangles listed at ``ints[o_items + k0:o_items + k1]``:
+    rows (ax, ay, bx, by, cx, cy) of ``shapes``, their cells ``ints[t]``."""
     for k in range(k0, k1):
-        t = items[k]
-        ax, ay, bx, by, cx, cy = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
+        t = ints[o_items + k]
+        ax, ay, bx, by = shapes[t, 0], shapes[t, 1], shapes[t, 2], shapes[t, 3]
+        cx, cy = shapes[t, 4], shapes[t, 5]
+        value = tag | ints[t]
         y0, y1 = _rows(ti.min(ay, by, cy), ti.max(ay, by, cy), r0, r1)
         for py in range(y0, y1):
             qy = py + 0.5
@@ -137,22 +146,25 @@ def _cells(k0, k1, items: ti.template(), tri: ti.template(), owner: ti.template(
             x0 = ti.max(ti.cast(ti.ceil(lo - 0.5), ti.i32), x_lo)
             x1 = ti.min(ti.cast(ti.ceil(hi - 0.5), ti.i32), x_hi)
             for px in range(x0, x1):
-                cell_id[py * w + px] = owner[t]
+                cell_id[py * w + px] = value
 
 
 @ti.func
-def _strokes(k0, k1, items: ti.template(), seg: ti.template(), key: ti.template(), r0, r1,
-             x_lo, x_hi, w, cover: ti.template()):
-    """Rows [r0, r1) of the capsules ``items[k0:k1]``: (ax, ay, bx, by, half width) pixels.
+def _strokes(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shape, o_key,
+             r0, r1, x_lo, x_hi, w, cover: ti.template()):
+    """Rows [r0, r1) of the capsules listed at ``ints[o_items + k0:o_items + k1]``: rows
+    ``o_shape + s`` (ax, ay, bx, by, half width) of ``shapes``, keys ``ints[o_key + s]``.
 
     A pixel's coverage is ``half width + 1/2`` minus its centre's distance to the segment,
     clamped to [0, 1]; each row visits the span of the capsule of that radius, one pixel
     wider on each side.
     """
     for k in range(k0, k1):
-        s = items[k]
-        ax, ay, bx, by = seg[s, 0], seg[s, 1], seg[s, 2], seg[s, 3]
-        r = seg[s, 4] + 0.5
+        s = ints[o_items + k]
+        row = o_shape + s
+        ax, ay, bx, by = shapes[row, 0], shapes[row, 1], shapes[row, 2], shapes[row, 3]
+        r = shapes[row, 4] + 0.5
+        key = ints[o_key + s]
         dx, dy = bx - ax, by - ay
         length2 = dx * dx + dy * dy
         inv, nx, ny = 0.0, 0.0, 0.0
@@ -178,17 +190,18 @@ def _strokes(k0, k1, items: ti.template(), seg: ti.template(), key: ti.template(
                 u = ti.math.clamp(((qx - ax) * dx + (qy - ay) * dy) * inv, 0.0, 1.0)
                 ex, ey = qx - ax - u * dx, qy - ay - u * dy
                 coverage = ti.math.clamp(r - ti.sqrt(ex * ex + ey * ey), 0.0, 1.0)
-                _keep_max(cover, py * w + px, coverage, key[s])
+                _keep_max(cover, py * w + px, coverage, key)
 
 
 @ti.func
-def _heads(k0, k1, items: ti.template(), tri: ti.template(), r0, r1, x_lo, x_hi, w,
-           cover: ti.template()):
-    """Rows [r0, r1) of the arrow heads ``items[k0:k1]``: coverage from the distance to the
-    nearest edge."""
+def _heads(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shape, r0, r1,
+           x_lo, x_hi, w, cover: ti.template()):
+    """Rows [r0, r1) of the arrow heads listed at ``ints[o_items + k0:o_items + k1]`` (rows
+    ``o_shape + t`` of ``shapes``): coverage from the distance to the nearest edge."""
     for k in range(k0, k1):
-        t = items[k]
-        ax, ay, bx, by, cx, cy = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
+        t = o_shape + ints[o_items + k]
+        ax, ay, bx, by = shapes[t, 0], shapes[t, 1], shapes[t, 2], shapes[t, 3]
+        cx, cy = shapes[t, 4], shapes[t, 5]
         area = _edge(ax, ay, bx, by, cx, cy)
         if area != 0.0:
             s = ti.math.sign(area)
@@ -209,73 +222,91 @@ def _heads(k0, k1, items: ti.template(), tri: ti.template(), r0, r1, x_lo, x_hi,
 
 
 @ti.func
-def _pixel(i, cell_id: ti.template(), cover: ti.template(), cell_col: ti.template(),
-           line_col: ti.template(), background, arrow):
-    """Colour of flat pixel ``i`` in the tables' space (RGB or YUV); clears both buffers."""
+def _pixel(i, tag, cell_id: ti.template(), cover: ti.template(), colours: ti.template(),
+           o_line, background, arrow):
+    """Colour of flat pixel ``i`` in the tables' space (RGB or YUV); clears its stroke.
+
+    A pixel lies in a cell only where its ``cell_id`` carries this frame's ``tag``: the
+    other entries are left from earlier frames.
+    """
     col = background
-    c = cell_id[i]
-    if c >= 0:
-        col = ti.Vector([cell_col[3 * c], cell_col[3 * c + 1], cell_col[3 * c + 2]])
-        cell_id[i] = -1
+    v = cell_id[i]
+    if v & _TAG_MASK == tag:
+        c = 3 * (v & _INDEX_MASK)
+        col = ti.Vector([colours[c], colours[c + 1], colours[c + 2]])
     key = cover[i]
     if key > 0:
         a = ((key >> _COVERAGE_SHIFT) & _COVERAGE_LEVELS) / _COVERAGE_LEVELS
         top = arrow
         if key < _LAYER_BIT:
-            e = key & _INDEX_MASK
-            top = ti.Vector([line_col[3 * e], line_col[3 * e + 1], line_col[3 * e + 2]])
+            e = o_line + 3 * (key & _INDEX_MASK)
+            top = ti.Vector([colours[e], colours[e + 1], colours[e + 2]])
         col = (1.0 - a) * col + a * top
         cover[i] = 0
     return col
 
 
 @ti.func
-def _outside(px, py, box):
-    """Whether a pixel lies outside ``box = (x0, y0, x1, y1)``."""
-    return px < box[0] or px >= box[2] or py < box[1] or py >= box[3]
+def _outside(px, py, x0, y0, x1, y1):
+    """Whether a pixel lies outside the box [x0, x1) x [y0, y1)."""
+    return px < x0 or px >= x1 or py < y0 or py >= y1
 
 
 _BACKGROUND_YUV = tuple(float(v) for v in yuv_codes(colors.BACKGROUND))
 _ARROW_YUV = tuple(float(v) for v in yuv_codes(colors.ARROW_COLOR))
+#: Entries of the kernel's ``meta`` argument (see :meth:`RasterBackend._draw`).
+_META = ("n_tri", "n_seg", "o_key", "o_start", "o_items", "n_bands", "o_line", "tag",
+         "x0", "y0", "x1", "y1", "keep_x0", "keep_y0", "keep_x1", "keep_y1")
+_M = {name: k for k, name in enumerate(_META)}
+_META_TYPE = ti.types.vector(len(_META), ti.i32)
 
 
 @ti.kernel
-def _draw(tri: _F32_2D, owner: _I32_1D, seg: _F32_2D, key: _I32_1D, head: _F32_2D,
-          start: _I32_2D, items: _I32_1D, cell_col: _F32_1D, line_col: _F32_1D, w: ti.i32,
-          region: _BOX, keep: _BOX, cell_id: _I32_1D, cover: _I32_1D, out: _U8_1D,
-          yuv: ti.template(), spread: ti.template()):
-    """Draw the bands of ``region = (x0, y0, x1, y1)`` (even pixel coordinates) into ``out``.
+def _draw(shapes: _F32_2D, ints: _I32_1D, colours: _F32_1D, meta: _META_TYPE, w: ti.i32,
+          cell_id: _I32_1D, cover: _I32_1D, out: _U8_1D, yuv: ti.template(),
+          spread: ti.template()):
+    """Draw the bands of the region ``meta[x0:y1]`` (even pixel coordinates) into ``out``.
 
-    ``start[kind, j] ... start[kind, j + 1]`` are the entries of ``items`` that list the
-    shapes of a kind reaching band ``j`` (band 0 starts at row ``y0``).  ``out`` is a flat
-    (h * w * 3,) RGB picture, or with ``yuv`` a yuv420p frame whose blocks inside ``keep``
-    (pixels, even; the panel) are left as they are.  Band ``j`` is iteration ``j * spread``
-    of the parallel loop (the others do nothing), so that each band is a task of its own
-    (see :data:`CPU_CHUNK`).
+    ``shapes`` holds the fan triangles, then the capsules, then the arrow heads, a row each;
+    ``ints`` the triangles' cells, the capsules' keys (from ``o_key``), the band lists'
+    starts (from ``o_start``, a row of ``n_bands + 1`` per kind of shape) and the lists
+    (from ``o_items``); ``colours`` the cells' colours, then the junctions' (from
+    ``o_line``).  ``out`` is a flat (h * w * 3,) RGB picture, or with ``yuv`` a yuv420p frame
+    whose blocks inside the ``keep`` box (the panel) are left as they are.  Band ``j`` is
+    iteration ``j * spread`` of the parallel loop (the others do nothing), so that each band
+    is a task of its own (see :data:`CPU_CHUNK`).
     """
     h = cell_id.shape[0] // w
-    x_lo, x_hi = region[0], region[2]
-    for k in range((start.shape[1] - 1) * spread):
+    n_tri, n_seg, tag = meta[_M["n_tri"]], meta[_M["n_seg"]], meta[_M["tag"]]
+    o_key, o_start, o_items = meta[_M["o_key"]], meta[_M["o_start"]], meta[_M["o_items"]]
+    n_bands, o_line = meta[_M["n_bands"]], meta[_M["o_line"]]
+    x_lo, y_lo, x_hi, y_hi = meta[_M["x0"]], meta[_M["y0"]], meta[_M["x1"]], meta[_M["y1"]]
+    for k in range(n_bands * spread):
         if k % spread != 0:
             continue
         j = k // spread
-        r0 = region[1] + j * BAND_ROWS
-        r1 = ti.min(r0 + BAND_ROWS, region[3])
-        _cells(start[_CELLS, j], start[_CELLS, j + 1], items, tri, owner, r0, r1, x_lo, x_hi,
+        r0 = y_lo + j * BAND_ROWS
+        r1 = ti.min(r0 + BAND_ROWS, y_hi)
+        cells = o_start + _CELLS * (n_bands + 1) + j
+        strokes = o_start + _STROKES * (n_bands + 1) + j
+        heads = o_start + _HEADS * (n_bands + 1) + j
+        _cells(ints[cells], ints[cells + 1], ints, shapes, o_items, tag, r0, r1, x_lo, x_hi,
                w, cell_id)
-        _strokes(start[_STROKES, j], start[_STROKES, j + 1], items, seg, key, r0, r1, x_lo,
-                 x_hi, w, cover)
-        _heads(start[_HEADS, j], start[_HEADS, j + 1], items, head, r0, r1, x_lo, x_hi, w,
-               cover)
+        _strokes(ints[strokes], ints[strokes + 1], ints, shapes, o_items, n_tri, o_key, r0, r1,
+                 x_lo, x_hi, w, cover)
+        _heads(ints[heads], ints[heads + 1], ints, shapes, o_items, n_tri + n_seg, r0, r1,
+               x_lo, x_hi, w, cover)
         if ti.static(yuv):
             qw = w // 2
+            kx0, ky0 = meta[_M["keep_x0"]], meta[_M["keep_y0"]]
+            kx1, ky1 = meta[_M["keep_x1"]], meta[_M["keep_y1"]]
             for by in range(r0 // 2, r1 // 2):
                 for bx in range(x_lo // 2, x_hi // 2):
-                    write = _outside(2 * bx, 2 * by, keep)
+                    write = _outside(2 * bx, 2 * by, kx0, ky0, kx1, ky1)
                     mean = ti.Vector([0.0, 0.0, 0.0])
                     for q in ti.static(range(4)):
                         i = (2 * by + q // 2) * w + 2 * bx + q % 2
-                        c = _pixel(i, cell_id, cover, cell_col, line_col,
+                        c = _pixel(i, tag, cell_id, cover, colours, o_line,
                                    ti.Vector(_BACKGROUND_YUV), ti.Vector(_ARROW_YUV))
                         if write:
                             out[i] = ti.cast(c[0] + 0.5, ti.u8)
@@ -288,14 +319,20 @@ def _draw(tri: _F32_2D, owner: _I32_1D, seg: _F32_2D, key: _I32_1D, head: _F32_2
             for py in range(r0, r1):
                 for px in range(x_lo, x_hi):
                     i = py * w + px
-                    c = _pixel(i, cell_id, cover, cell_col, line_col,
+                    c = _pixel(i, tag, cell_id, cover, colours, o_line,
                                ti.Vector(colors.BACKGROUND), ti.Vector(colors.ARROW_COLOR))
                     for ch in ti.static(range(3)):
                         out[3 * i + ch] = ti.cast(255.0 * c[ch] + 0.5, ti.u8)
 
 
-def _f32(a, shape):
-    return np.ascontiguousarray(np.asarray(a, dtype=np.float32).reshape(shape))
+def _lowest(rows, *columns):
+    """The least of some columns of each row (faster than a min over a strided view)."""
+    return functools.reduce(np.minimum, (rows[:, c] for c in columns))
+
+
+def _highest(rows, *columns):
+    """The greatest of some columns of each row."""
+    return functools.reduce(np.maximum, (rows[:, c] for c in columns))
 
 
 def _band_lists(spans, y0, n_bands):
@@ -308,6 +345,7 @@ def _band_lists(spans, y0, n_bands):
     y0 : int
         The first row of band 0.
     n_bands : int
+        At most 32767.
 
     Returns
     -------
@@ -319,14 +357,14 @@ def _band_lists(spans, y0, n_bands):
     start = np.zeros((len(spans), n_bands + 1), dtype=np.int32)
     lists, offset = [], 0
     for k, (lo, hi) in enumerate(spans):
-        b0 = np.clip(np.floor((np.asarray(lo) - y0) / BAND_ROWS), 0, n_bands - 1).astype(np.int64)
-        b1 = np.clip(np.floor((np.asarray(hi) - y0) / BAND_ROWS), -1, n_bands - 1).astype(np.int64)
+        b0 = np.clip((np.asarray(lo) - y0) // BAND_ROWS, 0, n_bands - 1).astype(np.int32)
+        b1 = np.clip((np.asarray(hi) - y0) // BAND_ROWS, -1, n_bands - 1).astype(np.int32)
         count = np.maximum(b1 - b0 + 1, 0)
         shape = np.repeat(np.arange(len(count), dtype=np.int32), count)
         first = np.repeat(np.cumsum(count) - count, count)
         band = np.repeat(b0, count) + (np.arange(len(shape)) - first)
-        order = np.argsort(band, kind="stable")
-        lists.append(shape[order])
+        # a stable sort of 16-bit keys is a radix sort in numpy: linear in the shapes
+        lists.append(shape[np.argsort(band.astype(np.int16), kind="stable")])
         start[k, 1:] = offset + np.cumsum(np.bincount(band, minlength=n_bands))
         start[k, 0] = offset
         offset += len(shape)
@@ -344,16 +382,26 @@ class RasterBackend(Backend):
         ensure_taichi()
         super().__init__(size)
         w, h = self.size
-        self._cell_id = np.full(h * w, -1, dtype=np.int32)
+        self._cell_id = np.zeros(h * w, dtype=np.int32)
         self._cover = np.zeros(h * w, dtype=np.int32)
+        self._tag = 0
         on_cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._spread = CPU_CHUNK if on_cpu else 1
 
+    def _next_tag(self):
+        """This frame's tag in the cell buffer (shifted into place).  When the tags wrap
+        around the buffer is cleared, so that no entry left from an earlier frame has it."""
+        self._tag = self._tag % _TAGS + 1
+        if self._tag == 1:
+            self._cell_id.fill(0)
+        return self._tag << _TAG_SHIFT
+
     def _draw(self, drawing, out, keep, yuv):
         """Draw the tissue into ``out`` (see :func:`_draw`) with colours for ``yuv`` or RGB."""
-        if len(drawing.segments) > MAX_SEGMENTS:
-            raise ValueError(f"{len(drawing.segments)} junctions: the raster backend draws at "
-                             f"most {MAX_SEGMENTS}")
+        n_cells, n_seg = len(drawing.cell_rgb), len(drawing.segments)
+        if max(n_cells, n_seg) > MAX_SEGMENTS:
+            raise ValueError(f"{n_cells} cells, {n_seg} junctions: the raster backend draws "
+                             f"at most {MAX_SEGMENTS} of each")
         w, h = self.size
         pts = np.concatenate([drawing.vertices.reshape(-1, 2), drawing.arrow_heads.reshape(-1, 2)])
         if not len(pts):
@@ -362,40 +410,43 @@ class RasterBackend(Backend):
         lo = 2 * (np.clip(np.floor(pts.min(axis=0) - reach), 0, self.size).astype(int) // 2)
         hi = 2 * -(-np.clip(np.ceil(pts.max(axis=0) + reach), 0, self.size).astype(int) // 2)
         hi = np.minimum(np.maximum(hi, lo), (w - w % 2, h - h % 2) if yuv else (w, h))
-        region = (int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
-        n_bands = -(-(region[3] - region[1]) // BAND_ROWS)
-        if n_bands <= 0 or region[2] <= region[0]:
+        n_bands = -(-(hi[1] - lo[1]) // BAND_ROWS)
+        if n_bands <= 0 or hi[0] <= lo[0]:
             return
 
         corners, owner = drawing.fan_corners()
-        tri = _f32(corners, (-1, 6))
-        n_arrows = len(drawing.arrow_shafts)
-        seg = np.empty((len(drawing.segments) + n_arrows, 5), dtype=np.float32)
-        seg[:len(drawing.segments), :4] = drawing.segments.reshape(-1, 4)
-        seg[:len(drawing.segments), 4] = 0.5 * drawing.line_width
-        seg[len(drawing.segments):, :4] = drawing.arrow_shafts.reshape(-1, 4)
-        seg[len(drawing.segments):, 4] = 0.5 * drawing.arrow_width
-        key = np.arange(len(seg), dtype=np.int32)
-        key[len(drawing.segments):] = _LAYER_BIT
-        head = _f32(drawing.arrow_heads, (-1, 6))
-        tri_y, seg_y, head_y = tri[:, 1::2], seg[:, 1:4:2], head[:, 1::2]
+        n_tri, n_arrows = len(corners), len(drawing.arrow_shafts)
+        n_strokes = n_seg + n_arrows
+        # one row per shape (and a spare, so that the array is never empty)
+        shapes = np.zeros((n_tri + n_strokes + n_arrows + 1, 6), dtype=np.float32)
+        shapes[:n_tri] = corners.reshape(-1, 6)
+        seg = shapes[n_tri:n_tri + n_strokes]
+        seg[:n_seg, :4] = drawing.segments.reshape(-1, 4)
+        seg[:n_seg, 4] = 0.5 * drawing.line_width
+        seg[n_seg:, :4] = drawing.arrow_shafts.reshape(-1, 4)
+        seg[n_seg:, 4] = 0.5 * drawing.arrow_width
+        head = shapes[n_tri + n_strokes:-1]
+        head[:] = drawing.arrow_heads.reshape(-1, 6)
         reach_y = seg[:, 4] + 2.0
         start, items = _band_lists(
-            [(tri_y.min(axis=1) - 1.0, tri_y.max(axis=1) + 1.0),
-             (seg_y.min(axis=1) - reach_y, seg_y.max(axis=1) + reach_y),
-             (head_y.min(axis=1) - 2.0, head_y.max(axis=1) + 2.0)], region[1], n_bands)
-        convert = yuv_codes if yuv else None
-        _draw(_nonempty(tri, (1, 6)), _nonempty(np.asarray(owner, np.int32), (1,)),
-              _nonempty(seg, (1, 5)), _nonempty(key, (1,)), _nonempty(head, (1, 6)),
-              start, _nonempty(items, (1,)), self._table(drawing.cell_rgb, convert),
-              self._table(drawing.segment_rgb, convert), w, region, keep, self._cell_id,
+            [(_lowest(shapes[:n_tri], 1, 3, 5) - 1.0, _highest(shapes[:n_tri], 1, 3, 5) + 1.0),
+             (_lowest(seg, 1, 3) - reach_y, _highest(seg, 1, 3) + reach_y),
+             (_lowest(head, 1, 3, 5) - 2.0, _highest(head, 1, 3, 5) + 2.0)], lo[1], n_bands)
+        key = np.arange(n_strokes, dtype=np.int32)
+        key[n_seg:] = _LAYER_BIT
+        ints = np.concatenate([np.asarray(owner, dtype=np.int32), key, start.ravel(), items])
+        tables = [np.asarray(drawing.cell_rgb, dtype=np.float64).reshape(-1, 3),
+                  np.asarray(drawing.segment_rgb, dtype=np.float64).reshape(-1, 3)]
+        if yuv:
+            tables = [yuv_codes(t) for t in tables]
+        colours = np.concatenate([t.ravel() for t in tables] + [np.zeros(1)]).astype(np.float32)
+        values = dict(n_tri=n_tri, n_seg=n_strokes, o_key=n_tri, o_start=n_tri + n_strokes,
+                      o_items=n_tri + n_strokes + start.size, n_bands=n_bands,
+                      o_line=3 * n_cells, tag=self._next_tag(), x0=lo[0], y0=lo[1], x1=hi[0],
+                      y1=hi[1], keep_x0=keep[0], keep_y0=keep[1], keep_x1=keep[2],
+                      keep_y1=keep[3])
+        _draw(shapes, ints, colours, [int(values[name]) for name in _META], w, self._cell_id,
               self._cover, out, yuv, self._spread)
-
-    @staticmethod
-    def _table(rgb, convert=None):
-        """A flat float32 colour table (one row even when empty)."""
-        rgb = np.asarray(rgb, dtype=np.float64).reshape(-1, 3) if len(rgb) else np.zeros((1, 3))
-        return _f32(rgb if convert is None else convert(rgb), -1)
 
     def draw(self, drawing):
         """Draw the tissue (:meth:`Backend.draw`) into an RGB picture."""
@@ -427,8 +478,3 @@ class RasterBackend(Backend):
 
     def close(self):
         """Nothing to release: the buffers are numpy arrays."""
-
-
-def _nonempty(a, shape):
-    """``a``, or zeros of ``shape`` when it is empty: a kernel argument needs an element."""
-    return a if len(a) else np.zeros(shape, dtype=a.dtype)

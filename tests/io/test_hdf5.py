@@ -286,6 +286,23 @@ def test_unchanged_arrays_share_rows_and_resume(tmp_path, interval):
         assert f["data/cell_vertices"].shape[0] <= 5 * width * 2
 
 
+@pytest.mark.parametrize("read_bytes", [1, 3000, 1 << 30])
+def test_iterating_reads_the_frames_that_indexing_does(tmp_path, monkeypatch, read_bytes):
+    """Frames read a group at a time (one frame, a few, all twelve) equal frames read one by
+    one: shared topology rows, sizes that change between frames."""
+    monkeypatch.setattr(Trajectory, "READ_BYTES", read_bytes)
+    shared, sizes = tmp_path / "shared.h5", tmp_path / "sizes.h5"
+    record(shared, range(12), sim=ScriptedSim([0, 0, 0, 1, 1, 0, 0, 0, 2, 2, 2, 2]))
+    record(sizes, range(12), sim=kw.FakeSim(n_cells=25, copies=True))
+    for path in (shared, sizes):
+        with open_trajectory(path) as traj:
+            frames = list(traj)
+            assert len(frames) == 12
+            for i, frame in enumerate(frames):
+                assert list(frame) == list(traj[i])
+                assert_frame_equal(frame, traj[i], f"{path.name} frame {i}")
+
+
 def test_append_to_missing_file_writes_a_new_one(tmp_path):
     path = tmp_path / "new.h5"
     record(path, range(3), mode="a")

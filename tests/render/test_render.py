@@ -370,3 +370,50 @@ def test_junction_width_scales_with_the_frame():
     frame, _ = honeycomb(7, 6)
     widths = [Layout(s, union_bounds([frame])).line_width for s in ((256, 256), (1024, 1024))]
     assert widths[1] == pytest.approx(4 * widths[0], rel=0.05) and widths[1] >= 3
+
+
+def test_frame_tags_wrap_around_without_leftovers():
+    """The cell buffer is not cleared between frames; across the wrap of its 255 tags a
+    small frame drawn after a big one still shows nothing of the big one."""
+    big, _ = honeycomb(7, 6)
+    small, small_centres = honeycomb(4, 3)
+    bounds = (-1.0, 10.0, -1.0, 10.0)
+    with FrameRenderer(SIZE, fill="myosin", bounds=bounds, backend="raster") as r:
+        first = r.render(small)
+        r._backend._tag = 250
+        for _ in range(8):                                  # tags 251 ... 255, 1, 2, 3
+            r.render(big)
+            again = r.render(small)
+            np.testing.assert_array_equal(again, first)
+
+
+def test_time_label_from_glyphs_matches_pillow():
+    """The time label laid out from cached glyph masks looks like Pillow's own text: the
+    same ink in the same place, up to a pixel of kerning and rounding per glyph."""
+    from PIL import Image, ImageDraw
+
+    from t1taichi.render import overlay
+
+    line = "t = 1234.5 t*"
+    glyphs = overlay._glyphs(30, True)
+    grey = np.full((50, 260), 255, np.int32)
+    glyphs.draw(grey, (4, 6), line, 0)
+    img = Image.new("L", (260, 50), 255)
+    ImageDraw.Draw(img).text((4, 6), line, fill=0, font=overlay._font(30, True))
+    ref = np.asarray(img).astype(int)
+    assert abs(glyphs.length(line) - overlay._font(30, True).getlength(line)) <= len(line)
+    ink, ref_ink = grey < 128, ref < 128
+    assert abs(ink.sum() - ref_ink.sum()) <= 0.05 * ref_ink.sum()
+    cols = np.nonzero(ink.any(axis=0))[0]
+    ref_cols = np.nonzero(ref_ink.any(axis=0))[0]
+    assert abs(cols[0] - ref_cols[0]) <= 1 and abs(cols[-1] - ref_cols[-1]) <= 3
+
+
+def test_ffmpeg_failure_is_reported(tmp_path):
+    from t1taichi.render.encode import Mp4Writer
+
+    writer = Mp4Writer(tmp_path / "no" / "such" / "dir" / "m.mp4", (64, 48), fps=10)
+    with pytest.raises(RuntimeError, match="ffmpeg failed"):
+        for _ in range(50):
+            writer.write(np.zeros(64 * 48 * 3 // 2, np.uint8))
+        writer.close()
