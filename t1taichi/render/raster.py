@@ -46,7 +46,6 @@ __all__ = ["BAND_ROWS", "CPU_CHUNK", "MAX_SEGMENTS", "RasterBackend"]
 #: Pixel buffers are flat (row-major, ``row * width + column``): Taichi indexes a 1-D
 #: ndarray about five times faster than a 2-D one on the CPU.
 _F32_1D = ti.types.ndarray(dtype=ti.f32, ndim=1)
-_F32_2D = ti.types.ndarray(dtype=ti.f32, ndim=2)
 _I32_1D = ti.types.ndarray(dtype=ti.i32, ndim=1)
 _U8_1D = ti.types.ndarray(dtype=ti.u8, ndim=1)
 
@@ -127,15 +126,16 @@ def _keep_max(cover: ti.template(), i, coverage, key):
 
 
 @ti.func
-def _cells(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, tag, r0, r1, x_lo,
-           x_hi, w, cell_id: ti.template()):
+def _cells(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_owner, tag, r0, r1,
+           x_lo, x_hi, w, buf: ti.template()):
     """Rows [r0, r1) of the fan triangles listed at ``ints[o_items + k0:o_items + k1]``:
-    rows (ax, ay, bx, by, cx, cy) of ``shapes``, their cells ``ints[t]``."""
+    shape rows (ax, ay, bx, by, cx, cy), their cells ``ints[o_owner + t]``."""
     for k in range(k0, k1):
         t = ints[o_items + k]
-        ax, ay, bx, by = shapes[t, 0], shapes[t, 1], shapes[t, 2], shapes[t, 3]
-        cx, cy = shapes[t, 4], shapes[t, 5]
-        value = tag | ints[t]
+        f = 6 * t
+        ax, ay, bx, by = floats[f], floats[f + 1], floats[f + 2], floats[f + 3]
+        cx, cy = floats[f + 4], floats[f + 5]
+        value = tag | ints[o_owner + t]
         y0, y1 = _rows(ti.min(ay, by, cy), ti.max(ay, by, cy), r0, r1)
         for py in range(y0, y1):
             qy = py + 0.5
@@ -146,14 +146,14 @@ def _cells(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, tag, r0,
             x0 = ti.max(ti.cast(ti.ceil(lo - 0.5), ti.i32), x_lo)
             x1 = ti.min(ti.cast(ti.ceil(hi - 0.5), ti.i32), x_hi)
             for px in range(x0, x1):
-                cell_id[py * w + px] = value
+                buf[py * w + px] = value
 
 
 @ti.func
-def _strokes(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shape, o_key,
-             r0, r1, x_lo, x_hi, w, cover: ti.template()):
-    """Rows [r0, r1) of the capsules listed at ``ints[o_items + k0:o_items + k1]``: rows
-    ``o_shape + s`` (ax, ay, bx, by, half width) of ``shapes``, keys ``ints[o_key + s]``.
+def _strokes(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_shape, o_key,
+             r0, r1, x_lo, x_hi, w, o_cover, buf: ti.template()):
+    """Rows [r0, r1) of the capsules listed at ``ints[o_items + k0:o_items + k1]``: shape
+    rows ``o_shape + s`` (ax, ay, bx, by, half width), keys ``ints[o_key + s]``.
 
     A pixel's coverage is ``half width + 1/2`` minus its centre's distance to the segment,
     clamped to [0, 1]; each row visits the span of the capsule of that radius, one pixel
@@ -161,9 +161,9 @@ def _strokes(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shap
     """
     for k in range(k0, k1):
         s = ints[o_items + k]
-        row = o_shape + s
-        ax, ay, bx, by = shapes[row, 0], shapes[row, 1], shapes[row, 2], shapes[row, 3]
-        r = shapes[row, 4] + 0.5
+        f = 6 * (o_shape + s)
+        ax, ay, bx, by = floats[f], floats[f + 1], floats[f + 2], floats[f + 3]
+        r = floats[f + 4] + 0.5
         key = ints[o_key + s]
         dx, dy = bx - ax, by - ay
         length2 = dx * dx + dy * dy
@@ -190,18 +190,18 @@ def _strokes(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shap
                 u = ti.math.clamp(((qx - ax) * dx + (qy - ay) * dy) * inv, 0.0, 1.0)
                 ex, ey = qx - ax - u * dx, qy - ay - u * dy
                 coverage = ti.math.clamp(r - ti.sqrt(ex * ex + ey * ey), 0.0, 1.0)
-                _keep_max(cover, py * w + px, coverage, key)
+                _keep_max(buf, o_cover + py * w + px, coverage, key)
 
 
 @ti.func
-def _heads(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shape, r0, r1,
-           x_lo, x_hi, w, cover: ti.template()):
-    """Rows [r0, r1) of the arrow heads listed at ``ints[o_items + k0:o_items + k1]`` (rows
-    ``o_shape + t`` of ``shapes``): coverage from the distance to the nearest edge."""
+def _heads(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_shape, r0, r1,
+           x_lo, x_hi, w, o_cover, buf: ti.template()):
+    """Rows [r0, r1) of the arrow heads listed at ``ints[o_items + k0:o_items + k1]`` (shape
+    rows ``o_shape + t``): coverage from the distance to the nearest edge."""
     for k in range(k0, k1):
-        t = o_shape + ints[o_items + k]
-        ax, ay, bx, by = shapes[t, 0], shapes[t, 1], shapes[t, 2], shapes[t, 3]
-        cx, cy = shapes[t, 4], shapes[t, 5]
+        f = 6 * (o_shape + ints[o_items + k])
+        ax, ay, bx, by = floats[f], floats[f + 1], floats[f + 2], floats[f + 3]
+        cx, cy = floats[f + 4], floats[f + 5]
         area = _edge(ax, ay, bx, by, cx, cy)
         if area != 0.0:
             s = ti.math.sign(area)
@@ -218,31 +218,32 @@ def _heads(k0, k1, ints: ti.template(), shapes: ti.template(), o_items, o_shape,
                     d = ti.min(s * _edge(ax, ay, bx, by, qx, qy) / la,
                                s * _edge(bx, by, cx, cy, qx, qy) / lb,
                                s * _edge(cx, cy, ax, ay, qx, qy) / lc)
-                    _keep_max(cover, py * w + px, ti.math.clamp(d + 0.5, 0.0, 1.0), _LAYER_BIT)
+                    _keep_max(buf, o_cover + py * w + px, ti.math.clamp(d + 0.5, 0.0, 1.0),
+                              _LAYER_BIT)
 
 
 @ti.func
-def _pixel(i, tag, cell_id: ti.template(), cover: ti.template(), colours: ti.template(),
-           o_line, background, arrow):
+def _pixel(i, tag, buf: ti.template(), o_cover, floats: ti.template(), o_cell, o_line,
+           background, arrow):
     """Colour of flat pixel ``i`` in the tables' space (RGB or YUV); clears its stroke.
 
-    A pixel lies in a cell only where its ``cell_id`` carries this frame's ``tag``: the
-    other entries are left from earlier frames.
+    A pixel lies in a cell only where its entry in the cell buffer carries this frame's
+    ``tag``: the other entries are left from earlier frames.
     """
     col = background
-    v = cell_id[i]
+    v = buf[i]
     if v & _TAG_MASK == tag:
-        c = 3 * (v & _INDEX_MASK)
-        col = ti.Vector([colours[c], colours[c + 1], colours[c + 2]])
-    key = cover[i]
+        c = o_cell + 3 * (v & _INDEX_MASK)
+        col = ti.Vector([floats[c], floats[c + 1], floats[c + 2]])
+    key = buf[o_cover + i]
     if key > 0:
         a = ((key >> _COVERAGE_SHIFT) & _COVERAGE_LEVELS) / _COVERAGE_LEVELS
         top = arrow
         if key < _LAYER_BIT:
             e = o_line + 3 * (key & _INDEX_MASK)
-            top = ti.Vector([colours[e], colours[e + 1], colours[e + 2]])
+            top = ti.Vector([floats[e], floats[e + 1], floats[e + 2]])
         col = (1.0 - a) * col + a * top
-        cover[i] = 0
+        buf[o_cover + i] = 0
     return col
 
 
@@ -254,33 +255,36 @@ def _outside(px, py, x0, y0, x1, y1):
 
 _BACKGROUND_YUV = tuple(float(v) for v in yuv_codes(colors.BACKGROUND))
 _ARROW_YUV = tuple(float(v) for v in yuv_codes(colors.ARROW_COLOR))
-#: Entries of the kernel's ``meta`` argument (see :meth:`RasterBackend._draw`).
-_META = ("n_tri", "n_seg", "o_key", "o_start", "o_items", "n_bands", "o_line", "tag",
-         "x0", "y0", "x1", "y1", "keep_x0", "keep_y0", "keep_x1", "keep_y1")
+#: The first entries of the kernel's ``ints`` (see :meth:`RasterBackend._draw`).
+_META = ("w", "n_tri", "n_seg", "o_owner", "o_key", "o_start", "o_items", "n_bands", "o_cell",
+         "o_line", "tag", "x0", "y0", "x1", "y1", "keep_x0", "keep_y0", "keep_x1", "keep_y1")
 _M = {name: k for k, name in enumerate(_META)}
-_META_TYPE = ti.types.vector(len(_META), ti.i32)
 
 
 @ti.kernel
-def _draw(shapes: _F32_2D, ints: _I32_1D, colours: _F32_1D, meta: _META_TYPE, w: ti.i32,
-          cell_id: _I32_1D, cover: _I32_1D, out: _U8_1D, yuv: ti.template(),
+def _draw(floats: _F32_1D, ints: _I32_1D, buf: _I32_1D, out: _U8_1D, yuv: ti.template(),
           spread: ti.template()):
-    """Draw the bands of the region ``meta[x0:y1]`` (even pixel coordinates) into ``out``.
+    """Draw the bands of the region ``x0, y0, x1, y1`` (even pixel coordinates) into ``out``.
 
-    ``shapes`` holds the fan triangles, then the capsules, then the arrow heads, a row each;
-    ``ints`` the triangles' cells, the capsules' keys (from ``o_key``), the band lists'
-    starts (from ``o_start``, a row of ``n_bands + 1`` per kind of shape) and the lists
-    (from ``o_items``); ``colours`` the cells' colours, then the junctions' (from
-    ``o_line``).  ``out`` is a flat (h * w * 3,) RGB picture, or with ``yuv`` a yuv420p frame
+    ``ints`` starts with the entries of :data:`_META`, then holds the triangles' cells (from
+    ``o_owner``), the capsules' keys (from ``o_key``), the band lists' starts (from
+    ``o_start``, a row of ``n_bands + 1`` per kind of shape) and the lists (from
+    ``o_items``); ``floats`` the shapes, six numbers each (the fan triangles, then the
+    capsules, then the arrow heads), then the cells' colours (from ``o_cell``) and the
+    junctions' (from ``o_line``).  ``buf`` is the cell buffer, then the stroke buffer, each
+    (h * w,).  ``out`` is a flat (h * w * 3,) RGB picture, or with ``yuv`` a yuv420p frame
     whose blocks inside the ``keep`` box (the panel) are left as they are.  Band ``j`` is
     iteration ``j * spread`` of the parallel loop (the others do nothing), so that each band
     is a task of its own (see :data:`CPU_CHUNK`).
     """
-    h = cell_id.shape[0] // w
-    n_tri, n_seg, tag = meta[_M["n_tri"]], meta[_M["n_seg"]], meta[_M["tag"]]
-    o_key, o_start, o_items = meta[_M["o_key"]], meta[_M["o_start"]], meta[_M["o_items"]]
-    n_bands, o_line = meta[_M["n_bands"]], meta[_M["o_line"]]
-    x_lo, y_lo, x_hi, y_hi = meta[_M["x0"]], meta[_M["y0"]], meta[_M["x1"]], meta[_M["y1"]]
+    w = ints[_M["w"]]
+    hw = buf.shape[0] // 2
+    h = hw // w
+    n_tri, n_seg, tag = ints[_M["n_tri"]], ints[_M["n_seg"]], ints[_M["tag"]]
+    o_owner, o_key = ints[_M["o_owner"]], ints[_M["o_key"]]
+    o_start, o_items = ints[_M["o_start"]], ints[_M["o_items"]]
+    n_bands, o_cell, o_line = ints[_M["n_bands"]], ints[_M["o_cell"]], ints[_M["o_line"]]
+    x_lo, y_lo, x_hi, y_hi = ints[_M["x0"]], ints[_M["y0"]], ints[_M["x1"]], ints[_M["y1"]]
     for k in range(n_bands * spread):
         if k % spread != 0:
             continue
@@ -290,36 +294,35 @@ def _draw(shapes: _F32_2D, ints: _I32_1D, colours: _F32_1D, meta: _META_TYPE, w:
         cells = o_start + _CELLS * (n_bands + 1) + j
         strokes = o_start + _STROKES * (n_bands + 1) + j
         heads = o_start + _HEADS * (n_bands + 1) + j
-        _cells(ints[cells], ints[cells + 1], ints, shapes, o_items, tag, r0, r1, x_lo, x_hi,
-               w, cell_id)
-        _strokes(ints[strokes], ints[strokes + 1], ints, shapes, o_items, n_tri, o_key, r0, r1,
-                 x_lo, x_hi, w, cover)
-        _heads(ints[heads], ints[heads + 1], ints, shapes, o_items, n_tri + n_seg, r0, r1,
-               x_lo, x_hi, w, cover)
+        _cells(ints[cells], ints[cells + 1], ints, floats, o_items, o_owner, tag, r0, r1, x_lo,
+               x_hi, w, buf)
+        _strokes(ints[strokes], ints[strokes + 1], ints, floats, o_items, n_tri, o_key, r0, r1,
+                 x_lo, x_hi, w, hw, buf)
+        _heads(ints[heads], ints[heads + 1], ints, floats, o_items, n_tri + n_seg, r0, r1,
+               x_lo, x_hi, w, hw, buf)
         if ti.static(yuv):
             qw = w // 2
-            kx0, ky0 = meta[_M["keep_x0"]], meta[_M["keep_y0"]]
-            kx1, ky1 = meta[_M["keep_x1"]], meta[_M["keep_y1"]]
+            kx0, ky0 = ints[_M["keep_x0"]], ints[_M["keep_y0"]]
+            kx1, ky1 = ints[_M["keep_x1"]], ints[_M["keep_y1"]]
             for by in range(r0 // 2, r1 // 2):
                 for bx in range(x_lo // 2, x_hi // 2):
                     write = _outside(2 * bx, 2 * by, kx0, ky0, kx1, ky1)
                     mean = ti.Vector([0.0, 0.0, 0.0])
                     for q in ti.static(range(4)):
                         i = (2 * by + q // 2) * w + 2 * bx + q % 2
-                        c = _pixel(i, tag, cell_id, cover, colours, o_line,
+                        c = _pixel(i, tag, buf, hw, floats, o_cell, o_line,
                                    ti.Vector(_BACKGROUND_YUV), ti.Vector(_ARROW_YUV))
                         if write:
                             out[i] = ti.cast(c[0] + 0.5, ti.u8)
                         mean += 0.25 * c
                     if write:
-                        out[h * w + by * qw + bx] = ti.cast(mean[1] + 0.5, ti.u8)
-                        out[h * w + (h // 2) * qw + by * qw + bx] = ti.cast(mean[2] + 0.5,
-                                                                            ti.u8)
+                        out[hw + by * qw + bx] = ti.cast(mean[1] + 0.5, ti.u8)
+                        out[hw + (h // 2) * qw + by * qw + bx] = ti.cast(mean[2] + 0.5, ti.u8)
         else:
             for py in range(r0, r1):
                 for px in range(x_lo, x_hi):
                     i = py * w + px
-                    c = _pixel(i, tag, cell_id, cover, colours, o_line,
+                    c = _pixel(i, tag, buf, hw, floats, o_cell, o_line,
                                ti.Vector(colors.BACKGROUND), ti.Vector(colors.ARROW_COLOR))
                     for ch in ti.static(range(3)):
                         out[3 * i + ch] = ti.cast(255.0 * c[ch] + 0.5, ti.u8)
@@ -382,8 +385,8 @@ class RasterBackend(Backend):
         ensure_taichi()
         super().__init__(size)
         w, h = self.size
-        self._cell_id = np.zeros(h * w, dtype=np.int32)
-        self._cover = np.zeros(h * w, dtype=np.int32)
+        # the cell buffer, then the stroke buffer (see _draw)
+        self._buffers = np.zeros(2 * h * w, dtype=np.int32)
         self._tag = 0
         on_cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._spread = CPU_CHUNK if on_cpu else 1
@@ -393,7 +396,7 @@ class RasterBackend(Backend):
         around the buffer is cleared, so that no entry left from an earlier frame has it."""
         self._tag = self._tag % _TAGS + 1
         if self._tag == 1:
-            self._cell_id.fill(0)
+            self._buffers[:self.size[0] * self.size[1]] = 0
         return self._tag << _TAG_SHIFT
 
     def _draw(self, drawing, out, keep, yuv):
@@ -417,7 +420,7 @@ class RasterBackend(Backend):
         corners, owner = drawing.fan_corners()
         n_tri, n_arrows = len(corners), len(drawing.arrow_shafts)
         n_strokes = n_seg + n_arrows
-        # one row per shape (and a spare, so that the array is never empty)
+        # one row per shape (and a spare, so that no array is empty)
         shapes = np.zeros((n_tri + n_strokes + n_arrows + 1, 6), dtype=np.float32)
         shapes[:n_tri] = corners.reshape(-1, 6)
         seg = shapes[n_tri:n_tri + n_strokes]
@@ -434,19 +437,23 @@ class RasterBackend(Backend):
              (_lowest(head, 1, 3, 5) - 2.0, _highest(head, 1, 3, 5) + 2.0)], lo[1], n_bands)
         key = np.arange(n_strokes, dtype=np.int32)
         key[n_seg:] = _LAYER_BIT
-        ints = np.concatenate([np.asarray(owner, dtype=np.int32), key, start.ravel(), items])
         tables = [np.asarray(drawing.cell_rgb, dtype=np.float64).reshape(-1, 3),
                   np.asarray(drawing.segment_rgb, dtype=np.float64).reshape(-1, 3)]
         if yuv:
             tables = [yuv_codes(t) for t in tables]
-        colours = np.concatenate([t.ravel() for t in tables] + [np.zeros(1)]).astype(np.float32)
-        values = dict(n_tri=n_tri, n_seg=n_strokes, o_key=n_tri, o_start=n_tri + n_strokes,
-                      o_items=n_tri + n_strokes + start.size, n_bands=n_bands,
-                      o_line=3 * n_cells, tag=self._next_tag(), x0=lo[0], y0=lo[1], x1=hi[0],
-                      y1=hi[1], keep_x0=keep[0], keep_y0=keep[1], keep_x1=keep[2],
-                      keep_y1=keep[3])
-        _draw(shapes, ints, colours, [int(values[name]) for name in _META], w, self._cell_id,
-              self._cover, out, yuv, self._spread)
+        floats = np.concatenate([shapes.ravel()] + [t.ravel() for t in tables]).astype(np.float32)
+        o_owner = len(_META)
+        o_key = o_owner + n_tri
+        o_start = o_key + n_strokes
+        values = dict(w=w, n_tri=n_tri, n_seg=n_strokes, o_owner=o_owner, o_key=o_key,
+                      o_start=o_start, o_items=o_start + start.size, n_bands=n_bands,
+                      o_cell=shapes.size, o_line=shapes.size + 3 * n_cells,
+                      tag=self._next_tag(), x0=lo[0], y0=lo[1], x1=hi[0], y1=hi[1],
+                      keep_x0=keep[0], keep_y0=keep[1], keep_x1=keep[2], keep_y1=keep[3])
+        meta = np.array([values[name] for name in _META], dtype=np.int32)
+        ints = np.concatenate([meta, np.asarray(owner, dtype=np.int32), key, start.ravel(),
+                               items])
+        _draw(floats, ints, self._buffers, out, yuv, self._spread)
 
     def draw(self, drawing):
         """Draw the tissue (:meth:`Backend.draw`) into an RGB picture."""
