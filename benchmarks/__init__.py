@@ -15,6 +15,8 @@ In docs/PERFORMANCE.md (``all`` runs these, in this order):
 - :mod:`.topology`: cost of T1 handling, µs/step with T1s on the device, through the host, and
   off;
 - :mod:`.render`: frames per second of a 1024² MP4 (rendering and H.264 encoding) per backend;
+- :mod:`.main_job`: README command 1 end to end, without and with ``--movie``, in fresh
+  processes;
 - :mod:`.sweep`: sweep throughput, points per minute with 1 and 2 local workers;
 - :mod:`.ensemble`: a packed ensemble of K hexagonal scenes against K lone runs and two
   processes;

@@ -118,7 +118,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     from t1taichi.render import probe_vulkan
-    from t1taichi.render.encode import CRF, PRESET
+    from t1taichi.render.encode import CRF, PRESET, THREADS, X264_PARAMS
 
     probe = probe_vulkan()
     backends = ["raster", "mpl"] + (["ggui"] if probe.available else [])
@@ -156,7 +156,8 @@ def main(argv=None):
 
     meta = dict(machine(), taichi=".".join(map(str, taichi.__version__)),
                 numpy=np.__version__, vulkan=probe.detail, size=list(size), preset=PRESET,
-                crf=CRF, load_before=load_before, load_after=list(os.getloadavg()))
+                x264_params=X264_PARAMS, threads=THREADS, crf=CRF, load_before=load_before,
+                load_after=list(os.getloadavg()))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(dict(meta=meta, results=results), indent=2) + "\n")

@@ -158,7 +158,9 @@ def main(argv=None):
         m = render["meta"]
         lines += [f"## Movies ({m['size'][0]}×{m['size'][1]} MP4, rendering and H.264 encoding)",
                   "", f"`python -m benchmarks.render`: frames/s of `render_frames` into an MP4 "
-                  f"(x264 {m['preset']}, CRF {m['crf']}), backends interleaved in one run, "
+                  f"(x264 {m['preset']}{' ' + m['x264_params'] if m.get('x264_params') else ''}, "
+                  f"{m.get('threads', 'auto')} thread(s), CRF {m['crf']}), backends interleaved "
+                  "in one run, "
                   f"start-up excluded; {m['cpu']}, {m['cores']} cores, Vulkan: {m['vulkan']}; "
                   f"load average {_load(m)}. Targets: ≥ 50 frames/s at 158 cells, ≥ 20 at "
                   "10⁴.", "",
@@ -169,6 +171,23 @@ def main(argv=None):
                          f"{r['vs_mpl']:.2f}× | {r['mp4_kb_per_frame']:.0f} | "
                          f"{r['startup_s']:.2f} |")
         lines.append("")
+    job = load("main_job")
+    if job:
+        lines += ["## README command 1 end to end", "",
+                  "`python -m benchmarks.main_job`: `python -m t1taichi run "
+                  "demos/scenes/fig2_authors.toml` with `--summary` (901 frames to HDF5, the "
+                  "summary figure), without and with `--movie`, each a fresh process, "
+                  f"alternating {job['repeats']} times after a warm-up run; {job['cpu']}, "
+                  f"{job['cores']} cores, load average {job['load_before']:.1f} → "
+                  f"{job['load_after']:.1f}. Target: with the movie ≤ 1.5× the time without.",
+                  "", "| | wall s, each run | median s |", "|---|---|---|"]
+        for name in ("without", "with"):
+            walls = ", ".join(f"{r['wall_s']:.2f}" for r in job["runs"][name])
+            lines.append(f"| {name} the movie | {walls} | {job[f'median_{name}_s']:.2f} |")
+        lines += ["", f"With the movie: {job['ratio']:.2f}× the time without "
+                  f"({job['movie_extra_s']:.1f} s more; the movie is {job['movie_kb'] / 1e3:.1f} "
+                  f"MB). The stepping alone (the run's own `wall_time_s`, median): "
+                  f"{job['stepping_s']:.2f} s.", ""]
     sweep = load("sweep")
     if sweep:
         lines += ["## Sweeps (local worker processes)", "",

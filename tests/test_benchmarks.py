@@ -53,8 +53,8 @@ def test_unknown_name_is_refused_with_the_accepted_names(capsys):
 
 def test_all_runs_the_performance_benchmarks_then_the_report():
     run = commands(["all"], quick=True)
-    assert [b.name for b, _ in run] == ["step", "frames", "topology", "render", "sweep",
-                                        "ensemble", "large", "report"]
+    assert [b.name for b, _ in run] == ["step", "frames", "topology", "render", "main_job",
+                                        "sweep", "ensemble", "large", "report"]
     for b, cmd in run:
         assert cmd[:3] == [sys.executable, "-m", b.module]
         assert cmd[3:] == (["--quick"] if b.name in ("step", "frames") else [])

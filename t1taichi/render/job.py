@@ -25,8 +25,10 @@ Examples
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 from t1taichi.errors import InputError, UserError
 from t1taichi.render.movie import BACKENDS, COLORS, FILLS, check_output
@@ -74,8 +76,13 @@ class MovieProcess:
         self.out = out
         spec = dict(out=str(out), color=color, fill=fill, size=list(size), fps=fps,
                     backend=backend, arch=arch, progress=bool(progress))
+        # the child imports this very package, wherever the parent found it
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
         self._proc = subprocess.Popen([sys.executable, "-m", "t1taichi.render.job",
-                                       json.dumps(spec)], stdin=subprocess.PIPE, text=True)
+                                       json.dumps(spec)], stdin=subprocess.PIPE, text=True,
+                                      env=env)
         self._started = False
 
     def render(self, trajectory):
