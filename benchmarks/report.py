@@ -159,7 +159,7 @@ def main(argv=None):
         lines += [f"## Movies ({m['size'][0]}×{m['size'][1]} MP4, rendering and H.264 encoding)",
                   "", f"`python -m benchmarks.render`: frames/s of `render_frames` into an MP4 "
                   f"(x264 {m['preset']}{' ' + m['x264_params'] if m.get('x264_params') else ''}, "
-                  f"{m.get('threads', 'auto')} thread(s), CRF {m['crf']}), backends interleaved "
+                  f"threads={m.get('threads', 'auto')}, CRF {m['crf']}), backends interleaved "
                   "in one run, "
                   f"start-up excluded; {m['cpu']}, {m['cores']} cores, Vulkan: {m['vulkan']}; "
                   f"load average {_load(m)}. Targets: ≥ 50 frames/s at 158 cells, ≥ 20 at "
