@@ -8,10 +8,11 @@ waits.  When the run has ended, :meth:`MovieProcess.render` lets it go, and it r
 trajectory with :func:`~t1taichi.render.movie.render_frames` while the parent goes on (with
 the summary figure, say); :meth:`MovieProcess.wait` waits for the movie.
 
-The child reads one line on its standard input: ``go`` renders, anything else or the end of
-the input (the parent stopped, or was killed) makes it exit without writing anything.  It
-reports on its standard error (its progress, and its error as one line) and exits with 0,
-2 for a bad input (:class:`~t1taichi.errors.UserError`) or 130 when interrupted.
+The child takes its options as JSON on its command line and reads one line on its standard
+input: ``{"trajectory": PATH}`` renders that file; an empty line or the end of the input (the
+parent stopped, or was killed) makes it exit without writing anything.  It reports on its
+standard error (its progress, and its error as one line) and exits with 0, 2 for a bad input
+(:class:`~t1taichi.errors.UserError`) or 130 when interrupted.
 
 Examples
 --------
@@ -118,7 +119,8 @@ class MovieProcess:
         return self.out
 
     def cancel(self):
-        """Stop the child, rendered or not; nothing more is written."""
+        """Stop the child.  Before :meth:`render` it writes nothing; while it renders, ffmpeg
+        finishes the movie with the frames it has been given."""
         if self._proc.poll() is None:
             if not self._started:
                 self._send("")

@@ -97,7 +97,7 @@ class _Glyphs:
         return sum(self._glyph(ch)[3] for ch in text)
 
     def draw(self, grey, xy, text, level):
-        """Draw ``text`` in grey ``level`` onto a (h, w) uint8 grey picture, in place.
+        """Draw ``text`` in grey ``level`` onto (h, w) integer grey levels 0 ... 255, in place.
 
         ``xy`` is the start of the line on its ascender (Pillow's default anchor); what falls
         outside the picture is left out.
