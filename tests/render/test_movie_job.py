@@ -81,3 +81,12 @@ def test_a_failed_movie_says_so(tmp_path, capfd):
     err = capfd.readouterr().err
     assert "t1taichi movie: error:" in err and "missing.h5" in err
     assert "Traceback" not in err
+
+
+def test_the_child_exits_when_its_parent_goes_away(tmp_path):
+    """A parent killed during the run closes the child's input: it exits, writing nothing."""
+    movie = tmp_path / "m.mp4"
+    job = MovieProcess(movie)
+    job._proc.stdin.close()                      # what the end of a killed parent leaves
+    assert job._proc.wait(timeout=300) == 0
+    assert not movie.exists()
