@@ -58,14 +58,15 @@ def cell_areas_centroids(frame):
     x = np.asarray(frame["x"], dtype=np.float64)
     cv = np.asarray(frame["cell_vertices"], dtype=np.int64)
     area, centroid = polygon_moments(x, frame["cell_offsets"], cv)
-    cell, _ = csr_sides(frame["cell_offsets"])
-    n_cells = len(area)
-    p = x[cv]
-    mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
-                     np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
-    mean /= np.diff(frame["cell_offsets"])[:, None]
     bad = ~np.isfinite(centroid).all(axis=1) | (np.abs(area) < 5e-13)
-    centroid[bad] = mean[bad]
+    if bad.any():
+        cell, _ = csr_sides(frame["cell_offsets"])
+        n_cells = len(area)
+        p = x[cv]
+        mean = np.stack([np.bincount(cell, p[:, 0], minlength=n_cells),
+                         np.bincount(cell, p[:, 1], minlength=n_cells)], axis=1)
+        mean /= np.diff(frame["cell_offsets"])[:, None]
+        centroid[bad] = mean[bad]
     return area, centroid
 
 

@@ -417,3 +417,16 @@ def test_ffmpeg_failure_is_reported(tmp_path):
         for _ in range(50):
             writer.write(np.zeros(64 * 48 * 3 // 2, np.uint8))
         writer.close()
+
+
+def test_a_cell_of_no_area_is_fanned_from_its_vertex_mean():
+    from t1taichi.render.drawing import cell_areas_centroids
+
+    frame, _ = honeycomb(3, 2)
+    x = frame["x"].copy()
+    first = frame["cell_vertices"][:6]
+    x[first] = x[first[0]] + np.linspace(0.0, 1.0, 6)[:, None] * [1.0, 0.0]  # on a line
+    area, centroid = cell_areas_centroids(dict(frame, x=x))
+    assert area[0] == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(centroid[0], x[first].mean(axis=0))
+    assert np.isfinite(centroid).all() and (area[1:] > 0).all()
