@@ -65,11 +65,13 @@ def test_bad_movie_path_stops_the_run_before_it_starts(tmp_path):
 
 
 def test_a_cancelled_movie_writes_nothing(tmp_path):
+    """A run that fails stops the child (told to, or killed if it is still starting after
+    10 s, as with a cold kernel cache): it has exited and written nothing."""
     movie = tmp_path / "m.mp4"
     t0 = time.perf_counter()
     with pytest.raises(KeyError), MovieProcess(movie) as job:
         raise KeyError("the run failed")
-    assert job._proc.returncode == 0 and not movie.exists()
+    assert job._proc.returncode is not None and not movie.exists()
     assert time.perf_counter() - t0 < 60
 
 
