@@ -2,29 +2,31 @@
 
 A frame is drawn by one kernel launch, in bands of :data:`BAND_ROWS` rows, one parallel task
 per band: each band has the lists of the shapes that reach it (made on the host,
-:func:`_band_lists`), draws them into its rows of two per-pixel buffers, then composes its
-rows.  No two tasks touch the same pixel, so no atomics are needed, the result does not
-depend on the order of the tasks, and a band's buffers stay in the cache while it is drawn.
+:func:`_band_lists`) and draws them into its rows of the picture, which holds the background
+(and, for a movie, the panel) when the kernel starts.  No two tasks touch the same pixel, so
+no atomics are needed, the result does not depend on the order of the tasks, and a band's
+rows stay in the cache while it is drawn.
 
-1. **Cells**: the fan triangles of :meth:`Drawing.fan_corners` write their cell index into
-   ``cell_id`` where the pixel centre is inside, one span per row between the triangle's
-   edge crossings (no antialiasing: every cell edge lies under a junction).  An edge shared
-   by two triangles is crossed at the same point by both, so they neither overlap nor leave
-   a gap.
+1. **Cells**: the fan triangles of :meth:`Drawing.fan_corners` fill the pixels whose centre
+   they contain with their cell's colour, one span per row between the triangle's edge
+   crossings, straight into the picture (no antialiasing: every cell edge lies under a
+   junction).  An edge shared by two triangles is crossed at the same point by both, so
+   they neither overlap nor leave a gap.
 2. **Junctions and arrow shafts** are capsules (round caps, so that the three junctions at
    a vertex join without notches) and **arrow heads** are triangles, both with analytic
    antialiasing: the coverage of a pixel is its centre's distance to the shape's edge,
    clamped to one pixel.  A capsule's row visits only the span of its end discs and the
    rectangle between them.  Each keeps the largest ``layer | coverage | index`` packed in an
-   int32, so where shapes overlap the top layer (arrows over junctions), then the
-   best-covering shape wins.
-3. **Compose**, only over the pixels that the drawing reaches: each is its cell's fill (or
-   the background) blended with the winning stroke by its coverage, and both buffers are
-   cleared there for the next frame.  The YUV variant writes the movie's planar yuv420p
-   (BT.709, limited range; chroma from the mean colour of each 2 × 2 block,
-   :mod:`t1taichi.render.encode`) over a backdrop that already holds the background and the
-   panel, so ffmpeg encodes without converting; its colour tables hold code values, since
-   the conversion is linear (blending, and the 2 × 2 mean, commute with it).
+   int32 of a stroke buffer, so where shapes overlap the top layer (arrows over junctions),
+   then the best-covering shape wins.
+3. **Strokes**: every pixel the stroke buffer covers is blended from what the picture holds
+   towards the winning stroke's colour by its coverage, and cleared in the buffer for the
+   next frame.  The YUV variant writes the movie's planar yuv420p (BT.709, limited range,
+   :mod:`t1taichi.render.encode`), so ffmpeg encodes without converting: a 2 × 2 block takes
+   its chroma from the cell (or background) at its top left pixel, blended by the mean of
+   its pixels' strokes.  Its colour tables hold code values, since the conversion is linear
+   (blending, and the 2 × 2 mean, commute with it); where a block spans two cells without a
+   full stroke over their edge its chroma is the top left cell's, not the mean of both.
 
 Arrays are passed to the kernel as ndarrays (numpy, zero-copy on the CPU), so a count that
 changes between frames never recompiles anything.  The kernel runs on the process's Taichi
@@ -55,14 +57,8 @@ _LAYER_BIT = 1 << 30
 _COVERAGE_SHIFT = 23
 _COVERAGE_LEVELS = 127
 _INDEX_MASK = (1 << _COVERAGE_SHIFT) - 1
-#: Most junctions (and cells) one frame can hold.
+#: Most junctions one frame can hold.
 MAX_SEGMENTS = _INDEX_MASK + 1
-#: Packing of the cell buffer: bits 23-30 the frame's tag (1 ... 255), bits 0-22 the cell.
-#: A pixel lies in a cell only where the tag is the current frame's, so the buffer is not
-#: cleared between frames.
-_TAG_SHIFT = _COVERAGE_SHIFT
-_TAG_MASK = 0xFF << _TAG_SHIFT
-_TAGS = 255
 #: Rows of a band, the kernel's unit of parallel work (even: a band holds whole 2 × 2 chroma
 #: blocks).  Smaller bands share the work out more evenly; larger ones list a shape that
 #: crosses several bands fewer times.
@@ -126,16 +122,43 @@ def _keep_max(cover: ti.template(), i, coverage, key):
 
 
 @ti.func
-def _cells(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_owner, tag, r0, r1,
-           x_lo, x_hi, w, buf: ti.template()):
-    """Rows [r0, r1) of the fan triangles listed at ``ints[o_items + k0:o_items + k1]``:
-    shape rows (ax, ay, bx, by, cx, cy), their cells ``ints[o_owner + t]``."""
+def _put(out: ti.template(), i, col, yuv: ti.template()):
+    """Write one pixel's colour: its luma code (yuv420p) or its RGB bytes."""
+    if ti.static(yuv):
+        out[i] = ti.cast(col[0] + 0.5, ti.u8)
+    else:
+        for ch in ti.static(range(3)):
+            out[3 * i + ch] = ti.cast(255.0 * col[ch] + 0.5, ti.u8)
+
+
+@ti.func
+def _fill(out: ti.template(), py, x0, x1, w, hw, col, yuv: ti.template()):
+    """Pixels [x0, x1) of row ``py`` in one colour; in a yuv420p frame an even row also sets
+    the chroma of the 2 × 2 blocks whose top left pixel it fills."""
+    for px in range(x0, x1):
+        _put(out, py * w + px, col, yuv)
+    if ti.static(yuv):
+        if py % 2 == 0:
+            qw = w // 2
+            for bx in range((x0 + 1) // 2, (x1 + 1) // 2):
+                b = (py // 2) * qw + bx
+                out[hw + b] = ti.cast(col[1] + 0.5, ti.u8)
+                out[hw + hw // 4 + b] = ti.cast(col[2] + 0.5, ti.u8)
+
+
+@ti.func
+def _cells(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_owner, o_cell, r0,
+           r1, x_lo, x_hi, keep, w, hw, out: ti.template(), yuv: ti.template()):
+    """Rows [r0, r1) of the fan triangles listed at ``ints[o_items + k0:o_items + k1]``
+    (shape rows (ax, ay, bx, by, cx, cy)) filled with their cells' colours, straight into
+    the picture, the ``keep`` box (x0, y0, x1, y1) left out."""
     for k in range(k0, k1):
         t = ints[o_items + k]
         f = 6 * t
         ax, ay, bx, by = floats[f], floats[f + 1], floats[f + 2], floats[f + 3]
         cx, cy = floats[f + 4], floats[f + 5]
-        value = tag | ints[o_owner + t]
+        c = o_cell + 3 * ints[o_owner + t]
+        col = ti.Vector([floats[c], floats[c + 1], floats[c + 2]])
         y0, y1 = _rows(ti.min(ay, by, cy), ti.max(ay, by, cy), r0, r1)
         for py in range(y0, y1):
             qy = py + 0.5
@@ -145,8 +168,11 @@ def _cells(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_owner,
             lo, hi = _crossing(cx, cy, ax, ay, qy, lo, hi)
             x0 = ti.max(ti.cast(ti.ceil(lo - 0.5), ti.i32), x_lo)
             x1 = ti.min(ti.cast(ti.ceil(hi - 0.5), ti.i32), x_hi)
-            for px in range(x0, x1):
-                buf[py * w + px] = value
+            if keep[1] <= py and py < keep[3]:
+                _fill(out, py, x0, ti.min(x1, keep[0]), w, hw, col, yuv)
+                _fill(out, py, ti.max(x0, keep[2]), x1, w, hw, col, yuv)
+            else:
+                _fill(out, py, x0, x1, w, hw, col, yuv)
 
 
 @ti.func
@@ -223,46 +249,31 @@ def _heads(k0, k1, ints: ti.template(), floats: ti.template(), o_items, o_shape,
 
 
 @ti.func
-def _pixel(i, tag, buf: ti.template(), o_cover, floats: ti.template(), o_cell, o_line,
-           background, arrow):
-    """Colour of flat pixel ``i`` in the tables' space (RGB or YUV); clears its stroke.
-
-    A pixel lies in a cell only where its entry in the cell buffer carries this frame's
-    ``tag``: the other entries are left from earlier frames.
-    """
-    col = background
-    v = buf[i]
-    if v & _TAG_MASK == tag:
-        c = o_cell + 3 * (v & _INDEX_MASK)
-        col = ti.Vector([floats[c], floats[c + 1], floats[c + 2]])
-    key = buf[o_cover + i]
-    if key > 0:
-        a = ((key >> _COVERAGE_SHIFT) & _COVERAGE_LEVELS) / _COVERAGE_LEVELS
-        top = arrow
-        if key < _LAYER_BIT:
-            e = o_line + 3 * (key & _INDEX_MASK)
-            top = ti.Vector([floats[e], floats[e + 1], floats[e + 2]])
-        col = (1.0 - a) * col + a * top
-        buf[o_cover + i] = 0
-    return col
-
-
-@ti.func
 def _outside(px, py, x0, y0, x1, y1):
     """Whether a pixel lies outside the box [x0, x1) x [y0, y1)."""
     return px < x0 or px >= x1 or py < y0 or py >= y1
 
 
-_BACKGROUND_YUV = tuple(float(v) for v in yuv_codes(colors.BACKGROUND))
 _ARROW_YUV = tuple(float(v) for v in yuv_codes(colors.ARROW_COLOR))
 #: The first entries of the kernel's ``ints`` (see :meth:`RasterBackend._draw`).
 _META = ("w", "n_tri", "n_seg", "o_owner", "o_key", "o_start", "o_items", "n_bands", "o_cell",
-         "o_line", "tag", "x0", "y0", "x1", "y1", "keep_x0", "keep_y0", "keep_x1", "keep_y1")
+         "o_line", "x0", "y0", "x1", "y1", "keep_x0", "keep_y0", "keep_x1", "keep_y1")
 _M = {name: k for k, name in enumerate(_META)}
 
 
+@ti.func
+def _stroke_colour(key, floats: ti.template(), o_line, arrow):
+    """Coverage and colour of a stroke buffer entry (``key > 0``)."""
+    a = ((key >> _COVERAGE_SHIFT) & _COVERAGE_LEVELS) / _COVERAGE_LEVELS
+    top = arrow
+    if key < _LAYER_BIT:
+        e = o_line + 3 * (key & _INDEX_MASK)
+        top = ti.Vector([floats[e], floats[e + 1], floats[e + 2]])
+    return a, top
+
+
 @ti.kernel
-def _draw(floats: _F32_1D, ints: _I32_1D, buf: _I32_1D, out: _U8_1D, yuv: ti.template(),
+def _draw(floats: _F32_1D, ints: _I32_1D, cover: _I32_1D, out: _U8_1D, yuv: ti.template(),
           spread: ti.template()):
     """Draw the bands of the region ``x0, y0, x1, y1`` (even pixel coordinates) into ``out``.
 
@@ -271,20 +282,21 @@ def _draw(floats: _F32_1D, ints: _I32_1D, buf: _I32_1D, out: _U8_1D, yuv: ti.tem
     ``o_start``, a row of ``n_bands + 1`` per kind of shape) and the lists (from
     ``o_items``); ``floats`` the shapes, six numbers each (the fan triangles, then the
     capsules, then the arrow heads), then the cells' colours (from ``o_cell``) and the
-    junctions' (from ``o_line``).  ``buf`` is the cell buffer, then the stroke buffer, each
-    (h * w,).  ``out`` is a flat (h * w * 3,) RGB picture, or with ``yuv`` a yuv420p frame
-    whose blocks inside the ``keep`` box (the panel) are left as they are.  Band ``j`` is
-    iteration ``j * spread`` of the parallel loop (the others do nothing), so that each band
-    is a task of its own (see :data:`CPU_CHUNK`).
+    junctions' (from ``o_line``).  ``cover`` is the (h * w,) stroke buffer, zero outside
+    the strokes being drawn.  ``out`` is a flat (h * w * 3,) RGB picture, or with ``yuv`` a
+    yuv420p frame, holding the background; the ``keep`` box (the panel) is left as it is.
+    Band ``j`` is iteration ``j * spread`` of the parallel loop (the others do nothing), so
+    that each band is a task of its own (see :data:`CPU_CHUNK`).
     """
     w = ints[_M["w"]]
-    hw = buf.shape[0] // 2
-    h = hw // w
-    n_tri, n_seg, tag = ints[_M["n_tri"]], ints[_M["n_seg"]], ints[_M["tag"]]
+    hw = cover.shape[0]
+    n_tri, n_seg = ints[_M["n_tri"]], ints[_M["n_seg"]]
     o_owner, o_key = ints[_M["o_owner"]], ints[_M["o_key"]]
     o_start, o_items = ints[_M["o_start"]], ints[_M["o_items"]]
     n_bands, o_cell, o_line = ints[_M["n_bands"]], ints[_M["o_cell"]], ints[_M["o_line"]]
     x_lo, y_lo, x_hi, y_hi = ints[_M["x0"]], ints[_M["y0"]], ints[_M["x1"]], ints[_M["y1"]]
+    keep = ti.Vector([ints[_M["keep_x0"]], ints[_M["keep_y0"]], ints[_M["keep_x1"]],
+                      ints[_M["keep_y1"]]])
     for k in range(n_bands * spread):
         if k % spread != 0:
             continue
@@ -294,38 +306,51 @@ def _draw(floats: _F32_1D, ints: _I32_1D, buf: _I32_1D, out: _U8_1D, yuv: ti.tem
         cells = o_start + _CELLS * (n_bands + 1) + j
         strokes = o_start + _STROKES * (n_bands + 1) + j
         heads = o_start + _HEADS * (n_bands + 1) + j
-        _cells(ints[cells], ints[cells + 1], ints, floats, o_items, o_owner, tag, r0, r1, x_lo,
-               x_hi, w, buf)
+        _cells(ints[cells], ints[cells + 1], ints, floats, o_items, o_owner, o_cell, r0, r1,
+               x_lo, x_hi, keep, w, hw, out, yuv)
         _strokes(ints[strokes], ints[strokes + 1], ints, floats, o_items, n_tri, o_key, r0, r1,
-                 x_lo, x_hi, w, hw, buf)
+                 x_lo, x_hi, w, 0, cover)
         _heads(ints[heads], ints[heads + 1], ints, floats, o_items, n_tri + n_seg, r0, r1,
-               x_lo, x_hi, w, hw, buf)
+               x_lo, x_hi, w, 0, cover)
         if ti.static(yuv):
             qw = w // 2
-            kx0, ky0 = ints[_M["keep_x0"]], ints[_M["keep_y0"]]
-            kx1, ky1 = ints[_M["keep_x1"]], ints[_M["keep_y1"]]
             for by in range(r0 // 2, r1 // 2):
                 for bx in range(x_lo // 2, x_hi // 2):
-                    write = _outside(2 * bx, 2 * by, kx0, ky0, kx1, ky1)
-                    mean = ti.Vector([0.0, 0.0, 0.0])
-                    for q in ti.static(range(4)):
-                        i = (2 * by + q // 2) * w + 2 * bx + q % 2
-                        c = _pixel(i, tag, buf, hw, floats, o_cell, o_line,
-                                   ti.Vector(_BACKGROUND_YUV), ti.Vector(_ARROW_YUV))
+                    i0 = 2 * by * w + 2 * bx
+                    if (cover[i0] | cover[i0 + 1] | cover[i0 + w] | cover[i0 + w + 1]) != 0:
+                        write = _outside(2 * bx, 2 * by, keep[0], keep[1], keep[2], keep[3])
+                        b = by * qw + bx
+                        base_u = ti.cast(out[hw + b], ti.f32)
+                        base_v = ti.cast(out[hw + hw // 4 + b], ti.f32)
+                        du, dv = 0.0, 0.0
+                        for q in ti.static(range(4)):
+                            i = i0 + (q // 2) * w + q % 2
+                            key = cover[i]
+                            if key > 0:
+                                a, top = _stroke_colour(key, floats, o_line,
+                                                        ti.Vector(_ARROW_YUV))
+                                base = ti.cast(out[i], ti.f32)
+                                if write:
+                                    out[i] = ti.cast(base + a * (top[0] - base) + 0.5, ti.u8)
+                                du += 0.25 * a * (top[1] - base_u)
+                                dv += 0.25 * a * (top[2] - base_v)
+                                cover[i] = 0
                         if write:
-                            out[i] = ti.cast(c[0] + 0.5, ti.u8)
-                        mean += 0.25 * c
-                    if write:
-                        out[hw + by * qw + bx] = ti.cast(mean[1] + 0.5, ti.u8)
-                        out[hw + (h // 2) * qw + by * qw + bx] = ti.cast(mean[2] + 0.5, ti.u8)
+                            out[hw + b] = ti.cast(base_u + du + 0.5, ti.u8)
+                            out[hw + hw // 4 + b] = ti.cast(base_v + dv + 0.5, ti.u8)
         else:
             for py in range(r0, r1):
                 for px in range(x_lo, x_hi):
                     i = py * w + px
-                    c = _pixel(i, tag, buf, hw, floats, o_cell, o_line,
-                               ti.Vector(colors.BACKGROUND), ti.Vector(colors.ARROW_COLOR))
-                    for ch in ti.static(range(3)):
-                        out[3 * i + ch] = ti.cast(255.0 * c[ch] + 0.5, ti.u8)
+                    key = cover[i]
+                    if key > 0:
+                        a, top = _stroke_colour(key, floats, o_line,
+                                                ti.Vector(colors.ARROW_COLOR))
+                        for ch in ti.static(range(3)):
+                            base = ti.cast(out[3 * i + ch], ti.f32) / 255.0
+                            out[3 * i + ch] = ti.cast(255.0 * (base + a * (top[ch] - base))
+                                                      + 0.5, ti.u8)
+                        cover[i] = 0
 
 
 def _lowest(rows, *columns):
@@ -385,26 +410,16 @@ class RasterBackend(Backend):
         ensure_taichi()
         super().__init__(size)
         w, h = self.size
-        # the cell buffer, then the stroke buffer (see _draw)
-        self._buffers = np.zeros(2 * h * w, dtype=np.int32)
-        self._tag = 0
+        self._cover = np.zeros(h * w, dtype=np.int32)
         on_cpu = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._spread = CPU_CHUNK if on_cpu else 1
-
-    def _next_tag(self):
-        """This frame's tag in the cell buffer (shifted into place).  When the tags wrap
-        around the buffer is cleared, so that no entry left from an earlier frame has it."""
-        self._tag = self._tag % _TAGS + 1
-        if self._tag == 1:
-            self._buffers[:self.size[0] * self.size[1]] = 0
-        return self._tag << _TAG_SHIFT
 
     def _draw(self, drawing, out, keep, yuv):
         """Draw the tissue into ``out`` (see :func:`_draw`) with colours for ``yuv`` or RGB."""
         n_cells, n_seg = len(drawing.cell_rgb), len(drawing.segments)
-        if max(n_cells, n_seg) > MAX_SEGMENTS:
-            raise ValueError(f"{n_cells} cells, {n_seg} junctions: the raster backend draws "
-                             f"at most {MAX_SEGMENTS} of each")
+        if n_seg > MAX_SEGMENTS:
+            raise ValueError(f"{n_seg} junctions: the raster backend draws at most "
+                             f"{MAX_SEGMENTS}")
         w, h = self.size
         pts = np.concatenate([drawing.vertices.reshape(-1, 2), drawing.arrow_heads.reshape(-1, 2)])
         if not len(pts):
@@ -448,12 +463,12 @@ class RasterBackend(Backend):
         values = dict(w=w, n_tri=n_tri, n_seg=n_strokes, o_owner=o_owner, o_key=o_key,
                       o_start=o_start, o_items=o_start + start.size, n_bands=n_bands,
                       o_cell=shapes.size, o_line=shapes.size + 3 * n_cells,
-                      tag=self._next_tag(), x0=lo[0], y0=lo[1], x1=hi[0], y1=hi[1],
+                      x0=lo[0], y0=lo[1], x1=hi[0], y1=hi[1],
                       keep_x0=keep[0], keep_y0=keep[1], keep_x1=keep[2], keep_y1=keep[3])
         meta = np.array([values[name] for name in _META], dtype=np.int32)
         ints = np.concatenate([meta, np.asarray(owner, dtype=np.int32), key, start.ravel(),
                                items])
-        _draw(floats, ints, self._buffers, out, yuv, self._spread)
+        _draw(floats, ints, self._cover, out, yuv, self._spread)
 
     def draw(self, drawing):
         """Draw the tissue (:meth:`Backend.draw`) into an RGB picture."""

@@ -372,21 +372,6 @@ def test_junction_width_scales_with_the_frame():
     assert widths[1] == pytest.approx(4 * widths[0], rel=0.05) and widths[1] >= 3
 
 
-def test_frame_tags_wrap_around_without_leftovers():
-    """The cell buffer is not cleared between frames; across the wrap of its 255 tags a
-    small frame drawn after a big one still shows nothing of the big one."""
-    big, _ = honeycomb(7, 6)
-    small, small_centres = honeycomb(4, 3)
-    bounds = (-1.0, 10.0, -1.0, 10.0)
-    with FrameRenderer(SIZE, fill="myosin", bounds=bounds, backend="raster") as r:
-        first = r.render(small)
-        r._backend._tag = 250
-        for _ in range(8):                                  # tags 251 ... 255, 1, 2, 3
-            r.render(big)
-            again = r.render(small)
-            np.testing.assert_array_equal(again, first)
-
-
 def test_time_label_from_glyphs_matches_pillow():
     """The time label laid out from cached glyph masks looks like Pillow's own text: the
     same ink in the same place, up to a pixel of kerning and rounding per glyph."""
