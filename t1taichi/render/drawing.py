@@ -316,20 +316,29 @@ class Drawing:
     arrow_width: float
     time_text: list
 
-    def fan_corners(self):
+    def fan_corners(self, out=None):
         """The cells as fans of triangles around their centroids, one per CSR entry.
+
+        Parameters
+        ----------
+        out : (n, 3, 2) array, optional
+            Where to write the corners (any float dtype), ``n = len(cell_vertices)``.
 
         Returns
         -------
-        corners : (n, 3, 2) float64
+        corners : (n, 3, 2) float64, or ``out``
             Centroid, vertex, next vertex.
         cell : (n,) int64
             The cell of each triangle.
         """
         cell, nxt = csr_sides(self.cell_offsets)
         cv = self.cell_vertices
-        tri = np.stack([self.centroids[cell], self.vertices[cv], self.vertices[cv[nxt]]], axis=1)
-        return tri, cell
+        if out is None:
+            out = np.empty((len(cv), 3, 2))
+        out[:, 0] = self.centroids[cell]
+        out[:, 1] = self.vertices[cv]
+        out[:, 2] = self.vertices[cv[nxt]]
+        return out, cell
 
     def fan_triangles(self):
         """The fan triangles of :meth:`fan_corners` as a flat list with colours.

@@ -380,23 +380,29 @@ def _band_lists(spans, y0, n_bands):
     start : (n_kinds, n_bands + 1) int32
         ``items[start[k, j]:start[k, j + 1]]`` are the shapes of kind k reaching band j.
     items : (m,) int32
-        Shape indices, in increasing order within each band.
+        Shape indices, in a fixed order within each band (the shapes that reach it from its
+        top, in increasing order, then those that reach it from the band above, and so on).
     """
     start = np.zeros((len(spans), n_bands + 1), dtype=np.int32)
     lists, offset = [], 0
     for k, (lo, hi) in enumerate(spans):
-        b0 = np.clip((np.asarray(lo) - y0) // BAND_ROWS, 0, n_bands - 1).astype(np.int32)
-        b1 = np.clip((np.asarray(hi) - y0) // BAND_ROWS, -1, n_bands - 1).astype(np.int32)
-        count = np.maximum(b1 - b0 + 1, 0)
-        shape = np.repeat(np.arange(len(count), dtype=np.int32), count)
-        first = np.repeat(np.cumsum(count) - count, count)
-        band = np.repeat(b0, count) + (np.arange(len(shape)) - first)
+        # clipped to [0, n_bands - 1] first, so that truncating is taking the floor
+        b0 = np.clip((lo - y0) * (1.0 / BAND_ROWS), 0, n_bands - 1).astype(np.int16)
+        b1 = np.maximum(np.clip((hi - y0) * (1.0 / BAND_ROWS), 0, n_bands - 1).astype(np.int16),
+                        b0)
+        index = np.arange(len(b0), dtype=np.int32)
+        bands, shapes = [b0], [index]
+        for extra in range(1, int((b1 - b0).max(initial=0)) + 1):  # shapes over more bands
+            more = b1 - b0 >= extra
+            bands.append(b0[more] + extra)
+            shapes.append(index[more])
+        band = np.concatenate(bands)
         # a stable sort of 16-bit keys is a radix sort in numpy: linear in the shapes
-        lists.append(shape[np.argsort(band.astype(np.int16), kind="stable")])
+        lists.append(np.concatenate(shapes)[np.argsort(band, kind="stable")])
         start[k, 1:] = offset + np.cumsum(np.bincount(band, minlength=n_bands))
         start[k, 0] = offset
-        offset += len(shape)
-    return start, np.concatenate(lists).astype(np.int32)
+        offset += len(band)
+    return start, np.concatenate(lists)
 
 
 class RasterBackend(Backend):
@@ -432,12 +438,11 @@ class RasterBackend(Backend):
         if n_bands <= 0 or hi[0] <= lo[0]:
             return
 
-        corners, owner = drawing.fan_corners()
-        n_tri, n_arrows = len(corners), len(drawing.arrow_shafts)
+        n_tri, n_arrows = len(drawing.cell_vertices), len(drawing.arrow_shafts)
         n_strokes = n_seg + n_arrows
         # one row per shape (and a spare, so that no array is empty)
         shapes = np.zeros((n_tri + n_strokes + n_arrows + 1, 6), dtype=np.float32)
-        shapes[:n_tri] = corners.reshape(-1, 6)
+        _, owner = drawing.fan_corners(out=shapes[:n_tri].reshape(n_tri, 3, 2))
         seg = shapes[n_tri:n_tri + n_strokes]
         seg[:n_seg, :4] = drawing.segments.reshape(-1, 4)
         seg[:n_seg, 4] = 0.5 * drawing.line_width
