@@ -120,6 +120,19 @@ def backup_junction(s: ti.template(), e: ti.i32):
     s.myo_bak[2 * e + 1] = s.myo[2 * e + 1]
 
 
+@ti.func
+def _touched_again_serial(s: ti.template(), feat: ti.template(), step: ti.i64, gstep: ti.i64):
+    """Geometry, then lengths and tensions, again where this step's device collapses or
+    backward splits changed them: the serial engine's passes over the (small) mesh."""
+    for c in range(s.ctrl[N_C]):
+        if s.c_touched[c] == step:
+            physics.cell_geometry(s, c, gstep)
+    for e in range(s.ctrl[N_E]):
+        if physics.by_touched_cell(s, e, step):
+            physics.junction_tension(s, e, step, active=feat.active, topology=False,
+                                     device=False, check_dt=False)
+
+
 @ti.kernel
 def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every: ti.i32):
     """Start a batch and advance up to ``nsteps`` ticks serially; stop early on a flag.
@@ -175,13 +188,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
                     if s.park_cand[e] == step:
                         flicker.park(s, e, step)
                 s.ctrl[DEV] = 0
-                for c in range(s.ctrl[N_C]):
-                    if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, gstep)
-                for e in range(s.ctrl[N_E]):
-                    if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 device=False, check_dt=False)
+                _touched_again_serial(s, feat, step, gstep)
         if ti.static(feat.topology):
             for i in range(s.ctrl[N_FF]):
                 physics.fourfold_test(s, i, step, feat.active)
@@ -196,13 +203,7 @@ def run_serial(s: ti.template(), feat: ti.template(), nsteps: ti.i32, ring_every
                 for e in range(s.ctrl[N_E]):
                     flicker.unpark(s, e, step)
                 s.ctrl[DEV] = 0
-                for c in range(s.ctrl[N_C]):
-                    if s.c_touched[c] == step:
-                        physics.cell_geometry(s, c, gstep)
-                for e in range(s.ctrl[N_E]):
-                    if physics.by_touched_cell(s, e, step):
-                        physics.junction_tension(s, e, step, active=feat.active, topology=False,
-                                                 device=False, check_dt=False)
+                _touched_again_serial(s, feat, step, gstep)
             if s.ctrl[HALT] != 0:
                 break
         for v in range(s.ctrl[N_V]):
