@@ -68,14 +68,14 @@ def run(args) -> int:
     movie = args.movie or scene.render.movie
     with contextlib.ExitStack() as stack:
         if movie:
-            # started now, so that its start-up overlaps the run; it renders after the run,
-            # while the summary figure is made
+            # started now: it starts up and draws the movie while the run steps, and draws
+            # the rest after the run while the summary figure is made
             from t1taichi.render.job import MovieProcess
 
             r = scene.render
             movie_job = stack.enter_context(MovieProcess(
                 movie, color=r.color, fill=r.fill, size=r.size, fps=r.fps, backend=r.backend,
-                arch=scene.options.arch, progress=not args.quiet))
+                arch=scene.options.arch, progress=not args.quiet, follow=out))
         try:
             sim = run_to_file(scene, out, resume=bool(args.resume), progress=not args.quiet)
         except NotResumable as err:

@@ -279,9 +279,30 @@ class Trajectory:
         array is read once per group and cut into its frames, which costs a fraction of
         reading the frames one at a time (an HDF5 read per array per frame).
         """
-        i = 0
-        while i < self._n:
-            j = self._group_end(i)
+        return self.frames(0)
+
+    def frames(self, start: int = 0, stop: int | None = None) -> Iterator[dict[str, Any]]:
+        """Frames ``start`` ... ``stop - 1`` in order, read in groups as :meth:`__iter__`.
+
+        Parameters
+        ----------
+        start, stop : int
+            0 <= start <= stop <= len(self); ``stop=None`` means ``len(self)``.
+
+        Raises
+        ------
+        IndexError
+            If the range is not within the complete frames.
+        """
+        stop = self._n if stop is None else int(stop)
+        if not 0 <= int(start) <= stop <= self._n:
+            raise IndexError(f"frames {start}...{stop} are not within the {self._n} complete "
+                             f"frames of {self.path}")
+        return self._frames(int(start), stop)
+
+    def _frames(self, i: int, stop: int) -> Iterator[dict[str, Any]]:
+        while i < stop:
+            j = min(stop, self._group_end(i))
             yield from self._read_group(i, j)
             i = j
 

@@ -21,7 +21,8 @@ from t1taichi.errors import InputError
 from t1taichi.frame import csr_sides, polygon_moments
 from t1taichi.render import colors
 
-__all__ = ["MARGIN", "Layout", "Drawing", "build_drawing", "frame_bounds", "union_bounds",
+__all__ = ["MARGIN", "VIEW_STEP", "Layout", "Drawing", "build_drawing", "frame_bounds",
+           "union_bounds", "MovieView", "movie_bounds",
            "cell_areas_centroids", "cell_m_act", "junction_myosin_mean", "arrows_world",
            "time_label"]
 
@@ -33,6 +34,9 @@ PANEL_FRACTION = 0.2
 PANEL_FRACTION_BOTTOM = 0.15
 #: Junction width in units of a (see :attr:`Layout.line_width`).
 LINE_WIDTH = 0.12
+#: A movie's view grows in steps: a side that a frame passes moves this fraction of the
+#: view's larger extent beyond it (:class:`MovieView`).
+VIEW_STEP = 0.05
 
 
 def _even(v):
@@ -157,6 +161,73 @@ def union_bounds(frames):
         raise InputError("no frames to render")
     return (float(b[:, 0].min()), float(b[:, 1].max()), float(b[:, 2].min()),
             float(b[:, 3].max()))
+
+
+class MovieView:
+    """The fixed view of a movie, taken frame by frame in order.
+
+    The view starts as the first frame's bounds (:func:`frame_bounds`).  When a frame passes
+    one of its sides, that side moves :data:`VIEW_STEP` of the view's larger extent beyond
+    the frame.  So the view covers every frame, is tight on the sides that no frame passed
+    and at most a step too wide on the others, and changes only when the tissue has grown by
+    a step: a movie can be drawn while its run goes on and is drawn again only then
+    (:mod:`t1taichi.render.follow`).
+
+    Attributes
+    ----------
+    bounds : (xmin, xmax, ymin, ymax) or None
+        The view after the frames so far, units of a (None before the first).
+
+    Examples
+    --------
+    >>> view = MovieView()
+    >>> view.add((0.0, 10.0, 0.0, 5.0)), view.add((1.0, 9.0, 0.0, 5.0))
+    (True, False)
+    >>> view.add((0.0, 11.0, 0.0, 5.0)), view.bounds
+    (True, (0.0, 11.5, 0.0, 5.0))
+    """
+
+    def __init__(self, step=VIEW_STEP):
+        self.step = float(step)
+        self.bounds = None
+
+    def add(self, bounds):
+        """Take the next frame's bounds; return whether the view changed."""
+        lo_x, hi_x, lo_y, hi_y = (float(v) for v in bounds)
+        if self.bounds is None:
+            self.bounds = (lo_x, hi_x, lo_y, hi_y)
+            return True
+        x0, x1, y0, y1 = self.bounds
+        pad = self.step * max(x1 - x0, y1 - y0)
+        new = (lo_x - pad if lo_x < x0 else x0, hi_x + pad if hi_x > x1 else x1,
+               lo_y - pad if lo_y < y0 else y0, hi_y + pad if hi_y > y1 else y1)
+        changed = new != self.bounds
+        self.bounds = new
+        return changed
+
+
+def movie_bounds(frames):
+    """The view of a movie of these frames (:class:`MovieView`).
+
+    Parameters
+    ----------
+    frames : iterable of dict
+
+    Returns
+    -------
+    (xmin, xmax, ymin, ymax) : tuple of float, units of a
+
+    Raises
+    ------
+    InputError
+        If there are no frames.
+    """
+    view = MovieView()
+    for frame in frames:
+        view.add(frame_bounds(frame))
+    if view.bounds is None:
+        raise InputError("no frames to render")
+    return view.bounds
 
 
 @dataclass(frozen=True)

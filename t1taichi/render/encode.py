@@ -24,6 +24,7 @@ import queue
 import subprocess
 import tempfile
 import threading
+from pathlib import Path
 
 import numpy as np
 
@@ -42,6 +43,11 @@ X264_PARAMS = "bframes=3:b-adapt=0"
 #: threads cost ≈ 20 % more CPU time for the same movie).
 THREADS = 1
 QUEUE_FRAMES = 2
+#: The frames' colours (BT.709, limited range), given for the input as well as the output:
+#: told only for the output, ffmpeg converts the frames (≈ 2 ms of CPU a 1024² frame, and
+#: the codes come back shifted).
+_BT709 = ["-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+          "-color_range", "tv"]
 
 
 def _luma(rgb):
@@ -133,16 +139,16 @@ class Mp4Writer:
     def __init__(self, path, size, fps):
         import imageio_ffmpeg
 
+        self.path = Path(path)
         self.size = (int(size[0]), int(size[1]))
         self._frame_bytes = self.size[0] * self.size[1] * 3 // 2
         self._stderr = tempfile.TemporaryFile()
         cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-hide_banner", "-loglevel", "error",
                "-f", "rawvideo", "-pix_fmt", "yuv420p", "-s", f"{self.size[0]}x{self.size[1]}",
-               "-r", f"{float(fps)}", "-i", "-", "-an", "-c:v", "libx264", "-preset", PRESET,
-               "-crf", str(CRF), "-x264-params", X264_PARAMS, "-threads", str(THREADS),
-               "-pix_fmt", "yuv420p", "-colorspace", "bt709", "-color_primaries", "bt709",
-               "-color_trc", "bt709", "-color_range", "tv", "-movflags", "+faststart",
-               str(path)]
+               "-r", f"{float(fps)}", *_BT709, "-i", "-", "-an", "-c:v", "libx264",
+               "-preset", PRESET, "-crf", str(CRF), "-x264-params", X264_PARAMS,
+               "-threads", str(THREADS), "-pix_fmt", "yuv420p", *_BT709,
+               "-movflags", "+faststart", "-f", "mp4", str(path)]
         self._ffmpeg = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
                                         stderr=self._stderr)
         _widen_pipe(self._ffmpeg.stdin)
@@ -205,6 +211,22 @@ class Mp4Writer:
                 raise self._failure("while encoding" if self.frames else "to start")
         finally:
             self._stderr.close()
+
+    def discard(self):
+        """Stop ffmpeg and remove what it wrote (nothing is raised)."""
+        if self._thread is None:
+            return
+        self._error = self._error or OSError("discarded")  # the pump drops what is queued
+        with contextlib.suppress(OSError):
+            self._ffmpeg.kill()
+        self._queue.put(None)
+        self._thread.join()
+        self._thread = None
+        with contextlib.suppress(OSError):
+            self._ffmpeg.stdin.close()
+        self._ffmpeg.wait()
+        self._stderr.close()
+        self.path.unlink(missing_ok=True)
 
     def __enter__(self):
         return self

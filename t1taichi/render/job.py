@@ -1,34 +1,40 @@
-"""A run's movie made by a child process that starts with the run and renders after it.
+"""A run's movie made by a child process that starts with the run.
 
-A movie's view is fixed over the whole movie, to bounds that cover every frame, so it can be
-drawn only once the run has ended.  :class:`MovieProcess` starts ``python -m
-t1taichi.render.job`` before the run: while the run steps (on one core for a small tissue)
-the child starts Python and Taichi, loads the raster kernel and draws a warm-up frame, then
-waits.  When the run has ended, :meth:`MovieProcess.render` lets it go, and it renders the
-trajectory with :func:`~t1taichi.render.movie.render_frames` while the parent goes on (with
-the summary figure, say); :meth:`MovieProcess.wait` waits for the movie.
+:class:`MovieProcess` starts ``python -m t1taichi.render.job`` before the run.  While the run
+steps (on one core for a small tissue) the child starts Python and Taichi, loads the raster
+kernel and draws a warm-up frame.  For an MP4 of a run's trajectory (``follow``) it then
+follows the trajectory as the run commits its frames and draws the movie meanwhile, on the
+free core and at a lower priority than the run (:mod:`t1taichi.render.follow`: drawn again
+from the start whenever the view grows, equal to the movie drawn after the run).  When the
+run has ended, :meth:`MovieProcess.render` tells the child, which draws what is left (all of
+it, without ``follow`` or for PNG frames) while the parent goes on (with the summary figure,
+say); :meth:`MovieProcess.wait` waits for the movie.
 
 The child takes its options as JSON on its command line and reads one line on its standard
-input: ``{"trajectory": PATH}`` renders that file; an empty line or the end of the input (the
-parent stopped, or was killed) makes it exit without writing anything.  It reports on its
-standard error (its progress, and its error as one line) and exits with 0, 2 for a bad input
-(:class:`~t1taichi.errors.UserError`) or 130 when interrupted.
+input: ``{"trajectory": PATH}`` renders that file, now complete; an empty line or the end of
+the input (the parent stopped, or was killed) makes it exit without writing anything.  It
+reports on its standard error (its progress, and its error as one line) and exits with 0, 2
+for a bad input (:class:`~t1taichi.errors.UserError`) or 130 when interrupted or terminated.
 
 Examples
 --------
->>> with MovieProcess("out/run.mp4", fps=10) as movie:               # doctest: +SKIP
-...     sim = run_to_file(scene, "out/run.h5")
+>>> with MovieProcess("out/run.mp4", fps=10, follow="out/run.h5") as movie:  # doctest: +SKIP
+...     sim = run_to_file(scene, "out/run.h5")   # meanwhile, the movie is drawn
 ...     movie.render("out/run.h5")
-...     make_summary()                       # meanwhile, the movie renders
+...     make_summary()                           # meanwhile, the rest of it
 ...     movie.wait()
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import queue
+import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 from t1taichi.errors import InputError, UserError
@@ -38,6 +44,9 @@ __all__ = ["MovieProcess", "MovieError"]
 
 #: Seconds a cancelled child is given to exit before it is killed.
 _CANCEL_WAIT_S = 10
+#: Niceness the child adds to its own while it follows a run, so that it takes only the
+#: CPU time that the run leaves.
+FOLLOW_NICE = 10
 
 
 class MovieError(UserError, RuntimeError):
@@ -58,7 +67,10 @@ class MovieProcess:
         Taichi arch of the child (the run's, so that ``backend="auto"`` takes GGUI where the
         run is on a GPU).
     progress : bool
-        The child's progress on stderr.
+        The child's progress on stderr (of the frames drawn after the run).
+    follow : str or path, optional
+        The trajectory that this process is about to write: an MP4 is drawn while it is
+        written (see the module docstring).  :meth:`render` must then name it.
 
     Raises
     ------
@@ -67,7 +79,7 @@ class MovieProcess:
     """
 
     def __init__(self, out, color="myosin", fill="type", size=1024, fps=10, backend="auto",
-                 arch="auto", progress=True):
+                 arch="auto", progress=True, follow=None):
         size = (size, size) if isinstance(size, int) else tuple(size)
         out, size = check_output(out, size, fps)
         for name, value, accepted in (("color", color, COLORS), ("fill", fill, FILLS),
@@ -75,8 +87,11 @@ class MovieProcess:
             if value not in accepted:
                 raise InputError(f"{name} must be one of {accepted}, not {value!r}")
         self.out = out
+        self.follow = None if follow is None else Path(follow).resolve()
         spec = dict(out=str(out), color=color, fill=fill, size=list(size), fps=fps,
-                    backend=backend, arch=arch, progress=bool(progress))
+                    backend=backend, arch=arch, progress=bool(progress),
+                    follow=None if follow is None else str(self.follow),
+                    writer_pid=os.getpid())
         # the child imports this very package, wherever the parent found it
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])
@@ -92,8 +107,16 @@ class MovieProcess:
         Parameters
         ----------
         trajectory : str or path
-            The HDF5 trajectory, closed by its writer.
+            The HDF5 trajectory, closed by its writer (the one followed, if any).
+
+        Raises
+        ------
+        ValueError
+            If it is not the trajectory followed.
         """
+        if self.follow is not None and Path(trajectory).resolve() != self.follow:
+            raise ValueError(f"render({str(trajectory)!r}) of a movie that follows "
+                             f"{str(self.follow)!r}")
         self._send(json.dumps({"trajectory": str(trajectory)}))
         self._started = True
 
@@ -119,8 +142,9 @@ class MovieProcess:
         return self.out
 
     def cancel(self):
-        """Stop the child.  Before :meth:`render` it writes nothing; while it renders, ffmpeg
-        finishes the movie with the frames it has been given."""
+        """Stop the child.  Before :meth:`render` it writes nothing; while it renders, an MP4
+        that follows a run is not written, and otherwise ffmpeg finishes the movie with the
+        frames it has been given."""
         if self._proc.poll() is None:
             if not self._started:
                 self._send("")
@@ -167,28 +191,54 @@ def _child(spec):
     from t1taichi.engine import runtime
     from t1taichi.render.movie import FrameRenderer, render_frames
 
+    follow = spec.get("follow") if spec["out"].lower().endswith(".mp4") else None
+    if follow and hasattr(os, "nice"):
+        os.nice(FOLLOW_NICE)
+    messages = queue.Queue()
+    threading.Thread(target=lambda: messages.put(sys.stdin.readline()), daemon=True).start()
     runtime.init(arch=spec["arch"])
     size = tuple(spec["size"])
-    with FrameRenderer(size, color=spec["color"], fill=spec["fill"],
-                       backend=spec["backend"]) as warm:
+    options = dict(color=spec["color"], fill=spec["fill"], backend=spec["backend"])
+    if follow:
+        from t1taichi.progress import CountProgress
+        from t1taichi.render.follow import FollowedMovie, follow_run
+
+        with FrameRenderer(size, **options) as renderer:
+            renderer.render_yuv(_warm_frame())
+
+            def progress(initial, total):
+                if not spec["progress"]:
+                    return contextlib.nullcontext()
+                return CountProgress(f"render ({renderer.backend})", total=total,
+                                     unit="frame", initial=initial)
+
+            follow_run(follow, spec["writer_pid"],
+                       FollowedMovie(spec["out"], renderer, spec["fps"]), messages, progress)
+        return 0
+    with FrameRenderer(size, **options) as warm:
         if spec["out"].lower().endswith(".mp4"):
             warm.render_yuv(_warm_frame())
         else:
             warm.render(_warm_frame())
-    line = sys.stdin.readline()
+    line = messages.get()
     if not line.strip():
         return 0
     from t1taichi.io import open_trajectory
 
     with open_trajectory(json.loads(line)["trajectory"]) as traj:
-        render_frames(traj, spec["out"], color=spec["color"], fill=spec["fill"], size=size,
-                      fps=spec["fps"], backend=spec["backend"], progress=spec["progress"])
+        render_frames(traj, spec["out"], size=size, fps=spec["fps"],
+                      progress=spec["progress"], **options)
     return 0
+
+
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None):
     """Entry point of ``python -m t1taichi.render.job SPEC`` (SPEC: the options as JSON)."""
     argv = sys.argv[1:] if argv is None else argv
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         return _child(json.loads(argv[0]))
     except UserError as err:

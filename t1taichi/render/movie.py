@@ -27,7 +27,7 @@ import numpy as np
 
 from t1taichi.errors import InputError
 from t1taichi.render import colors
-from t1taichi.render.drawing import Layout, build_drawing, frame_bounds, union_bounds
+from t1taichi.render.drawing import Layout, build_drawing, frame_bounds, movie_bounds
 from t1taichi.render.encode import Mp4Writer, rgb_to_yuv420
 from t1taichi.render.overlay import Panel
 
@@ -348,7 +348,7 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
         Frames per second of the movie.
     bounds : (xmin, xmax, ymin, ymax) or None
         Fixed view for the whole movie, units of a; ``None`` covers every frame's vertices
-        and arrow tips.
+        and arrow tips (:func:`~t1taichi.render.drawing.movie_bounds`).
     progress : bool
         Show the progress on stderr with the simulated time: a tqdm bar on a terminal,
         a line per tenth of the frames elsewhere.
@@ -368,7 +368,7 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
     if isinstance(frames, Iterator):
         frames = list(frames)
     if bounds is None:
-        bounds = union_bounds(frames)
+        bounds = movie_bounds(frames)
     total = len(frames) if hasattr(frames, "__len__") else None
 
     renderer = FrameRenderer((w, h), color=color, fill=fill, bounds=bounds, backend=backend)

@@ -301,6 +301,13 @@ def test_iterating_reads_the_frames_that_indexing_does(tmp_path, monkeypatch, re
             for i, frame in enumerate(frames):
                 assert list(frame) == list(traj[i])
                 assert_frame_equal(frame, traj[i], f"{path.name} frame {i}")
+            for start, stop in ((0, 12), (5, 9), (11, 12), (7, 7)):
+                part = list(traj.frames(start, stop))
+                assert len(part) == stop - start
+                for i, frame in enumerate(part, start):
+                    assert_frame_equal(frame, traj[i], f"{path.name} frame {i} of a range")
+            with pytest.raises(IndexError, match="not within the 12 complete frames"):
+                traj.frames(3, 13)
 
 
 def test_append_to_missing_file_writes_a_new_one(tmp_path):

@@ -11,7 +11,7 @@ from t1taichi.cli import main
 from t1taichi.errors import InputError
 from t1taichi.io import open_trajectory
 from t1taichi.render import FrameRenderer
-from t1taichi.render.drawing import union_bounds
+from t1taichi.render.drawing import movie_bounds
 from t1taichi.render.job import MovieError, MovieProcess
 
 SMALL = ["--set", "mesh.n_columns=7", "--set", "mesh.n_rows=7", "--t-pull", "1",
@@ -36,7 +36,7 @@ def test_run_movie_has_a_frame_per_recorded_frame_drawn_as_rendered(tmp_path, ca
         frames = list(traj)
     pictures = decoded(movie)
     assert len(pictures) == len(frames) == 9
-    with FrameRenderer((256, 256), bounds=union_bounds(frames), backend="raster") as r:
+    with FrameRenderer((256, 256), bounds=movie_bounds(frames), backend="raster") as r:
         drawn = r.render(frames[-1]).astype(int)
     err = np.abs(pictures[-1].astype(int) - drawn).max(axis=2)
     # H.264 at CRF 18 is lossy along sharp edges only (see test_render's MP4 checks)

@@ -6,7 +6,7 @@ import pytest
 
 from t1taichi.errors import InputError
 from t1taichi.render import FrameRenderer, colors, movie, render_frames, vulkan_available
-from t1taichi.render.drawing import Layout, union_bounds
+from t1taichi.render.drawing import Layout, movie_bounds, union_bounds
 from t1taichi.render.encode import rgb_to_yuv420
 from t1taichi.render.movie import VulkanProbe
 
@@ -218,7 +218,7 @@ def test_mp4_colours_decode_as_drawn(tmp_path, backend):
     import imageio_ffmpeg
 
     frames = moving_frames(3)
-    bounds = union_bounds(frames)
+    bounds = movie_bounds(frames)
     out = render_frames(frames, tmp_path / "m.mp4", size=(320, 240), backend=backend,
                         progress=False)
     reader = imageio_ffmpeg.read_frames(str(out))
@@ -229,6 +229,34 @@ def test_mp4_colours_decode_as_drawn(tmp_path, backend):
         drawn = r.render(frames[1]).astype(int)
     err = np.abs(decoded[1] - drawn).max(axis=2)
     assert np.median(err) <= 6 and np.mean(err > 40) < 0.05  # lossy only near edges
+
+
+def test_mp4_keeps_the_yuv_codes_of_flat_colours(tmp_path):
+    """ffmpeg is told the frames' colours (BT.709, limited range), so it passes them to x264
+    unconverted: flat colours decode to the very codes written (a conversion shifted them by
+    up to 5), and the stream says BT.709."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    from t1taichi.render.encode import Mp4Writer
+
+    rgb = np.zeros((64, 64, 3), np.uint8)
+    rgb[:] = (200, 120, 40)
+    rgb[:, 32:] = (30, 60, 220)
+    yuv = rgb_to_yuv420(rgb)
+    with Mp4Writer(tmp_path / "flat.mp4", (64, 64), fps=10) as writer:
+        for _ in range(3):
+            writer.write(yuv)
+    ffmpeg = imageio_ffmpeg.get_ffmpeg_exe()
+    raw = subprocess.run([ffmpeg, "-loglevel", "error", "-i", str(tmp_path / "flat.mp4"),
+                          "-f", "rawvideo", "-pix_fmt", "yuv420p", "-"],
+                         capture_output=True, check=True).stdout
+    decoded = np.frombuffer(raw, np.uint8).reshape(3, -1)
+    assert (decoded == yuv).all()
+    info = subprocess.run([ffmpeg, "-hide_banner", "-i", str(tmp_path / "flat.mp4")],
+                          capture_output=True, text=True).stderr
+    assert "yuv420p(tv, bt709, progressive)" in info
 
 
 def test_yuv_frame_equals_converted_picture():
