@@ -249,4 +249,9 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    # the movie is closed and nothing else is left to clean up: skip the interpreter's
+    # teardown (Taichi's takes ~0.13 s), which the parent would wait for
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
