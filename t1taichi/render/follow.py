@@ -127,7 +127,9 @@ class FollowedMovie:
         self.seen = self.drawn = 0
 
 
-def _file_id(path):
+def file_id(path):
+    """(device, inode) of a file, or None if there is none (the file an older run left at a
+    trajectory's path, told from the one a new run puts there)."""
     try:
         st = path.stat()
     except OSError:
@@ -142,8 +144,8 @@ def _open_if_written_by(path, pid, skip):
     opened again."""
     from t1taichi.io import open_trajectory
 
-    file_id = _file_id(path)
-    if file_id is None or file_id in skip:
+    found = file_id(path)
+    if found is None or found in skip:
         return None
     try:
         traj = open_trajectory(path)
@@ -153,18 +155,17 @@ def _open_if_written_by(path, pid, skip):
     if attrs.get("writer_host") == socket.gethostname() and attrs.get("writer_pid") == pid:
         return traj
     traj.close()
-    skip.add(file_id)
+    skip.add(found)
     return None
 
 
-def follow_run(path, writer_pid, movie, messages, progress):
+def follow_run(path, writer_pid, movie, messages, progress, old=None):
     """Make ``movie`` while process ``writer_pid`` writes the trajectory ``path``.
 
     Parameters
     ----------
     path : str or path
-        The trajectory the run writes (it may not exist yet; an older file there is left
-        alone).
+        The trajectory the run writes (it may not exist yet).
     writer_pid : int
         The process whose recorder writes it.
     movie : FollowedMovie
@@ -173,6 +174,8 @@ def follow_run(path, writer_pid, movie, messages, progress):
         file is closed, an empty string to stop.
     progress : callable
         ``progress(initial, total)``: the progress bar of the frames drawn after the run.
+    old : (int, int), optional
+        :func:`file_id` of the file at ``path`` before the run, which is not looked at.
 
     Returns
     -------
@@ -182,7 +185,7 @@ def follow_run(path, writer_pid, movie, messages, progress):
     from t1taichi.io import open_trajectory
 
     path = Path(path)
-    skip = {_file_id(path)} - {None}
+    skip = set() if old is None else {tuple(old)}
     traj, line = None, None
     try:
         while line is None:

@@ -38,6 +38,7 @@ import threading
 from pathlib import Path
 
 from t1taichi.errors import InputError, UserError
+from t1taichi.render.follow import file_id
 from t1taichi.render.movie import BACKENDS, COLORS, FILLS, check_output
 
 __all__ = ["MovieProcess", "MovieError"]
@@ -91,7 +92,9 @@ class MovieProcess:
         spec = dict(out=str(out), color=color, fill=fill, size=list(size), fps=fps,
                     backend=backend, arch=arch, progress=bool(progress),
                     follow=None if follow is None else str(self.follow),
-                    writer_pid=os.getpid())
+                    writer_pid=os.getpid(),
+                    # the file there now is an older one (the run replaces it)
+                    old=None if follow is None else file_id(self.follow))
         # the child imports this very package, wherever the parent found it
         env = dict(os.environ)
         root = str(Path(__file__).resolve().parents[2])
@@ -213,7 +216,8 @@ def _child(spec):
                                      unit="frame", initial=initial)
 
             follow_run(follow, spec["writer_pid"],
-                       FollowedMovie(spec["out"], renderer, spec["fps"]), messages, progress)
+                       FollowedMovie(spec["out"], renderer, spec["fps"]), messages, progress,
+                       old=spec["old"])
         return 0
     with FrameRenderer(size, **options) as warm:
         if spec["out"].lower().endswith(".mp4"):

@@ -1,5 +1,7 @@
 """A movie drawn while its run goes on: the stepped view, restarts, the same bytes as after."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -85,14 +87,21 @@ SMALL = {"mesh.n_columns": 7, "mesh.n_rows": 7, "protocol.t_pull": 2.0,
          "protocol.t_active": 2.0, "record.every": 10}
 
 
+def run(scene, out):
+    sim, rec = start_run(scene, out)
+    with rec:
+        sim.run_protocol()
+    sim.close()
+
+
 def test_a_movie_process_following_a_run_makes_the_movie_drawn_afterwards(tmp_path):
+    """... and not of the older trajectory at the same path, though this process wrote it."""
     out, movie = tmp_path / "run.h5", tmp_path / "run.mp4"
+    run(load_scene("hex", overrides=dict(SMALL, **{"protocol.t_pull": 1.0})), out)
     scene = load_scene("hex", overrides=SMALL)
     with MovieProcess(movie, size=(128, 128), follow=out, progress=False) as job:
-        sim, rec = start_run(scene, out)
-        with rec:
-            sim.run_protocol()
-        sim.close()
+        time.sleep(3)                   # the child is looking at the path (if warm)
+        run(scene, out)
         job.render(out)
         job.wait()
     with open_trajectory(out) as traj:
@@ -113,10 +122,7 @@ def test_a_cancelled_following_movie_writes_nothing(tmp_path):
     out, movie = tmp_path / "run.h5", tmp_path / "run.mp4"
     scene = load_scene("hex", overrides=SMALL)
     job = MovieProcess(movie, size=(128, 128), follow=out, progress=False)
-    sim, rec = start_run(scene, out)
-    with rec:
-        sim.run_protocol()
-    sim.close()
+    run(scene, out)
     job.cancel()
     assert job._proc.returncode is not None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
