@@ -14,6 +14,7 @@ plot area with their aspect ratio kept and a margin of :data:`MARGIN` on each si
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -278,18 +279,18 @@ class Layout:
         fraction = PANEL_FRACTION if side == "right" else PANEL_FRACTION_BOTTOM
         return int(round(fraction * min(self.width, self.height)))
 
-    @property
+    @cached_property
     def panel_side(self):
         """``"right"`` or ``"bottom"``: where the panel leaves the tissue larger."""
         return ("right" if self._scale_beside("right") > self._scale_beside("bottom")
                 else "bottom")
 
-    @property
+    @cached_property
     def scale(self):
         """Pixels per unit a."""
         return self._scale_beside(self.panel_side)
 
-    @property
+    @cached_property
     def plot_box(self):
         """(x0, y0, width, height) in pixels of the tissue with its margins."""
         bw, bh = self._extent()
@@ -301,7 +302,7 @@ class Layout:
         h = min(bh * s, self.height - p)
         return (0.0, 0.5 * (self.height - h - p), float(self.width), h)
 
-    @property
+    @cached_property
     def panel_box(self):
         """(x0, y0, width, height) in pixels of the panel, next to :attr:`plot_box`.
 
@@ -336,7 +337,7 @@ class Layout:
         out[..., 1] = y0 + 0.5 * h - s * (xy[..., 1] - 0.5 * (ymin + ymax))
         return out
 
-    @property
+    @cached_property
     def line_width(self):
         """Junction line width in pixels: :data:`LINE_WIDTH` of a, at least 1.5 pixels per
         1024 of the picture, at most 8."""

@@ -162,6 +162,9 @@ def _open_if_written_by(path, pid, skip):
 def follow_run(path, writer_pid, movie, messages, progress, old=None):
     """Make ``movie`` while process ``writer_pid`` writes the trajectory ``path``.
 
+    Should the live file fail to read (an :class:`~t1taichi.errors.InputError`), what was
+    drawn is dropped and the whole movie is drawn after the run.
+
     Parameters
     ----------
     path : str or path
@@ -186,23 +189,29 @@ def follow_run(path, writer_pid, movie, messages, progress, old=None):
 
     path = Path(path)
     skip = set() if old is None else {tuple(old)}
-    traj, line = None, None
+    traj, line, lost = None, None, False
     try:
         while line is None:
             pending = traj is not None and movie.drawn < movie.seen
             try:
                 line = messages.get(timeout=0 if pending else POLL_S)
-                break
             except queue.Empty:
                 pass
+            if line is not None or lost:
+                continue
             if traj is None:
                 traj = _open_if_written_by(path, writer_pid, skip)
                 continue
-            n = traj.refresh()
-            if n > movie.seen:
-                movie.see(traj.frames(movie.seen, n))
-            if movie.drawn < movie.seen:
-                movie.draw(traj.frames(movie.drawn, min(movie.seen, movie.drawn + BATCH)))
+            try:
+                n = traj.refresh()
+                if n > movie.seen:
+                    movie.see(traj.frames(movie.seen, n))
+                if movie.drawn < movie.seen:
+                    movie.draw(traj.frames(movie.drawn, min(movie.seen, movie.drawn + BATCH)))
+            except InputError:      # the live file could not be read: all of it after the run
+                traj.close()
+                traj, lost = None, True
+                movie.reset()
     except BaseException:
         movie.discard()
         raise

@@ -208,6 +208,7 @@ class FrameRenderer:
                                              self.bounds[3] > self.bounds[2])):
             raise InputError(f"bounds must be (xmin, xmax, ymin, ymax), not {bounds!r}")
         self._scales = [colors.SCALES[color]] + ([colors.M_ACT] if fill == "myosin" else [])
+        self._layout = None
         self._panels = {}
         self._backdrops = {}
         self._backend = _make_backend(backend, self.size)
@@ -215,8 +216,11 @@ class FrameRenderer:
 
     def layout(self, frame):
         """The layout used for a frame (fixed bounds, or the frame's own)."""
-        return Layout(self.size, self.bounds if self.bounds is not None
-                      else frame_bounds(frame))
+        if self.bounds is None:
+            return Layout(self.size, frame_bounds(frame))
+        if self._layout is None or self._layout.bounds != self.bounds:
+            self._layout = Layout(self.size, self.bounds)   # its geometry is computed once
+        return self._layout
 
     def render(self, frame):
         """Render one frame.

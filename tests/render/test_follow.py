@@ -1,14 +1,19 @@
 """A movie drawn while its run goes on: the stepped view, restarts, the same bytes as after."""
 
+import contextlib
+import os
+import queue
+import threading
 import time
 
 import numpy as np
 import pytest
 
-from t1taichi.io import open_trajectory
+from t1taichi.errors import InputError
+from t1taichi.io import Trajectory, open_trajectory
 from t1taichi.render import FrameRenderer, render_frames
 from t1taichi.render.drawing import VIEW_STEP, MovieView, frame_bounds, movie_bounds
-from t1taichi.render.follow import FollowedMovie
+from t1taichi.render.follow import FollowedMovie, follow_run
 from t1taichi.render.job import MovieProcess
 from t1taichi.runs import start_run
 from t1taichi.scenes import load_scene
@@ -126,3 +131,40 @@ def test_a_cancelled_following_movie_writes_nothing(tmp_path):
     job.cancel()
     assert job._proc.returncode is not None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.h5"]
+
+
+@pytest.mark.parametrize("fails", [False, True])
+def test_follow_run_draws_the_file_it_follows(tmp_path, monkeypatch, fails):
+    """The loop of the movie process, in this process, on a file this process wrote: it
+    opens the file, draws it a batch at a time and finishes after the parent's line; if the
+    file cannot be read while it is followed, the movie is drawn after the run instead."""
+    out = tmp_path / "run.h5"
+    run(load_scene("hex", overrides=SMALL), out)
+    if fails:
+        def refresh(self):
+            raise InputError(f"{self.path}: corrupt trajectory: refresh failed")
+        monkeypatch.setattr(Trajectory, "refresh", refresh)
+    with open_trajectory(out) as traj:
+        n = len(traj)
+    messages, bars = queue.Queue(), []
+
+    def progress(initial, total):
+        bars.append((initial, total))
+        return contextlib.nullcontext()
+
+    def end_of_run():            # once every frame is drawn (or at once, if the file fails)
+        deadline = time.monotonic() + (0.5 if fails else 120)
+        while movie.drawn < n and time.monotonic() < deadline:
+            time.sleep(0.01)
+        messages.put(f'{{"trajectory": "{out}"}}\n')
+
+    with FrameRenderer(SIZE, backend="raster") as r:
+        movie = FollowedMovie(tmp_path / "followed.mp4", r, fps=10)
+        threading.Thread(target=end_of_run, daemon=True).start()
+        assert follow_run(out, os.getpid(), movie, messages, progress)
+    with open_trajectory(out) as traj:
+        after = render_frames(traj, tmp_path / "after.mp4", size=SIZE, backend="raster",
+                              progress=False)
+    assert (tmp_path / "followed.mp4").read_bytes() == after.read_bytes()
+    # drawn while "the run went on", unless the file failed
+    assert bars == [(0 if fails else n, n)]
