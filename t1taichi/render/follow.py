@@ -90,6 +90,7 @@ class FollowedMovie:
                 raise RuntimeError("FollowedMovie.draw() of a frame not yet seen")
             if self._writer is None:
                 self._renderer.bounds = self._view.bounds
+                self._part.parent.mkdir(parents=True, exist_ok=True)
                 self._writer = Mp4Writer(self._part, self._renderer.size, self._fps)
             self._writer.write(self._renderer.render_yuv(frame))
             self.drawn += 1

@@ -58,14 +58,17 @@ def movie_bytes(frames, out, arrivals):
 
 def test_a_followed_movie_is_the_movie_drawn_afterwards_byte_for_byte(tmp_path):
     """Frames arriving in groups (the view growing after some were drawn, so they are drawn
-    again) make the same MP4 as render_frames of them all, and leave no other file."""
+    again) make the same MP4 as render_frames of them all (in a folder it makes), and leave
+    no other file."""
     frames = moving_frames(30)
     after = render_frames(frames, tmp_path / "after.mp4", size=SIZE, fps=5, backend="raster",
                           progress=False).read_bytes()
-    followed, restarts = movie_bytes(frames, tmp_path / "followed.mp4", [3, 10, 11, 25, 30])
+    followed, restarts = movie_bytes(frames, tmp_path / "new" / "followed.mp4",
+                                     [3, 10, 11, 25, 30])
     assert restarts >= 1
     assert followed == after
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["after.mp4", "followed.mp4"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["after.mp4", "new"]
+    assert [p.name for p in (tmp_path / "new").iterdir()] == ["followed.mp4"]
 
 
 def test_a_discarded_movie_leaves_nothing(tmp_path):
