@@ -53,6 +53,7 @@ def test_config_accepts_powers_of_two_and_names_what_is_wrong():
                    RunOptions(arch=ARCH), copies=(np.zeros(tissue.n_cells, int), [1]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["exp", "heun"])
 def test_unbound_adaptive_run_is_the_fixed_run_bit_for_bit(integrator):
     """dt = 0.04 is below every limit of this scene (bulk ≈ 0.14, dt_safety 0.5): the

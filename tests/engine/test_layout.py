@@ -20,6 +20,7 @@ def _run(layout, steps=300, **kw):
     return sim
 
 
+@pytest.mark.slow
 def test_a_renumbered_run_is_the_same_run():
     # noise off: the numbering changes only the order of floating-point sums
     a, b = _run("input"), _run("spatial")

@@ -17,6 +17,7 @@ def _packed(path, pack):
     return load_sweep(path)
 
 
+@pytest.mark.slow
 @pytest.mark.cpu_only
 def test_packed_sweep_gives_the_table_of_lone_runs(local_sweep, tmp_path):
     _, local = local_sweep
