@@ -300,6 +300,7 @@ def test_topology_off_means_no_t1():
     assert len(sim.events) == 0
 
 
+@pytest.mark.slow
 def test_engines_agree_through_t1s():
     """Serial and parallel engines give the same bits and events through collapses and
     splits (the parallel engine's flags are read between loops, not raced within one)."""

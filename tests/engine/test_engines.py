@@ -33,7 +33,7 @@ def _run(engine, steps=300, **opts):
 
 
 @pytest.mark.cpu_only
-@pytest.mark.parametrize("integrator", ["exp", "heun"])
+@pytest.mark.parametrize("integrator", ["exp", pytest.param("heun", marks=pytest.mark.slow)])
 def test_serial_and_parallel_engines_are_bit_identical(integrator):
     a = _run("serial", batch_steps=37, integrator=integrator)
     b = _run("parallel", batch_steps=50, integrator=integrator)

@@ -52,7 +52,7 @@ def test_collapse_and_backward_split_stay_on_the_device():
     _same_state(dev, host, 1e-12)
 
 
-@pytest.mark.parametrize("engine", ["serial", "parallel"])
+@pytest.mark.parametrize("engine", ["serial", pytest.param("parallel", marks=pytest.mark.slow)])
 def test_marks_left_by_an_earlier_run_change_nothing(engine):
     """A pooled device state keeps the marks of the run before it, whose step numbers the
     next run repeats.  With every cell marked "touched" at the collapse's step, but no block

@@ -27,6 +27,7 @@ def test_packed_sweep_gives_the_table_of_lone_runs(local_sweep, tmp_path):
     assert strip_volatile(read_table(res.table)) == strip_volatile(read_table(local.table))
 
 
+@pytest.mark.slow
 def test_a_failing_packed_group_runs_its_points_alone(tmp_path):
     """One copy's guard stops a packed run: its points then run alone, each with its row."""
     grid = {"run.max_move": [5.0, 1e-6]}  # 1e-6: the jump guard fires at the first step
