@@ -4,14 +4,16 @@ Frames reach ffmpeg already in its output pixel format, planar yuv420p (BT.709 m
 range, chroma the mean of each 2 × 2 block), so ffmpeg does not convert colours: converting
 RGB there takes about as long as encoding a 1024² frame.  The raster backend writes this
 format directly (:meth:`t1taichi.render.raster.RasterBackend.draw_yuv`); pictures from the
-other backends are converted by :func:`rgb_to_yuv420`.  The stream is tagged BT.709 so that
-players decode the colours that were meant.
+other backends are converted by :func:`rgb_to_yuv420`.  ffmpeg is told these colours for its
+input as well as its output (:data:`_BT709`), so it hands the frames to x264 as they are, and
+the stream is tagged BT.709 so that players decode the colours that were meant.
 
 x264 runs with CRF :data:`CRF`, preset :data:`PRESET` with :data:`X264_PARAMS` and
 :data:`THREADS` thread(s): at a fixed CRF the preset trades encoding time against file size,
 not picture quality.  On the hexagonal run's 1024² frames (2-core Xeon, one thread)
-``ultrafast`` with B-frames takes ≈ 4.5 ms of CPU a frame at ≈ 23 kB, ``superfast`` ≈ 7 ms
-at ≈ 12 kB; ``ultrafast`` alone is ≈ 5 % faster than with B-frames but ≈ 1.7× larger.
+``ultrafast`` with B-frames takes ≈ 3.7 ms of CPU a frame at ≈ 23 kB (≈ 2.8 ms of which an
+unchanging frame costs too), ``superfast`` ≈ 7 ms at ≈ 12 kB; ``ultrafast`` alone is ≈ 5 %
+faster than with B-frames but ≈ 1.7× larger.
 Frames are handed to a writer thread through a queue of :data:`QUEUE_FRAMES`, so that the
 pipe write (which blocks while ffmpeg is busy) overlaps with drawing the next frame; the
 pipe's buffer is widened to 1 MB on Linux, so that a frame goes over in a few writes.
