@@ -198,16 +198,20 @@ class Mp4Writer:
         self._queue.put(np.ascontiguousarray(yuv))
         self.frames += 1
 
-    def close(self):
-        """Encode the queued frames, finish the file and wait for ffmpeg."""
-        if self._thread is None:
-            return
+    def _stop(self):
+        """End the writer thread and ffmpeg's input; return ffmpeg's exit status."""
         self._queue.put(None)
         self._thread.join()
         self._thread = None
         with contextlib.suppress(OSError):
             self._ffmpeg.stdin.close()
-        code = self._ffmpeg.wait()
+        return self._ffmpeg.wait()
+
+    def close(self):
+        """Encode the queued frames, finish the file and wait for ffmpeg."""
+        if self._thread is None:
+            return
+        code = self._stop()
         try:
             if self._error is not None or code != 0:
                 raise self._failure("while encoding" if self.frames else "to start")
@@ -221,12 +225,7 @@ class Mp4Writer:
         self._error = self._error or OSError("discarded")  # the pump drops what is queued
         with contextlib.suppress(OSError):
             self._ffmpeg.kill()
-        self._queue.put(None)
-        self._thread.join()
-        self._thread = None
-        with contextlib.suppress(OSError):
-            self._ffmpeg.stdin.close()
-        self._ffmpeg.wait()
+        self._stop()
         self._stderr.close()
         self.path.unlink(missing_ok=True)
 

@@ -27,7 +27,6 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import queue
@@ -192,9 +191,10 @@ def _warm_frame():
 def _child(spec):
     """The child's work (see the module docstring); returns its exit status."""
     from t1taichi.engine import runtime
-    from t1taichi.render.movie import FrameRenderer, render_frames
+    from t1taichi.render.movie import FrameRenderer, movie_progress, render_frames
 
-    follow = spec.get("follow") if spec["out"].lower().endswith(".mp4") else None
+    mp4 = spec["out"].lower().endswith(".mp4")
+    follow = spec.get("follow") if mp4 else None
     if follow and hasattr(os, "nice"):
         os.nice(FOLLOW_NICE)
     messages = queue.Queue()
@@ -202,28 +202,18 @@ def _child(spec):
     runtime.init(arch=spec["arch"])
     size = tuple(spec["size"])
     options = dict(color=spec["color"], fill=spec["fill"], backend=spec["backend"])
-    if follow:
-        from t1taichi.progress import CountProgress
-        from t1taichi.render.follow import FollowedMovie, follow_run
+    with FrameRenderer(size, **options) as renderer:
+        (renderer.render_yuv if mp4 else renderer.render)(_warm_frame())
+        if follow:
+            from t1taichi.render.follow import FollowedMovie, follow_run
 
-        with FrameRenderer(size, **options) as renderer:
-            renderer.render_yuv(_warm_frame())
-
-            def progress(initial, total):
-                if not spec["progress"]:
-                    return contextlib.nullcontext()
-                return CountProgress(f"render ({renderer.backend})", total=total,
-                                     unit="frame", initial=initial)
-
+            label = f"render ({renderer.backend})"
             follow_run(follow, spec["writer_pid"],
-                       FollowedMovie(spec["out"], renderer, spec["fps"]), messages, progress,
+                       FollowedMovie(spec["out"], renderer, spec["fps"]), messages,
+                       lambda initial, total: movie_progress(spec["progress"], total, label,
+                                                             initial),
                        old=spec["old"])
-        return 0
-    with FrameRenderer(size, **options) as warm:
-        if spec["out"].lower().endswith(".mp4"):
-            warm.render_yuv(_warm_frame())
-        else:
-            warm.render(_warm_frame())
+            return 0
     line = messages.get()
     if not line.strip():
         return 0

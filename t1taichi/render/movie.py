@@ -383,7 +383,7 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
             writer = Mp4Writer(out, (w, h), fps)
         else:
             out.mkdir(parents=True, exist_ok=True)
-        with _progress(progress, total, f"render ({renderer.backend})") as bar:
+        with movie_progress(progress, total, f"render ({renderer.backend})") as bar:
             for i, frame in enumerate(frames):
                 if movie:
                     writer.write(renderer.render_yuv(frame))
@@ -398,13 +398,14 @@ def render_frames(frames, out, color="myosin", fill="type", size=(1024, 1024), f
     return out
 
 
-def _progress(show, total, label):
+def movie_progress(show, total, label, initial=0):
     """The movie's progress: :class:`~t1taichi.progress.CountProgress` (a line per tenth
-    outside a terminal), a bare tqdm bar when the number of frames is not known."""
+    outside a terminal, counting from ``initial`` frames done), a bare tqdm bar when the
+    number of frames is not known."""
     from tqdm.auto import tqdm
 
     from t1taichi.progress import CountProgress
 
     if show and total is not None:
-        return CountProgress(label, total=total, unit="frame")
-    return tqdm(total=total, unit="frame", desc=label, disable=not show)
+        return CountProgress(label, total=total, unit="frame", initial=initial)
+    return tqdm(total=total, initial=initial, unit="frame", desc=label, disable=not show)
